@@ -1,0 +1,24 @@
+# ipr-exp: every paper experiment on the embedded simulated data.
+# Compose: ipr-exp experiment=<ivoa|stereo_uncertainty|ivslam|paper> profile=<fast|default|paper>
+defaults:
+  - schema
+  - dataset: sim
+  - sim: default
+  - experiment: paper
+  - profile: default
+  - _self_
+
+seed: 0
+stages: [simulate, perceive, label, train, evaluate, report]
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: ${paths.root}/outputs/${profile.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: ${paths.root}/multirun/${profile.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra:job.num}
+  callbacks:
+    mlflow_sweep:
+      _target_: ipr_exp.tracking.MlflowSweepCallback

@@ -1,0 +1,9 @@
+# Real KITTI odometry: ipr-exp dataset=kitti dataset.root=/path/to/kitti/dataset
+# (root/sequences/NN/{image_2,image_3,calib.txt,times.txt}, root/poses/NN.txt).
+name: kitti
+format: kitti
+root: ???
+generate: false
+train: ["00", "01", "02"]
+id_test: ["05"]
+ood_test: []

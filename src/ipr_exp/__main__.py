@@ -1,0 +1,3 @@
+from ipr_exp.cli import main
+
+main()

@@ -1,0 +1,70 @@
+"""The ``ipr-exp`` console script: a Hydra app on ``conf/config.yaml``."""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
+
+from ipr_exp.config import Config, register_configs
+from ipr_exp.pipeline import run_pipeline
+from ipr_exp.tracking import Tracker, parent_run_from_sweep
+
+log = logging.getLogger(__name__)
+register_configs()
+
+# Rendering runs on the CPU through Mesa's EGL unless the user picked otherwise.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+class ConfigError(ValueError):
+    """A config value that the schema cannot catch (paths, empty lists)."""
+
+
+def validate(cfg: DictConfig) -> DictConfig:
+    """Re-check ``cfg`` against the schema and the checks a schema cannot express.
+
+    Configs composed by Hydra from ``conf/`` are already typed; this also covers a
+    ``params.yaml`` composed by DVC and loaded with ``--config-name params``.
+    """
+    merged = OmegaConf.merge(OmegaConf.structured(Config), cfg)
+    if not merged.stages:
+        raise ConfigError("stages: empty list; give at least one of the pipeline's stages")
+    if not merged.experiment.parts:
+        raise ConfigError("experiment.parts: empty list; name at least one part")
+    root = Path(merged.dataset.root)
+    if not merged.dataset.generate and not root.is_dir():
+        raise ConfigError(
+            f"dataset.root: '{root}' is not a folder (dataset '{merged.dataset.name}' is read, "
+            "not generated: point dataset.root at your data)"
+        )
+    return merged
+
+
+def _parent_run_id() -> str | None:
+    if not HydraConfig.initialized():
+        return None
+    hc = HydraConfig.get()
+    if hc.mode != RunMode.MULTIRUN:
+        return None
+    return parent_run_from_sweep(hc.sweep.dir)
+
+
+def run(cfg: DictConfig) -> dict[str, dict[str, str]]:
+    """Validate, open the MLflow job run, run the stages."""
+    cfg = validate(cfg)
+    tracker = Tracker(cfg)
+    with tracker.job(parent_run_id=_parent_run_id()):
+        return run_pipeline(cfg, tracker)
+
+
+@hydra.main(version_base="1.3", config_path="../../conf", config_name="config")
+def main(cfg: DictConfig) -> None:
+    summary = run(cfg)
+    for stage, parts in summary.items():
+        log.info("%s: %s", stage, ", ".join(f"{p}={s}" for p, s in parts.items()))

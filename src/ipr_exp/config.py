@@ -1,0 +1,115 @@
+"""Structured-config schemas, registered in Hydra's ConfigStore.
+
+The schemas are the reason a misspelt key (``sim.widht=64``) or an unknown stage
+fails at start-up with a message naming it, instead of being silently ignored.
+Component settings that are swapped by config (perception functions, labelers,
+introspection models) stay open dicts with a ``_target_`` and are built with
+``hydra.utils.instantiate``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+from ipr_exp.sim.config import SimConfig
+
+
+class Stage(str, Enum):
+    """The pipeline's stages, in the order they run (ARCHITECTURE.md section 2)."""
+
+    simulate = "simulate"
+    perceive = "perceive"
+    label = "label"
+    train = "train"
+    evaluate = "evaluate"
+    report = "report"
+
+
+STAGE_ORDER: tuple[str, ...] = tuple(s.value for s in Stage)
+
+
+class Part(str, Enum):
+    """The paper's three implementations of introspective perception."""
+
+    ivoa = "ivoa"
+    stereo_uncertainty = "stereo_uncertainty"
+    ivslam = "ivslam"
+
+
+class DatasetFormat(str, Enum):
+    sim = "sim"
+    kitti = "kitti"
+
+
+@dataclass
+class PathsConfig:
+    root: str = "."
+    #: your own and real datasets (tracked by data.dvc)
+    data_dir: str = "${paths.root}/data"
+    #: datasets our simulator renders (a DVC stage output, so not under data/)
+    sim_dir: str = "${paths.root}/simdata"
+    results_dir: str = "${paths.root}/results/${profile.name}"
+    work_dir: str = "${paths.root}/intermediate/${profile.name}"
+
+
+@dataclass
+class MlflowConfig:
+    tracking_uri: str = "${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root}/mlflow.db}"
+    experiment_name: str = "ipr-exp"
+    enabled: bool = True
+
+
+@dataclass
+class DatasetConfig:
+    """Where sequences live and how they split into train / ID test / OOD test.
+
+    Splits are glob patterns ``<environment>/<session>`` relative to ``root``.
+    ``generate: true`` means the simulate stage renders the data; a user's own
+    data sets it to false and the stage only validates (ingests) it.
+    """
+
+    name: str = "sim"
+    format: DatasetFormat = DatasetFormat.sim
+    root: str = "${paths.sim_dir}/${profile.name}"
+    generate: bool = True
+    train: list[str] = field(default_factory=lambda: ["city/*"])
+    id_test: list[str] = field(default_factory=list)
+    ood_test: list[str] = field(default_factory=lambda: ["neighborhood/*"])
+
+
+@dataclass
+class ExperimentConfig:
+    name: str = "paper"
+    parts: list[Part] = field(default_factory=lambda: list(Part))
+
+
+@dataclass
+class ProfileConfig:
+    name: str = MISSING
+    description: str = ""
+
+
+@dataclass
+class Config:
+    paths: PathsConfig = field(default_factory=PathsConfig)
+    mlflow: MlflowConfig = field(default_factory=MlflowConfig)
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
+    profile: ProfileConfig = field(default_factory=ProfileConfig)
+    stages: list[Stage] = field(default_factory=lambda: list(Stage))
+    seed: int = 0
+    # Per-part component configs (perception / labeler / introspection / baselines),
+    # filled by experiment presets; open so each part owns its keys.
+    parts: dict[str, Any] = field(default_factory=dict)
+
+
+def register_configs() -> None:
+    """Register the schema so ``conf/config.yaml`` can list it first in its defaults."""
+    cs = ConfigStore.instance()
+    cs.store(name="schema", node=Config)

@@ -1,0 +1,49 @@
+"""Turn the dataset config's split patterns into loaded sequences."""
+
+from __future__ import annotations
+
+import fnmatch
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from ipr_exp.data.errors import DataError
+from ipr_exp.data.sequence import Sequence, load_kitti_odometry, load_sequence
+
+SPLITS = ("train", "id_test", "ood_test")
+
+
+def session_dirs(root: Path) -> list[str]:
+    """Every ``<environment>/<session>`` folder under a sim-format root."""
+    if not root.is_dir():
+        raise DataError(f"dataset root '{root}' does not exist or is not a folder")
+    return sorted(
+        f"{env.name}/{sess.name}"
+        for env in root.iterdir() if env.is_dir()
+        for sess in env.iterdir() if (sess / "meta.json").exists() or (sess / "calib.txt").exists()
+    )
+
+
+def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
+    """Load the sequences of one split; a pattern that matches nothing is an error."""
+    if split not in SPLITS:
+        raise DataError(f"unknown split '{split}'; expected one of {SPLITS}")
+    root = Path(dataset.root)
+    patterns = [str(p) for p in dataset[split]]
+    if str(dataset.format) == "kitti":
+        return [load_kitti_odometry(root, p) for p in patterns]
+    available = session_dirs(root)
+    chosen: list[str] = []
+    for pattern in patterns:
+        hits = fnmatch.filter(available, pattern)
+        if not hits:
+            raise DataError(
+                f"dataset.{split}: pattern '{pattern}' matches no session under '{root}' "
+                f"(found: {', '.join(available) or 'none'})"
+            )
+        chosen.extend(h for h in hits if h not in chosen)
+    return [load_sequence(root / rel) for rel in chosen]
+
+
+def resolve_splits(dataset: DictConfig) -> dict[str, list[Sequence]]:
+    return {split: resolve_split(dataset, split) for split in SPLITS if dataset[split]}

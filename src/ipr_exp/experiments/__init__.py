@@ -1,0 +1,1 @@
+"""The paper's parts; each module registers ``STAGES: dict[str, StageFn]``."""

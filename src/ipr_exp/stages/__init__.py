@@ -1,0 +1,1 @@
+"""Stages shared by every experiment: simulate (or ingest) and report."""

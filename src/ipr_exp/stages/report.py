@@ -1,0 +1,82 @@
+"""Stage ``report``: REPORT.md with every table and figure that exists, beside the paper's."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from ipr_exp.pipeline import STATUS_FILE, StageContext
+from ipr_exp.report.paper_numbers import PAPER_NOTES, PAPER_TABLES
+from ipr_exp.report.tables import to_markdown
+
+#: Result tables in the order the report shows them (ARCHITECTURE.md 4.2), with titles.
+SECTIONS: list[tuple[str, str]] = [
+    ("dataset_summary", "Dataset"),
+    ("ivoa_classification", "Introspective stereo depth (IVOA): patch classification"),
+    ("error_clusters", "Introspective stereo depth: clusters of predicted failures"),
+    ("stereo_accuracy", "Stereo accuracy"),
+    ("failure_prediction_id", "Learned stereo: failure prediction, in distribution (City)"),
+    ("failure_prediction_ood", "Learned stereo: failure prediction, out of distribution"),
+    ("compute_cost", "Learned stereo: compute cost of uncertainty estimation"),
+    ("slam_aggregate", "IV-SLAM vs ORB-SLAM: aggregate"),
+    ("slam_per_trajectory", "IV-SLAM vs ORB-SLAM: per trajectory"),
+    ("feature_ranking", "IV-SLAM: feature ranking"),
+]
+
+
+def _status_section(results_dir: Path) -> list[str]:
+    path = results_dir / STATUS_FILE
+    if not path.exists():
+        return []
+    status = json.loads(path.read_text())
+    rows = [{"stage": stage, "part": part, "state": info["state"], "seconds": info["seconds"]}
+            for stage, parts in status.items() for part, info in sorted(parts.items())]
+    return ["## Pipeline status", "", to_markdown(pd.DataFrame(rows), ".1f"), ""]
+
+
+def _figures_for(stem: str, results_dir: Path) -> list[Path]:
+    prefix = stem.split("_")[0]
+    return sorted(p for p in results_dir.glob(f"{prefix}*.png"))
+
+
+def build_report(results_dir: Path, profile: str) -> str:
+    """Markdown of everything in ``results_dir``; missing tables are listed as not yet run."""
+    lines = [f"# ipr-exp report: profile `{profile}`", "",
+             "Our numbers come from this run's `results/` folder; the paper's numbers are "
+             "from its AirSim and real-robot experiments (REFERENCE.md section 2).", ""]
+    lines += _status_section(results_dir)
+    shown: set[Path] = set()
+    missing = []
+    for stem, title in SECTIONS:
+        csv = results_dir / f"{stem}.csv"
+        if not csv.exists():
+            missing.append(f"`{stem}`")
+            continue
+        lines += [f"## {title}", "", f"Ours (`{csv.name}`):", "",
+                  to_markdown(pd.read_csv(csv)), ""]
+        if stem in PAPER_TABLES:
+            lines += ["Paper:", "", to_markdown(PAPER_TABLES[stem]), "",
+                      f"_{PAPER_NOTES[stem]}_", ""]
+        for fig in _figures_for(stem, results_dir):
+            if fig not in shown:
+                shown.add(fig)
+                lines += [f"![{fig.stem}]({fig.name})", ""]
+    others = sorted(p for p in results_dir.glob("*.png") if p not in shown)
+    if others:
+        lines += ["## Other figures", ""] + [f"![{p.stem}]({p.name})\n" for p in others]
+    if missing:
+        lines += ["## Not produced yet", "", ", ".join(missing), ""]
+    return "\n".join(lines)
+
+
+def run(ctx: StageContext) -> None:
+    text = build_report(ctx.results_dir, str(ctx.cfg.profile.name))
+    path = ctx.results_dir / "REPORT.md"
+    path.write_text(text)
+    ctx.tracker.log_artifact(path)
+    for png in ctx.results_dir.glob("*.png"):
+        ctx.tracker.log_artifact(png, "figures")
+    for csv in ctx.results_dir.glob("*.csv"):
+        ctx.tracker.log_artifact(csv, "tables")

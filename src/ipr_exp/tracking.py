@@ -1,0 +1,199 @@
+"""MLflow: the one module that knows about runs, tags and artifacts.
+
+Layout of runs: one *job run* per ``ipr-exp`` invocation (named
+``<experiment>/<profile>``) holding the full resolved config as params and the
+provenance tags, and one nested *stage run* per stage (``simulate``,
+``ivoa/train``, ...) holding that stage's metrics and artifacts. A Hydra multirun
+adds a *sweep run* above the job runs (``mlflow.parentRunId``), created once by
+:class:`MlflowSweepCallback` before any job starts, which is also when the SQLite
+schema is created, so parallel jobs never race on creating it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import subprocess
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import mlflow
+from hydra.experimental.callback import Callback
+from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+PARENT_RUN_FILE = "mlflow_parent_run_id"
+_MAX_PARAM_LEN = 6000
+
+
+def ensure_experiment(tracking_uri: str, experiment_name: str) -> str:
+    """Create the store (schema) and the experiment if needed; return the experiment id."""
+    client = MlflowClient(tracking_uri)
+    exp = client.get_experiment_by_name(experiment_name)
+    if exp is not None:
+        return exp.experiment_id
+    try:
+        return client.create_experiment(experiment_name)
+    except mlflow.exceptions.MlflowException:  # created meanwhile by another process
+        exp = client.get_experiment_by_name(experiment_name)
+        if exp is None:
+            raise
+        return exp.experiment_id
+
+
+def flatten_config(cfg: Mapping[str, Any] | DictConfig, prefix: str = "") -> dict[str, str]:
+    """Flatten a nested config into MLflow params (``a.b.c`` keys, string values)."""
+    if isinstance(cfg, DictConfig):
+        cfg = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
+    out: dict[str, str] = {}
+    for key, value in cfg.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value:
+            out.update(flatten_config(value, prefix=f"{name}."))
+        else:
+            text = json.dumps(value) if isinstance(value, list | dict) else str(value)
+            out[name] = text[:_MAX_PARAM_LEN]
+    return out
+
+
+def git_info(root: Path) -> tuple[str, str]:
+    """Return (commit, dirty flag) of the code that runs, or 'unknown' outside git."""
+    src = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=src, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=src, capture_output=True, text=True, check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown", "unknown"
+    return commit, str(bool(status)).lower()
+
+
+def data_hash(root: Path) -> str:
+    """A cheap fingerprint of a dataset folder.
+
+    Hashes every file's relative path and size plus the full content of the small
+    text files (meta, calib, poses, times), which change whenever anything that
+    generated the images changes. Hashing every PNG would cost minutes on paper-scale
+    data for little extra safety.
+    """
+    h = hashlib.sha256()
+    if not root.exists():
+        return "missing"
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        rel = path.relative_to(root).as_posix()
+        h.update(f"{rel}\0{path.stat().st_size}\0".encode())
+        if path.suffix in {".json", ".txt"}:
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+class Tracker:
+    """Runs for one job: a job run with nested stage runs (no-op when disabled)."""
+
+    def __init__(self, cfg: DictConfig) -> None:
+        self.cfg = cfg
+        self.enabled = bool(cfg.mlflow.enabled)
+        self.uri = str(cfg.mlflow.tracking_uri)
+        self.job_run_id: str | None = None
+
+    @contextmanager
+    def job(self, parent_run_id: str | None = None) -> Iterator[Tracker]:
+        if not self.enabled:
+            yield self
+            return
+        mlflow.set_tracking_uri(self.uri)
+        exp_id = ensure_experiment(self.uri, self.cfg.mlflow.experiment_name)
+        commit, dirty = git_info(Path(self.cfg.paths.root))
+        tags = {
+            "experiment": str(self.cfg.experiment.name),
+            "profile": str(self.cfg.profile.name),
+            "seed": str(self.cfg.seed),
+            "git_commit": commit,
+            "git_dirty": dirty,
+            "run_kind": "job",
+        }
+        name = f"{self.cfg.experiment.name}/{self.cfg.profile.name}"
+        with mlflow.start_run(
+            experiment_id=exp_id, run_name=name, tags=tags, parent_run_id=parent_run_id
+        ) as run:
+            self.job_run_id = run.info.run_id
+            mlflow.log_params(flatten_config(self.cfg))
+            mlflow.log_text(OmegaConf.to_yaml(self.cfg, resolve=True), "config.yaml")
+            yield self
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        """A nested run for one stage; an exception marks it (and the job) FAILED."""
+        if not self.enabled:
+            yield
+            return
+        with mlflow.start_run(run_name=name, nested=True, tags={"stage": name,
+                                                                 "run_kind": "stage"}):
+            yield
+
+    def set_tag(self, key: str, value: str, job_level: bool = True) -> None:
+        if not self.enabled:
+            return
+        mlflow.set_tag(key, value)
+        if job_level and self.job_run_id is not None:
+            MlflowClient(self.uri).set_tag(self.job_run_id, key, value)
+
+    def log_metrics(self, metrics: Mapping[str, float]) -> None:
+        if self.enabled and metrics:
+            mlflow.log_metrics({k: float(v) for k, v in metrics.items()})
+
+    def log_artifact(self, path: Path, artifact_path: str | None = None) -> None:
+        if self.enabled and path.exists():
+            mlflow.log_artifact(str(path), artifact_path=artifact_path)
+
+
+def parent_run_from_sweep(sweep_dir: str | os.PathLike[str] | None) -> str | None:
+    """The sweep run's id, written by the callback into the sweep folder."""
+    if not sweep_dir:
+        return None
+    path = Path(sweep_dir) / PARENT_RUN_FILE
+    return path.read_text().strip() if path.exists() else None
+
+
+class MlflowSweepCallback(Callback):
+    """Creates the sweep's parent run before any job starts and closes it at the end."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        if not config.mlflow.enabled:
+            return
+        uri = str(config.mlflow.tracking_uri)
+        exp_id = ensure_experiment(uri, config.mlflow.experiment_name)
+        client = MlflowClient(uri)
+        sweep_dir = Path(config.hydra.sweep.dir)
+        run = client.create_run(
+            exp_id,
+            run_name=f"sweep/{config.experiment.name}/{config.profile.name}",
+            tags={"run_kind": "sweep", "profile": str(config.profile.name),
+                  "sweep_dir": sweep_dir.name,
+                  "overrides": json.dumps(list(config.hydra.overrides.task))},
+        )
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        (sweep_dir / PARENT_RUN_FILE).write_text(run.info.run_id)
+        log.info("MLflow sweep run %s", run.info.run_id)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        run_id = parent_run_from_sweep(config.hydra.sweep.dir)
+        if not config.mlflow.enabled or run_id is None:
+            return
+        client = MlflowClient(str(config.mlflow.tracking_uri))
+        run = client.get_run(run_id)
+        children = client.search_runs(
+            [run.info.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{run_id}'"
+        )
+        failed = any(c.info.status != "FINISHED" for c in children)
+        client.set_terminated(run_id, status="FAILED" if failed else "FINISHED")

@@ -1,0 +1,16 @@
+"""Shared fixtures: one real fast end-to-end run, reused by the tests that read its results."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from helpers import run_cli
+
+
+@pytest.fixture(scope="session")
+def fast_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One real ``ipr-exp experiment=paper profile=fast`` run; returns its project root."""
+    root = tmp_path_factory.mktemp("fast_run")
+    run_cli(["experiment=paper", "profile=fast", f"paths.root={root}"], cwd=root)
+    return root

@@ -1,0 +1,36 @@
+"""Test helpers: compose conf/ like the app does, run the real console script."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig
+
+import ipr_exp.config  # noqa: F401  (registers the schema)
+
+REPO = Path(__file__).resolve().parents[1]
+CONF = REPO / "conf"
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def compose_cfg(overrides: list[str] | None = None, hydra_cfg: bool = False) -> DictConfig:
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("config", overrides=overrides or [], return_hydra_config=hydra_cfg)
+
+
+def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None,
+            check: bool = True) -> subprocess.CompletedProcess[str]:
+    """Run the real console script (through ``python -m``, same venv)."""
+    full_env = {**os.environ, "MUJOCO_GL": "egl", "HYDRA_FULL_ERROR": "0", **(env or {})}
+    full_env.pop("MLFLOW_TRACKING_URI", None)
+    proc = subprocess.run([sys.executable, "-m", "ipr_exp", *args], cwd=cwd, env=full_env,
+                          capture_output=True, text=True, timeout=900)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"ipr-exp {' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+

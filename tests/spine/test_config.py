@@ -1,0 +1,95 @@
+"""Composition of every experiment and profile, and config errors that name the key."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+from ipr_exp.cli import ConfigError, validate
+from helpers import REPO, compose_cfg
+
+EXPERIMENTS = {
+    "ivoa": ["ivoa"],
+    "stereo_uncertainty": ["stereo_uncertainty"],
+    "ivslam": ["ivslam"],
+    "paper": ["ivoa", "stereo_uncertainty", "ivslam"],
+}
+PROFILES = {"fast": (160, 120), "default": (320, 240), "paper": (640, 480)}
+
+
+@pytest.mark.parametrize("experiment", sorted(EXPERIMENTS))
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+def test_every_experiment_and_profile_composes(experiment: str, profile: str) -> None:
+    cfg = validate(compose_cfg([f"experiment={experiment}", f"profile={profile}"]))
+    assert [str(p.value) for p in cfg.experiment.parts] == EXPERIMENTS[experiment]
+    assert cfg.profile.name == profile
+    assert (cfg.sim.width, cfg.sim.height) == PROFILES[profile]
+    assert cfg.dataset.root.endswith(f"simdata/{profile}")
+    assert cfg.paths.results_dir.endswith(f"results/{profile}")
+
+
+def test_default_job_is_every_experiment_at_default_profile() -> None:
+    cfg = compose_cfg()
+    assert cfg.experiment.name == "paper" and cfg.profile.name == "default"
+    assert [str(s.value) for s in cfg.stages] == [
+        "simulate", "perceive", "label", "train", "evaluate", "report"]
+
+
+def test_misspelt_key_names_it() -> None:
+    with pytest.raises(ConfigCompositionException) as info:
+        compose_cfg(["sim.widht=64"])
+    chain = f"{info.value} {info.value.__cause__}"
+    assert "widht" in chain
+
+
+def test_unknown_stage_names_it() -> None:
+    with pytest.raises(ConfigCompositionException) as info:
+        compose_cfg(["stages=[simulate,trian]"])
+    assert "trian" in f"{info.value} {info.value.__cause__}"
+
+
+def test_unknown_experiment_lists_the_options() -> None:
+    with pytest.raises(ConfigCompositionException) as info:
+        compose_cfg(["experiment=ivsalm"])
+    assert "ivsalm" in str(info.value) and "ivslam" in str(info.value)
+
+
+def test_wrong_type_names_the_key() -> None:
+    with pytest.raises(ConfigCompositionException) as info:
+        compose_cfg(["sim.width=wide"])
+    assert "width" in f"{info.value} {info.value.__cause__}"
+
+
+def test_missing_dataset_root_names_the_key(tmp_path) -> None:
+    cfg = compose_cfg(["dataset=custom", f"dataset.root={tmp_path / 'nope'}"])
+    with pytest.raises(ConfigError, match="dataset.root"):
+        validate(cfg)
+
+
+def test_empty_stage_list_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="stages"):
+        validate(compose_cfg(["stages=[]"]))
+
+
+def test_stage_subset() -> None:
+    cfg = compose_cfg(["stages=[report,simulate]"])
+    assert {str(s.value) for s in cfg.stages} == {"simulate", "report"}
+
+
+@pytest.mark.parametrize("launcher,target", [
+    ("joblib", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"),
+    ("submitit_slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"),
+])
+def test_launchers_compose(launcher: str, target: str) -> None:
+    cfg = compose_cfg([f"hydra/launcher={launcher}"], hydra_cfg=True)
+    assert cfg.hydra.launcher._target_ == target
+    assert "mlflow_sweep" in cfg.hydra.callbacks
+
+
+def test_params_yaml_matches_conf() -> None:
+    """DVC reads params.yaml; it must be what conf/ composes to (regenerate: make params)."""
+    on_disk = yaml.safe_load((REPO / "params.yaml").read_text())
+    composed = OmegaConf.to_container(compose_cfg(), enum_to_str=True)
+    assert on_disk == composed
