@@ -10,7 +10,7 @@ introspection models) stay open dicts with a ``_target_`` and are built with
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
@@ -19,7 +19,7 @@ from omegaconf import MISSING
 from ipr_exp.sim.config import SimConfig
 
 
-class Stage(str, Enum):
+class Stage(StrEnum):
     """The pipeline's stages, in the order they run (ARCHITECTURE.md section 2)."""
 
     simulate = "simulate"
@@ -33,7 +33,7 @@ class Stage(str, Enum):
 STAGE_ORDER: tuple[str, ...] = tuple(s.value for s in Stage)
 
 
-class Part(str, Enum):
+class Part(StrEnum):
     """The paper's three implementations of introspective perception."""
 
     ivoa = "ivoa"
@@ -41,7 +41,7 @@ class Part(str, Enum):
     ivslam = "ivslam"
 
 
-class DatasetFormat(str, Enum):
+class DatasetFormat(StrEnum):
     sim = "sim"
     kitti = "kitti"
 

@@ -8,7 +8,12 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from ipr_exp.data.errors import DataError
-from ipr_exp.data.sequence import Sequence, load_kitti_odometry, load_sequence
+from ipr_exp.data.sequence import (
+    Sequence,
+    load_kitti_odometry,
+    load_sequence,
+    session_folders,
+)
 
 SPLITS = ("train", "id_test", "ood_test")
 
@@ -16,12 +21,12 @@ SPLITS = ("train", "id_test", "ood_test")
 def session_dirs(root: Path) -> list[str]:
     """Every ``<environment>/<session>`` folder under a sim-format root."""
     if not root.is_dir():
-        raise DataError(f"dataset root '{root}' does not exist or is not a folder")
-    return sorted(
+        raise DataError(f"{root.name}: dataset root not found ({root})")
+    return [
         f"{env.name}/{sess.name}"
-        for env in root.iterdir() if env.is_dir()
-        for sess in env.iterdir() if (sess / "meta.json").exists() or (sess / "calib.txt").exists()
-    )
+        for env in sorted(root.iterdir()) if env.is_dir() and env.name[0] not in "._"
+        for sess in session_folders(env)
+    ]
 
 
 def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
