@@ -100,4 +100,7 @@ stages:
 - evaluate
 - report
 seed: 0
-parts: {}
+ivoa: {}
+stereo_uncertainty: {}
+ivslam: {}
+stereo_accuracy: {}

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import inspect
 import logging
 import os
 from pathlib import Path
+from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf
+from hydra.utils import _locate
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ipr_exp.config import Config, register_configs
 from ipr_exp.pipeline import run_pipeline
@@ -26,6 +29,34 @@ class ConfigError(ValueError):
     """A config value that the schema cannot catch (paths, empty lists)."""
 
 
+def check_targets(node: Any, where: str) -> None:
+    """Check every ``_target_`` under ``node`` exists and accepts the keys given to it.
+
+    ``instantiate`` would find a misspelt key too, but only when the stage runs; this
+    finds it at start-up, before anything is rendered or trained.
+    """
+    if isinstance(node, DictConfig):
+        if "_target_" in node:
+            try:
+                target = _locate(str(node._target_))
+            except ImportError as err:
+                raise ConfigError(
+                    f"{where}._target_: cannot import '{node._target_}': {err}") from err
+            keys = {k: None for k in node if not str(k).startswith("_")}
+            try:
+                inspect.signature(target).bind_partial(**keys)
+            except TypeError as err:
+                raise ConfigError(f"{where}: {err} (target {node._target_})") from None
+            except ValueError:  # builtins without a signature
+                pass
+        for key in node:
+            if not str(key).startswith("_"):
+                check_targets(node[key], f"{where}.{key}")
+    elif isinstance(node, ListConfig):
+        for i, item in enumerate(node):
+            check_targets(item, f"{where}[{i}]")
+
+
 def validate(cfg: DictConfig) -> DictConfig:
     """Re-check ``cfg`` against the schema and the checks a schema cannot express.
 
@@ -37,6 +68,8 @@ def validate(cfg: DictConfig) -> DictConfig:
         raise ConfigError("stages: empty list; give at least one of the pipeline's stages")
     if not merged.experiment.parts:
         raise ConfigError("experiment.parts: empty list; name at least one part")
+    for part in merged.experiment.parts:
+        check_targets(merged[str(part)], str(part))
     root = Path(merged.dataset.root)
     if not merged.dataset.generate and not root.is_dir():
         raise ConfigError(

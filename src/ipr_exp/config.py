@@ -34,16 +34,18 @@ STAGE_ORDER: tuple[str, ...] = tuple(s.value for s in Stage)
 
 
 class Part(StrEnum):
-    """The paper's three implementations of introspective perception."""
+    """The paper's three implementations of introspective perception, plus stereo accuracy."""
 
     ivoa = "ivoa"
     stereo_uncertainty = "stereo_uncertainty"
     ivslam = "ivslam"
+    stereo_accuracy = "stereo_accuracy"
 
 
 class DatasetFormat(StrEnum):
     sim = "sim"
     kitti = "kitti"
+    middlebury = "middlebury"
 
 
 @dataclass
@@ -85,7 +87,8 @@ class DatasetConfig:
 @dataclass
 class ExperimentConfig:
     name: str = "paper"
-    parts: list[Part] = field(default_factory=lambda: list(Part))
+    parts: list[Part] = field(
+        default_factory=lambda: [Part.ivoa, Part.stereo_uncertainty, Part.ivslam])
 
 
 @dataclass
@@ -104,9 +107,13 @@ class Config:
     profile: ProfileConfig = field(default_factory=ProfileConfig)
     stages: list[Stage] = field(default_factory=lambda: list(Stage))
     seed: int = 0
-    # Per-part component configs (perception / labeler / introspection / baselines),
-    # filled by experiment presets; open so each part owns its keys.
-    parts: dict[str, Any] = field(default_factory=dict)
+    # Each part's components (perception function, labeler, introspection function,
+    # baselines, training), filled by the experiment presets. Open dicts: every
+    # component has a ``_target_`` whose signature the CLI checks at start-up.
+    ivoa: dict[str, Any] = field(default_factory=dict)
+    stereo_uncertainty: dict[str, Any] = field(default_factory=dict)
+    ivslam: dict[str, Any] = field(default_factory=dict)
+    stereo_accuracy: dict[str, Any] = field(default_factory=dict)
 
 
 def register_configs() -> None:

@@ -157,6 +157,20 @@ class Tracker:
             mlflow.log_artifact(str(path), artifact_path=artifact_path)
 
 
+def lightning_logger(tracker: Tracker) -> Any:
+    """A Lightning MLFlowLogger that writes into the active (stage) run, or False if off.
+
+    Binding to the existing run keeps training curves inside the stage run instead of
+    scattering them over separate top-level runs.
+    """
+    if not tracker.enabled or mlflow.active_run() is None:
+        return False
+    from lightning.pytorch.loggers import MLFlowLogger
+
+    run = mlflow.active_run()
+    return MLFlowLogger(tracking_uri=tracker.uri, run_id=run.info.run_id, log_model=False)
+
+
 def parent_run_from_sweep(sweep_dir: str | os.PathLike[str] | None) -> str | None:
     """The sweep run's id, written by the callback into the sweep folder."""
     if not sweep_dir:
