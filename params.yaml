@@ -7,6 +7,7 @@ paths:
 mlflow:
   tracking_uri: ${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root}/mlflow.db}
   experiment_name: ipr-exp
+  artifact_location: ${paths.root}/mlartifacts
   enabled: true
 dataset:
   name: sim

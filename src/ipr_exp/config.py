@@ -63,6 +63,8 @@ class PathsConfig:
 class MlflowConfig:
     tracking_uri: str = "${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root}/mlflow.db}"
     experiment_name: str = "ipr-exp"
+    #: where new MLflow experiments keep their artifacts (tables, figures, configs)
+    artifact_location: str = "${paths.root}/mlartifacts"
     enabled: bool = True
 
 

@@ -32,14 +32,16 @@ PARENT_RUN_FILE = "mlflow_parent_run_id"
 _MAX_PARAM_LEN = 6000
 
 
-def ensure_experiment(tracking_uri: str, experiment_name: str) -> str:
+def ensure_experiment(tracking_uri: str, experiment_name: str,
+                      artifact_location: str | None = None) -> str:
     """Create the store (schema) and the experiment if needed; return the experiment id."""
     client = MlflowClient(tracking_uri)
     exp = client.get_experiment_by_name(experiment_name)
     if exp is not None:
         return exp.experiment_id
     try:
-        return client.create_experiment(experiment_name)
+        location = Path(artifact_location).resolve().as_uri() if artifact_location else None
+        return client.create_experiment(experiment_name, artifact_location=location)
     except mlflow.exceptions.MlflowException:  # created meanwhile by another process
         exp = client.get_experiment_by_name(experiment_name)
         if exp is None:
@@ -112,7 +114,9 @@ class Tracker:
             yield self
             return
         mlflow.set_tracking_uri(self.uri)
-        exp_id = ensure_experiment(self.uri, self.cfg.mlflow.experiment_name)
+        exp_id = ensure_experiment(self.uri, self.cfg.mlflow.experiment_name,
+                                   self.cfg.mlflow.artifact_location)
+        mlflow.set_experiment(experiment_id=exp_id)
         commit, dirty = git_info(Path(self.cfg.paths.root))
         tags = {
             "experiment": str(self.cfg.experiment.name),
@@ -186,7 +190,8 @@ class MlflowSweepCallback(Callback):
         if not config.mlflow.enabled:
             return
         uri = str(config.mlflow.tracking_uri)
-        exp_id = ensure_experiment(uri, config.mlflow.experiment_name)
+        exp_id = ensure_experiment(uri, config.mlflow.experiment_name,
+                                   config.mlflow.artifact_location)
         client = MlflowClient(uri)
         sweep_dir = Path(config.hydra.sweep.dir)
         run = client.create_run(
@@ -207,7 +212,7 @@ class MlflowSweepCallback(Callback):
         client = MlflowClient(str(config.mlflow.tracking_uri))
         run = client.get_run(run_id)
         children = client.search_runs(
-            [run.info.experiment_id], filter_string=f"tags.mlflow.parentRunId = '{run_id}'"
+            [run.info.experiment_id], filter_string=f"tags.`mlflow.parentRunId` = '{run_id}'"
         )
         failed = any(c.info.status != "FINISHED" for c in children)
         client.set_terminated(run_id, status="FAILED" if failed else "FINISHED")

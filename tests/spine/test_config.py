@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 import yaml
+from helpers import REPO, compose_cfg
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from ipr_exp.cli import ConfigError, validate
-from helpers import REPO, compose_cfg
 
 EXPERIMENTS = {
     "ivoa": ["ivoa"],
