@@ -96,7 +96,11 @@ def run(cfg: DictConfig) -> dict[str, dict[str, str]]:
         return run_pipeline(cfg, tracker)
 
 
-@hydra.main(version_base="1.3", config_path="../../conf", config_name="config")
+#: the project's conf/ tree (the package is installed editable from the project root)
+CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
+
+
+@hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
     summary = run(cfg)
     for stage, parts in summary.items():
