@@ -81,6 +81,8 @@ def test_stage_subset() -> None:
 @pytest.mark.parametrize("launcher,target", [
     ("joblib", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"),
     ("submitit_slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"),
+    ("slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"),
+    ("local", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"),
 ])
 def test_launchers_compose(launcher: str, target: str) -> None:
     cfg = compose_cfg([f"hydra/launcher={launcher}"], hydra_cfg=True)
@@ -93,3 +95,9 @@ def test_params_yaml_matches_conf() -> None:
     on_disk = yaml.safe_load((REPO / "params.yaml").read_text())
     composed = OmegaConf.to_container(compose_cfg(), enum_to_str=True)
     assert on_disk == composed
+
+
+def test_cluster_launcher_asks_for_a_gpu_and_egl() -> None:
+    launcher = compose_cfg(["hydra/launcher=slurm"], hydra_cfg=True).hydra.launcher
+    assert launcher.gpus_per_node == 1
+    assert "export MUJOCO_GL=egl" in launcher.setup
