@@ -1,0 +1,91 @@
+"""DVC: repro from nothing, skip what is up to date, push / pull through the local remote."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from helpers import REPO, compose_cfg
+from omegaconf import OmegaConf
+
+pytestmark = pytest.mark.slow
+DVC = str(Path(sys.executable).parent / "dvc")
+
+
+def _sh(args: list[str], cwd: Path) -> str:
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    env.pop("MLFLOW_TRACKING_URI", None)
+    proc = subprocess.run(args, cwd=cwd, capture_output=True, text=True, env=env, timeout=900)
+    assert proc.returncode == 0, f"{' '.join(args)} failed:\n{proc.stdout}\n{proc.stderr}"
+    return proc.stdout + proc.stderr
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of the project (its git files) with params.yaml composed at profile=fast."""
+    root = tmp_path_factory.mktemp("dvc_project")
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=REPO,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for rel in files:
+        if (REPO / rel).is_file():
+            (root / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / rel, root / rel)
+    (root / ".venv").symlink_to(Path(sys.executable).parents[1])
+    params = OmegaConf.to_container(compose_cfg(["profile=fast", "experiment=paper"]),
+                                    enum_to_str=True)
+    (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    _sh(["git", "init", "-q"], root)
+    _sh(["git", "add", "-A"], root)
+    _sh(["git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "copy"], root)
+    return root
+
+
+def test_repro_builds_then_skips(project: Path) -> None:
+    _sh([DVC, "repro"], project)
+    results = project / "results" / "fast"
+    assert (results / "REPORT.md").exists()
+    assert (results / "dataset_metrics.json").exists()
+    assert len(list((project / "simdata" / "fast").rglob("image_2/*.png"))) == 4 * 12
+    again = _sh([DVC, "repro"], project)
+    assert "didn't change, skipping" in again
+    assert "Running stage" not in again
+    status = _sh([DVC, "status", "dvc.yaml"], project)
+    assert "up to date" in status
+
+
+def test_push_and_pull_through_the_local_remote(project: Path) -> None:
+    _sh([DVC, "push", "dvc.yaml"], project)
+    assert any((project / "dvcstore").rglob("*"))
+    data = project / "simdata" / "fast"
+    shutil.rmtree(data)
+    shutil.rmtree(project / ".dvc" / "cache")
+    _sh([DVC, "pull", "dvc.yaml"], project)
+    assert len(list(data.rglob("image_2/*.png"))) == 4 * 12
+
+
+def test_changed_param_reruns_only_what_depends_on_it(project: Path) -> None:
+    params = yaml.safe_load((project / "params.yaml").read_text())
+    params["stages"] = ["report", "simulate"]  # not a dependency of any stage
+    (project / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    out = _sh([DVC, "status", "dvc.yaml"], project)
+    assert "up to date" in out
+    params["sim"]["hard_cases"]["glare"] = False
+    (project / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    out = _sh([DVC, "status", "dvc.yaml"], project)
+    assert "simulate:" in out and "modified:" in out and "sim" in out
+    assert "report:" not in out  # report depends on simulate's outputs, not on sim params
+
+
+def test_exp_run_composes_conf_with_overrides(project: Path) -> None:
+    """`dvc exp run -S` re-composes conf/ (Hydra) into params.yaml before running."""
+    _sh([DVC, "exp", "run", "-S", "profile=fast", "-S", "sim.frames_per_session=6"], project)
+    params = yaml.safe_load((project / "params.yaml").read_text())
+    assert params["sim"]["frames_per_session"] == 6
+    assert params["profile"]["name"] == "fast"
+    metrics = (project / "results" / "fast" / "dataset_metrics.json").read_text()
+    assert '"train_frames": 12.0' in metrics

@@ -1,0 +1,99 @@
+"""A real fast run: simulate to report, MLflow runs, the notebook, and CLI errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import nbformat
+import pandas as pd
+import pytest
+from helpers import REPO, run_cli
+from mlflow.tracking import MlflowClient
+from nbclient import NotebookClient
+
+pytestmark = pytest.mark.slow
+
+
+def test_fast_run_leaves_report_tables_and_figures(fast_run: Path) -> None:
+    results = fast_run / "results" / "fast"
+    summary = pd.read_csv(results / "dataset_summary.csv")
+    assert list(summary["split"]) == ["train", "train", "id_test", "ood_test"]
+    assert set(summary["environment"]) == {"city", "neighborhood"}
+    assert (summary["frames"] == 12).all()
+    assert (summary["distance_m"] > 1.0).all()
+    assert (results / "dataset_samples.png").stat().st_size > 10_000
+    metrics = json.loads((results / "dataset_metrics.json").read_text())
+    assert metrics["train_frames"] == 24
+    report = (results / "REPORT.md").read_text()
+    assert "## Dataset" in report and "![dataset_samples](dataset_samples.png)" in report
+    status = json.loads((results / "pipeline_status.json").read_text())
+    assert status["simulate"]["shared"]["state"] == "done"
+    assert status["report"]["shared"]["state"] == "done"
+
+
+def test_fast_run_is_tracked_in_mlflow(fast_run: Path) -> None:
+    client = MlflowClient(f"sqlite:///{fast_run / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("ipr-exp")
+    (job,) = client.search_runs([exp.experiment_id], "tags.run_kind = 'job'")
+    assert job.info.status == "FINISHED"
+    assert job.data.tags["profile"] == "fast"
+    assert len(job.data.tags["data_hash"]) == 16
+    stages = client.search_runs([exp.experiment_id],
+                                f"tags.`mlflow.parentRunId` = '{job.info.run_id}'")
+    names = {s.data.tags["mlflow.runName"] for s in stages}
+    assert {"simulate", "report"} <= names
+    artifacts = {a.path for a in client.list_artifacts(job.info.run_id)}
+    assert "config.yaml" in artifacts
+
+
+def test_rerun_reuses_the_rendered_data(fast_run: Path) -> None:
+    session = fast_run / "simdata" / "fast" / "city" / "s000"
+    before = {p: p.stat().st_mtime_ns for p in session.rglob("*.png")}
+    run_cli(["profile=fast", "stages=[simulate]", f"paths.root={fast_run}"], cwd=fast_run)
+    after = {p: p.stat().st_mtime_ns for p in session.rglob("*.png")}
+    assert before == after
+
+
+def test_notebook_executes_on_the_fast_results(fast_run: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("IPR_EXP_RESULTS", str(fast_run / "results" / "fast"))
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{fast_run / 'mlflow.db'}")
+    nb = nbformat.read(REPO / "notebooks" / "paper_results.ipynb", as_version=4)
+    NotebookClient(nb, timeout=300, kernel_name="python3",
+                   resources={"metadata": {"path": str(fast_run)}}).execute()
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                   for o in c.get("outputs", []))
+    assert "tables" in text and "runs" in text
+    images = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+              if "image/png" in o.get("data", {})]
+    assert images, "the notebook drew no figure"
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["sim.widht=64"], "widht"),
+    (["experiment=ivsalm"], "ivsalm"),
+    (["dataset=custom", "dataset.root=/definitely/not/here"], "dataset.root"),
+])
+def test_cli_errors_name_the_key(tmp_path: Path, args: list[str], needle: str) -> None:
+    proc = run_cli([*args, f"paths.root={tmp_path}"], cwd=tmp_path, check=False)
+    assert proc.returncode != 0
+    assert needle in proc.stdout + proc.stderr
+
+
+def test_ingest_names_a_missing_image(fast_run: Path, tmp_path: Path) -> None:
+    """A user's own data with a missing frame: the ingest stage names the file."""
+    own = tmp_path / "own"
+    shutil.copytree(fast_run / "simdata" / "fast" / "city" / "s000", own / "site" / "run1")
+    (own / "site" / "run1" / "image_3" / "000004.png").unlink()
+    proc = run_cli(["dataset=custom", f"dataset.root={own}", "dataset.train=[site/*]",
+                    "dataset.id_test=[]", "dataset.ood_test=[]", "stages=[simulate]",
+                    f"paths.root={tmp_path}"], cwd=tmp_path, check=False,
+                   env={"PYTHONWARNINGS": "ignore"})
+    assert proc.returncode != 0
+    assert "000004.png" in proc.stdout + proc.stderr
+    client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("ipr-exp")
+    (job,) = client.search_runs([exp.experiment_id], "tags.run_kind = 'job'")
+    assert job.info.status == "FAILED"
