@@ -1,0 +1,124 @@
+"""Simulator configuration as plain dataclasses.
+
+Only primitives, lists, dicts and nested dataclasses are used so the classes double as
+OmegaConf structured configs for the lead's Hydra configs and profiles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+WEATHER_PRESETS = ("clear", "wet", "snow", "leaves", "fog")
+ENVIRONMENTS = ("city", "neighborhood")
+
+
+@dataclass
+class HardCasesConfig:
+    """Switches for the perception hard cases; each one is tagged per pixel when enabled."""
+
+    puddles: bool = True  # reflective puddles (and the reflective road in wet weather)
+    own_shadow: bool = True  # the robot's own moving shadow
+    moving_shadows: bool = True  # shadows of moving occluders (banners, cars, people)
+    glare: bool = True  # sun / lamp glare and image-space lens flare
+    textureless_walls: bool = True
+    repetitive_textures: bool = True  # high-frequency asphalt and vegetation
+    dynamic_objects: bool = True  # moving cars and pedestrians
+    low_light: bool = True  # dark, headlight-only sessions (every `low_light_every`-th)
+
+
+HARD_CASE_NAMES = (
+    "puddles",
+    "own_shadow",
+    "moving_shadows",
+    "glare",
+    "textureless_walls",
+    "repetitive_textures",
+    "dynamic_objects",
+    "low_light",
+)
+
+
+@dataclass
+class SupervisoryConfig:
+    """A Kinect/lidar-like depth sensor used as the across-sensor supervision signal."""
+
+    width: int = 256
+    height: int = 192
+    fovy_deg: float = 55.0
+    min_range_m: float = 0.5
+    max_range_m: float = 30.0
+    noise_a_m: float = 0.01  # sigma = a + b z^2
+    noise_b_per_m: float = 0.0008
+    dropout_random: float = 0.01  # independent per-pixel dropout
+    dropout_dark: float = 0.7  # probability of no return on dark surfaces
+    dark_albedo: float = 0.12  # mean albedo below which a surface counts as dark
+    dropout_reflective: float = 0.85  # probability of no return on reflective surfaces
+    dropout_edges: float = 0.5  # flying-pixel removal at depth discontinuities
+    # Mount of the sensor in the left camera's OpenCV frame (x right, y down, z forward).
+    mount_xyz_m: list[float] = field(default_factory=lambda: [0.12, -0.08, 0.05])
+    mount_rpy_deg: list[float] = field(default_factory=lambda: [1.0, -3.0, 2.0])
+
+
+@dataclass
+class ReferenceConfig:
+    """Lidar-SLAM stand-in: ground truth plus random-walk drift and per-frame jitter."""
+
+    drift_trans_m_per_sqrt_m: float = 0.01  # translation random walk per metre travelled
+    drift_yaw_rad_per_sqrt_m: float = 0.0005
+    noise_trans_m: float = 0.02  # per-frame jitter
+    noise_rot_rad: float = 0.002
+
+
+@dataclass
+class SimConfig:
+    """Everything that determines a generated dataset (together with the seed)."""
+
+    width: int = 320
+    height: int = 240
+    fovy_deg: float = 60.0
+    baseline_m: float = 0.5
+    camera_height_m: float = 1.6
+    fps: float = 10.0
+    frames_per_session: int = 200
+    sessions: dict[str, int] = field(default_factory=lambda: {"city": 4, "neighborhood": 2})
+    weather: list[str] = field(default_factory=lambda: list(WEATHER_PRESETS))
+    fast_turn_every: int = 2  # sessions with i % k == k-1 get fast turns (0 = never)
+    low_light_every: int = 2  # sessions with i % k == k-1 are dark, if low_light is on
+    hard_cases: HardCasesConfig = field(default_factory=HardCasesConfig)
+    supervisory: SupervisoryConfig = field(default_factory=SupervisoryConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    min_speed_mps: float = 3.0
+    max_speed_mps: float = 8.0
+    shadow_size: int = 1024  # shadow-map resolution
+    msaa_samples: int = 0  # offscreen multisampling; 0 is much faster on llvmpipe
+    png_compression: int = 1  # cv2 PNG level: cheap and still lossless
+    workers: int = 2
+    shard: int = 0
+    num_shards: int = 1
+
+
+def is_fast_turn_session(cfg: SimConfig, index: int) -> bool:
+    """Whether session `index` of an environment contains fast (track-losing) turns."""
+    k = cfg.fast_turn_every
+    return k > 0 and index % k == k - 1
+
+
+def is_low_light_session(cfg: SimConfig, index: int) -> bool:
+    """Whether session `index` of an environment is a dark, headlight-only session."""
+    k = cfg.low_light_every
+    return bool(cfg.hard_cases.low_light) and k > 0 and index % k == k - 1
+
+
+def session_weather(cfg: SimConfig, index: int) -> str:
+    """Weather preset of session `index`: the configured list, cycled per environment."""
+    if not cfg.weather:
+        return "clear"
+    w = cfg.weather[index % len(cfg.weather)]
+    if w not in WEATHER_PRESETS:
+        raise ValueError(f"unknown weather preset {w!r}; expected one of {WEATHER_PRESETS}")
+    return w
+
+
+def enabled_hard_cases(cfg: SimConfig) -> list[str]:
+    """Names of the enabled hard cases, in tag-bit order."""
+    return [n for n in HARD_CASE_NAMES if getattr(cfg.hard_cases, n)]
