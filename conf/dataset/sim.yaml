@@ -3,6 +3,7 @@ name: sim
 format: sim
 root: ${paths.sim_dir}/${profile.name}
 generate: true
-train: [city/s000, city/s001, city/s002]
-id_test: [city/s003]
-ood_test: [neighborhood/*]
+# the profile decides which sessions exist, so it also decides the splits
+train: ${profile.sim_splits.train}
+id_test: ${profile.sim_splits.id_test}
+ood_test: ${profile.sim_splits.ood_test}

@@ -1,5 +1,16 @@
 # @package _global_
 # Introspective stereo depth on SGBM (the paper's IVOA experiments).
+defaults:
+  - /perception@ivoa.perception: sgbm
+  - /perception@ivoa.obstacles: obstacles
+  - /labeler@ivoa.labeler: cross_sensor
+  - /introspection@ivoa.introspection: patch_classifier
+
 experiment:
   name: ivoa
   parts: [ivoa]
+
+ivoa:
+  max_frames_per_session: 0  # 0 = every frame (profiles cap it)
+  val_fraction: 0.1          # last frames of each train session, to monitor training
+  clustering: {k: 0, k_min: 2, k_max: 6, max_points: 1500, min_tag_frac: 0.1, perplexity: 30.0}

@@ -46,6 +46,7 @@ class DatasetFormat(StrEnum):
     sim = "sim"
     kitti = "kitti"
     middlebury = "middlebury"
+    euroc = "euroc"
 
 
 @dataclass
@@ -97,6 +98,9 @@ class ExperimentConfig:
 class ProfileConfig:
     name: str = MISSING
     description: str = ""
+    #: split patterns of the simulated dataset at this profile's session counts
+    sim_splits: dict[str, list[str]] = field(default_factory=lambda: {
+        "train": ["city/*"], "id_test": [], "ood_test": ["neighborhood/*"]})
 
 
 @dataclass

@@ -37,6 +37,14 @@ def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
     patterns = [str(p) for p in dataset[split]]
     if str(dataset.format) == "kitti":
         return [load_kitti_odometry(root, p) for p in patterns]
+    if str(dataset.format) == "euroc":
+        from ipr_exp.data.euroc import load_euroc
+
+        return [load_euroc(root / p) for p in patterns]
+    if str(dataset.format) == "middlebury":
+        from ipr_exp.data.middlebury import load_middlebury_split
+
+        return load_middlebury_split(root, patterns, split)  # type: ignore[return-value]
     available = session_dirs(root)
     chosen: list[str] = []
     for pattern in patterns:

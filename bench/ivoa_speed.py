@@ -1,0 +1,71 @@
+"""Per-frame cost of the IVOA perception + introspection at 640x480 (issue 3 target < 100 ms).
+
+SGBM (the configured `perception=sgbm`) on a synthetic textured stereo pair with the
+paper-profile camera (fovy 60 deg, 0.5 m baseline), then the patch classifier
+(`introspection=patch_classifier`, untrained weights: cost does not depend on them) on
+every patch of the frame in one batch. Usage:
+
+    .venv/bin/python bench/ivoa_speed.py [--threads N] [--repeats R]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests" / "ivoa"))
+from ivoa_synth import Box, Scene, stereo  # noqa: E402
+
+import ipr_exp.config  # noqa: E402,F401
+from ipr_exp.data import StereoCalib  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=20)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    import cv2
+
+    cv2.setNumThreads(args.threads)
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["experiment=ivoa", "profile=paper"])
+    w, h = 640, 480
+    scene = Scene(boxes=[Box(-1.5, 0.0, 5, 6, 1.2), Box(1.0, 2.5, 8, 9, 0.8)], seed=1)
+    left, right, _, _, K = stereo(scene, w, h, baseline=0.5)
+    calib = StereoCalib(K=K, baseline_m=0.5)
+    sgbm = instantiate(cfg.ivoa.perception)
+    det = instantiate(cfg.ivoa.obstacles)
+    model = instantiate(cfg.ivoa.introspection, num_threads=args.threads)
+    model.module = model.new_module(0).eval()
+    grid = det.patch_grid(w, h)
+    t_sgbm, t_cls = [], []
+    for k in range(args.repeats + 3):
+        t0 = time.perf_counter()
+        sgbm(left, right, calib)
+        t1 = time.perf_counter()
+        model.predict_proba(grid.crops(left))
+        t2 = time.perf_counter()
+        if k >= 3:  # warm-up
+            t_sgbm.append((t1 - t0) * 1000)
+            t_cls.append((t2 - t1) * 1000)
+    total = np.array(t_sgbm) + np.array(t_cls)
+    print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} "
+          f"torch threads, {len(grid)} patches of {grid.size}px, SGBM "
+          f"{sgbm.range_for(calib, w)} disparities ({sgbm.mode})")
+    print(f"sgbm_ms median {np.median(t_sgbm):.1f}  classifier_ms median {np.median(t_cls):.1f}"
+          f"  total_ms median {np.median(total):.1f} (min {total.min():.1f})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,17 @@
+# Introspection function I_F of the IVOA experiments: AlexNet-structured patch classifier
+# (trained from scratch) whose class probabilities give the piecewise error distribution.
+_target_: ipr_exp.introspection.patch_classifier.PatchClassifier
+input_size: 16
+width_mult: 0.25
+hidden: [512, 128]
+dropout: 0.5
+lr: 0.005
+momentum: 0.9
+weight_decay: 0.0
+batch_size: 64
+epochs: 10
+samples_per_epoch: 0
+alpha_m: 0.5
+r_max_m: 10.0
+infer_batch_size: 1024
+num_threads: 1

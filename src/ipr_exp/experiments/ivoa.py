@@ -1,0 +1,397 @@
+"""Part ``ivoa``: introspective stereo depth on SGBM (the paper's IVOA experiments).
+
+Stages and the files they exchange (all under ``ctx.part_work_dir()``):
+
+- ``perceive``: F = SGBM on every kept frame -> ``perceive/<split>/<env>__<session>.npz``
+  (depth maps, frame indices, milliseconds per frame);
+- ``label``: L_F = cross-sensor labeler, against the supervisory sensor and, to measure
+  label noise, against ground truth -> ``label/<split>/<...>.npz`` (per-pixel error
+  maps, per-patch labels, obstacle distances, hard-case tag fractions per patch);
+- ``train``: I_F = patch classifier on the train split's supervisory labels ->
+  ``checkpoints/last.ckpt`` (resumable);
+- ``evaluate``: ID (``id_test``) and OOD (``ood_test``) classification against ground
+  truth and supervisory labels, figures, and clustering of predicted failures.
+
+Stages read the dataset and files of earlier stages only, so each one can be rerun alone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from ipr_exp.data.errors import DataError
+from ipr_exp.data.splits import resolve_splits
+from ipr_exp.introspection.patch_classifier import PatchClassifier
+from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorLabeler
+from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
+from ipr_exp.pipeline import StageContext
+from ipr_exp.report.tables import write_table
+
+log = logging.getLogger(__name__)
+
+EVAL_SPLITS = {"id_test": "ID", "ood_test": "OOD"}
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def _settings(cfg: DictConfig) -> dict[str, Any]:
+    return OmegaConf.to_container(cfg.ivoa, resolve=True)  # type: ignore[return-value]
+
+
+def frame_indices(n: int, max_frames: int) -> np.ndarray:
+    """Evenly spread frame indices (all frames when ``max_frames`` is 0)."""
+    if max_frames <= 0 or n <= max_frames:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max_frames).round().astype(int))
+
+
+def _file(ctx: StageContext, stage: str, split: str, seq: Any) -> Path:
+    return ctx.part_work_dir() / stage / split / f"{seq.environment}__{seq.name}.npz"
+
+
+def _require(path: Path, stage: str) -> Path:
+    if not path.exists():
+        raise DataError(f"{path.name}: missing output of the '{stage}' stage; run it first "
+                        f"({path})")
+    return path
+
+
+def _detector(cfg: DictConfig, seq: Any) -> ObstacleDetector:
+    """The configured detector; a camera height recorded in meta.json wins over config."""
+    over = {}
+    if "camera_height_m" in getattr(seq, "meta", {}):
+        over["camera_height_m"] = float(seq.meta["camera_height_m"])
+    return instantiate(cfg.ivoa.obstacles, **over)
+
+
+def _splits(ctx: StageContext) -> dict[str, list[Any]]:
+    return resolve_splits(ctx.cfg.dataset)
+
+
+# ------------------------------------------------------------------------------ perceive
+
+
+def perceive(ctx: StageContext) -> None:
+    """Run F (SGBM) over the kept frames of every split and store the depth maps."""
+    sgbm = instantiate(ctx.cfg.ivoa.perception)
+    max_frames = int(_settings(ctx.cfg).get("max_frames_per_session", 0))
+    times: list[float] = []
+    for split, seqs in _splits(ctx).items():
+        for seq in seqs:
+            idx = frame_indices(len(seq), max_frames)
+            depths = []
+            for i in idx:
+                frame = seq[int(i)]
+                t0 = time.perf_counter()
+                depths.append(sgbm(frame.left, frame.right, seq.calib))
+                times.append((time.perf_counter() - t0) * 1000)
+            out = _file(ctx, "perceive", split, seq)
+            out.parent.mkdir(parents=True, exist_ok=True)
+            np.savez_compressed(out, depth=np.stack(depths).astype(np.float32), frames=idx)
+    ctx.tracker.log_metrics({"sgbm_ms_per_frame": float(np.mean(times)) if times else 0.0,
+                             "perceived_frames": float(len(times))})
+
+
+# ------------------------------------------------------------------------------ label
+
+
+def _tag_fractions(tags: np.ndarray | None, grid: PatchGrid, bits: list[int]) -> np.ndarray:
+    if tags is None or not bits:
+        return np.zeros((len(grid), len(bits)), np.float16)
+    return np.stack([grid.windows(((tags >> b) & 1).astype(np.float32)).mean(axis=1)
+                     for b in bits], axis=1).astype(np.float16)
+
+
+def label(ctx: StageContext) -> None:
+    """L_F: per-pixel errors and per-patch labels against the supervisory sensor and GT."""
+    cfg = ctx.cfg
+    labeler: CrossSensorLabeler = instantiate(cfg.ivoa.labeler)
+    gt_labeler = CrossSensorLabeler(reference="depth", tolerance_m=labeler.tolerance_m,
+                                    tolerance_frac=labeler.tolerance_frac,
+                                    min_valid_frac=labeler.min_valid_frac)
+    metrics: dict[str, float] = {}
+    summary: dict[str, Any] = {}
+    for split, seqs in _splits(ctx).items():
+        agree = total = 0
+        counts = np.zeros(len(CLASSES), np.int64)
+        abs_err: list[float] = []
+        for seq in seqs:
+            data = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
+            det = _detector(cfg, seq)
+            grid = det.patch_grid(seq.width, seq.height)
+            legend = {int(k): v for k, v in seq.meta.get("tag_legend", {}).items()}
+            bits = sorted(legend)
+            K = seq.calib.K
+            out: dict[str, list[np.ndarray]] = {k: [] for k in (
+                "labels", "labels_gt", "pred_dist", "ref_dist", "gt_dist", "tag_frac",
+                "error_map")}
+            for j, i in enumerate(data["frames"]):
+                frame = seq[int(i)]
+                ref = frame.supervisory if labeler.reference == "supervisory" else frame.depth
+                if ref is None:
+                    raise DataError(f"{seq.name}: no '{labeler.reference}' depth to label "
+                                    f"against ({seq.path})")
+                pred = data["depth"][j]
+                lab = labeler.label(pred, ref, K, det, grid)
+                out["labels"].append(lab.labels)
+                out["pred_dist"].append(lab.pred_dist)
+                out["ref_dist"].append(lab.ref_dist)
+                err = labeler.error_map(pred, ref)
+                out["error_map"].append(err.astype(np.float16))
+                if np.isfinite(err).any():
+                    abs_err.append(float(np.nanmean(np.abs(err))))
+                counts += np.bincount(lab.labels[lab.labels >= 0], minlength=len(CLASSES))
+                if frame.depth is not None:
+                    gt = gt_labeler.label(pred, frame.depth, K, det, grid)
+                    out["labels_gt"].append(gt.labels)
+                    out["gt_dist"].append(gt.ref_dist)
+                    both = (gt.labels >= 0) & (lab.labels >= 0)
+                    agree += int((gt.labels[both] == lab.labels[both]).sum())
+                    total += int(both.sum())
+                out["tag_frac"].append(_tag_fractions(frame.tags, grid, bits))
+            path = _file(ctx, "label", split, seq)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            arrays = {k: np.stack(v) for k, v in out.items() if v}
+            np.savez_compressed(
+                path, frames=data["frames"], boxes=grid.boxes,
+                grid=np.array([grid.width, grid.height, grid.size, grid.stride]),
+                tag_names=np.array([legend[b] for b in bits], dtype=str), **arrays)
+        noise = 1.0 - agree / total if total else float("nan")
+        summary[split] = {"class_counts": dict(zip(CLASSES, counts.tolist(), strict=True)),
+                          "label_noise_rate": noise, "compared_patches": total}
+        metrics[f"label_noise_rate_{split}"] = noise
+        metrics[f"depth_mae_vs_reference_{split}"] = (float(np.mean(abs_err)) if abs_err
+                                                      else float("nan"))
+        for name, c in zip(CLASSES, counts, strict=True):
+            metrics[f"labels_{split}_{name}"] = float(c)
+    agree_all = sum(s["compared_patches"] * (1 - s["label_noise_rate"]) for s in summary.values()
+                    if s["compared_patches"])
+    total_all = sum(s["compared_patches"] for s in summary.values())
+    metrics["label_noise_rate"] = 1 - agree_all / total_all if total_all else float("nan")
+    path = ctx.part_work_dir() / "label" / "summary.json"
+    path.write_text(json.dumps(summary, indent=2) + "\n")
+    ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
+    ctx.tracker.log_artifact(path)
+
+
+# ------------------------------------------------------------------------------ patches
+
+
+def _patches(ctx: StageContext, split: str, seqs: list[Any],
+             val_fraction: float = 0.0) -> dict[str, np.ndarray]:
+    """Left-image patches with their supervisory labels, for every labelled frame.
+
+    ``val`` marks the patches of the last ``val_fraction`` of each session's frames: held
+    out to monitor training (never used to tune on test sessions).
+    """
+    crops, labels, val = [], [], []
+    for seq in seqs:
+        lab = np.load(_require(_file(ctx, "label", split, seq), "label"))
+        w, h, size, stride = (int(v) for v in lab["grid"])
+        grid = PatchGrid(w, h, size, stride)
+        n = len(lab["frames"])
+        first_val = n - int(np.floor(n * val_fraction))
+        for j, i in enumerate(lab["frames"]):
+            y = lab["labels"][j]
+            keep = y != UNKNOWN
+            crops.append(grid.crops(seq[int(i)].left)[keep])
+            labels.append(y[keep])
+            val.append(np.full(int(keep.sum()), j >= first_val))
+    if not crops:
+        return {"x": np.zeros((0, 1, 1, 3), np.uint8), "y": np.zeros(0, np.int64),
+                "val": np.zeros(0, bool)}
+    return {"x": np.concatenate(crops), "y": np.concatenate(labels).astype(np.int64),
+            "val": np.concatenate(val)}
+
+
+def _ckpt_dir(ctx: StageContext) -> Path:
+    return ctx.part_work_dir() / "checkpoints"
+
+
+def _fingerprint(ctx: StageContext, y: np.ndarray) -> str:
+    """Training data + introspection config + seed: a stale checkpoint must not resume."""
+    h = hashlib.sha256()
+    h.update(json.dumps(OmegaConf.to_container(ctx.cfg.ivoa.introspection, resolve=True),
+                        sort_keys=True).encode())
+    h.update(str(int(ctx.cfg.seed)).encode())
+    h.update(np.ascontiguousarray(y).tobytes())
+    return h.hexdigest()[:16]
+
+
+# ------------------------------------------------------------------------------ train
+
+
+def train(ctx: StageContext) -> None:
+    """Train I_F on the train split's supervisory labels (resumes from last.ckpt)."""
+    cfg = ctx.cfg
+    settings = _settings(cfg)
+    seqs = _splits(ctx).get("train", [])
+    if not seqs:
+        raise DataError("dataset.train: no training sessions for the patch classifier")
+    data = _patches(ctx, "train", seqs, float(settings.get("val_fraction", 0.1)))
+    x, y, val_mask = data["x"], data["y"], data["val"]
+    model: PatchClassifier = instantiate(cfg.ivoa.introspection)
+    ckpt_dir = _ckpt_dir(ctx)
+    fp = _fingerprint(ctx, y)
+    stamp = ckpt_dir / "fingerprint.txt"
+    if ckpt_dir.exists() and (not stamp.exists() or stamp.read_text().strip() != fp):
+        log.info("training data or config changed: discarding old checkpoints")
+        shutil.rmtree(ckpt_dir)
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(fp + "\n")
+    from ipr_exp.tracking import lightning_logger
+
+    start = time.perf_counter()
+    model.fit(x[~val_mask], y[~val_mask], ckpt_dir, seed=int(cfg.seed),
+              logger=lightning_logger(ctx.tracker), val=(x[val_mask], y[val_mask]))
+    counts = np.bincount(y[~val_mask], minlength=len(CLASSES))
+    ctx.tracker.log_metrics({"train_seconds": time.perf_counter() - start,
+                             "train_patches": float((~val_mask).sum()),
+                             "val_patches": float(val_mask.sum()),
+                             **{f"train_{c}": float(n) for c, n in zip(CLASSES, counts,
+                                                                        strict=True)}})
+
+
+# ------------------------------------------------------------------------------ evaluate
+
+
+def _classification_rows(y_true: np.ndarray, y_pred: np.ndarray, split: str,
+                         reference: str) -> list[dict[str, Any]]:
+    from sklearn.metrics import precision_recall_fscore_support
+
+    labels = list(range(len(CLASSES)))
+    p, r, f, s = precision_recall_fscore_support(y_true, y_pred, labels=labels, zero_division=0)
+    rows = [{"split": split, "reference": reference, "class": c, "precision": p[k],
+             "recall": r[k], "f1": f[k], "support": int(s[k])} for k, c in enumerate(CLASSES)]
+    pm, rm, fm, _ = precision_recall_fscore_support(y_true, y_pred, labels=labels,
+                                                    average="macro", zero_division=0)
+    rows.append({"split": split, "reference": reference, "class": "macro avg", "precision": pm,
+                 "recall": rm, "f1": fm, "support": int(len(y_true))})
+    return rows
+
+
+def evaluate(ctx: StageContext) -> None:
+    """ID / OOD classification, confusion matrix, qualitative figure, error clusters."""
+    from ipr_exp.evaluation import ivoa_figures as figs
+    from ipr_exp.evaluation.clustering import cluster_failures
+
+    cfg = ctx.cfg
+    settings = _settings(cfg)
+    model: PatchClassifier = instantiate(cfg.ivoa.introspection)
+    model.load(_require(_ckpt_dir(ctx) / "last.ckpt", "train"))
+    splits = _splits(ctx)
+    rows: list[dict[str, Any]] = []
+    metrics: dict[str, float] = {}
+    confusions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    qualitative: list[dict[str, Any]] = []
+    fail: dict[str, list[Any]] = {"emb": [], "x": [], "tags": [], "pred": [], "true": [],
+                                  "split": []}
+    infer_ms: list[float] = []
+    tag_names: list[str] = []
+    for split, name in EVAL_SPLITS.items():
+        seqs = splits.get(split, [])
+        if not seqs:
+            continue
+        y_gt, y_sup, y_hat, nll = [], [], [], []
+        best: dict[str, Any] | None = None
+        for seq in seqs:
+            lab = np.load(_require(_file(ctx, "label", split, seq), "label"))
+            per = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
+            w, h, size, stride = (int(v) for v in lab["grid"])
+            grid = PatchGrid(w, h, size, stride)
+            tag_names = [str(t) for t in lab["tag_names"]]
+            has_gt = "labels_gt" in lab.files
+            for j, i in enumerate(lab["frames"]):
+                frame = seq[int(i)]
+                crops = grid.crops(frame.left)
+                t0 = time.perf_counter()
+                probs = model.predict_proba(crops)
+                infer_ms.append((time.perf_counter() - t0) * 1000)
+                pred = probs.argmax(1)
+                truth = lab["labels_gt"][j] if has_gt else lab["labels"][j]
+                known = truth != UNKNOWN
+                sup = lab["labels"][j]
+                y_gt.append(truth[known])
+                y_hat.append(pred[known])
+                ks = sup != UNKNOWN
+                y_sup.append(np.stack([sup[ks], pred[ks]]))
+                # NLL of the obstacle-distance error where both F and the truth see one.
+                ref_d = lab["gt_dist"][j] if has_gt else lab["ref_dist"][j]
+                both = np.isfinite(lab["pred_dist"][j]) & np.isfinite(ref_d)
+                if both.any():
+                    dist = model.error_distribution(probs[both])
+                    nll.append(dist.nll(lab["pred_dist"][j][both] - ref_d[both]))
+                failed = np.flatnonzero(known & np.isin(pred, (FP, FN)))
+                if len(failed):
+                    fail["emb"].append(model.embed(crops[failed]))
+                    fail["x"].append(crops[failed])
+                    fail["tags"].append(lab["tag_frac"][j][failed].astype(np.float32))
+                    fail["pred"].append(pred[failed])
+                    fail["true"].append(truth[failed])
+                    fail["split"].append(np.full(len(failed), name))
+                score = int(np.isin(pred[known], (FP, FN)).sum())
+                if best is None or score > best["score"]:
+                    det = _detector(cfg, seq)
+                    best = {"score": score, "image": frame.left, "pred": pred, "grid": grid,
+                            "truth": truth, "split": name, "title": f"{seq.name}#{int(i)}",
+                            "obstacles": det.grid(per["depth"][j], seq.calib.K)}
+        yt, yp = np.concatenate(y_gt), np.concatenate(y_hat)
+        rows += _classification_rows(yt, yp, name, "ground_truth" if has_gt else "supervisory")
+        ys = np.concatenate(y_sup, axis=1)
+        if has_gt:
+            rows += _classification_rows(ys[0], ys[1], name, "supervisory")
+        confusions[name] = (yt, yp)
+        if best is not None:
+            qualitative.append(best)
+        macro = [r for r in rows if r["split"] == name and r["class"] == "macro avg"][0]
+        key = name.lower()
+        metrics[f"ivoa_{key}_macro_f1"] = float(macro["f1"])
+        for r in rows:
+            if r["split"] == name and r["reference"] == macro["reference"] and \
+                    r["class"] in ("FP", "FN"):
+                metrics[f"ivoa_{key}_{r['class']}_f1"] = float(r["f1"])
+        if nll:
+            v = np.concatenate(nll)
+            metrics[f"ivoa_{key}_nll"] = float(np.mean(v[np.isfinite(v)])) if \
+                np.isfinite(v).any() else float("nan")
+    if not rows:
+        raise DataError("ivoa evaluate: dataset has neither id_test nor ood_test sessions")
+    table = write_table(pd.DataFrame(rows), ctx.results_dir, "ivoa_classification")
+    metrics["ivoa_infer_ms_per_frame"] = float(np.mean(infer_ms)) if infer_ms else 0.0
+    paths = [table, table.with_suffix(".md"),
+             figs.confusion_figure(confusions, ctx.results_dir / "ivoa_confusion.png"),
+             figs.qualitative_figure(qualitative, ctx.results_dir / "ivoa_qualitative.png")]
+    clus = settings.get("clustering", {}) or {}
+    if fail["emb"]:
+        result = cluster_failures(
+            np.concatenate(fail["emb"]), np.concatenate(fail["x"]),
+            np.concatenate(fail["tags"]), tag_names, np.concatenate(fail["pred"]),
+            np.concatenate(fail["true"]), np.concatenate(fail["split"]), seed=int(cfg.seed),
+            **clus)
+        ctable = write_table(result.table, ctx.results_dir, "error_clusters")
+        paths += [ctable, ctable.with_suffix(".md"),
+                  figs.tsne_figure(result, ctx.results_dir / "error_clusters_tsne.png")]
+        metrics["error_clusters_k"] = float(result.k)
+        if len(result.table):
+            metrics["error_clusters_mean_purity"] = float(
+                np.average(result.table["purity"], weights=result.table["size"]))
+    else:
+        log.warning("ivoa evaluate: no patch predicted FP or FN; no error clusters")
+    ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
+    for p in paths:
+        ctx.tracker.log_artifact(p, "ivoa")
+
+
+STAGES = {"perceive": perceive, "label": label, "train": train, "evaluate": evaluate}

@@ -1,0 +1,86 @@
+"""Part ``stereo_accuracy``: how good is the stereo perception function itself?
+
+Runs the configured stereo perception function (SGBM now) on every split of any dataset
+with ground truth and writes ``stereo_accuracy.csv``, one row per image pair:
+
+- ``bad_1/2/4``: share of pixels with ground truth whose estimate is missing or off by
+  more than 1 / 2 / 4 px (a missing estimate counts as bad: it is no help to a robot);
+- ``mae_disp_px`` and ``mae_depth_m``: mean absolute disparity / depth error over pixels
+  where both the estimate and the ground truth are valid;
+- ``valid_frac``: share of ground-truth pixels that have an estimate.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from ipr_exp.data.errors import DataError
+from ipr_exp.data.splits import resolve_splits
+from ipr_exp.experiments.ivoa import frame_indices
+from ipr_exp.pipeline import StageContext
+from ipr_exp.report.tables import write_table
+
+
+def disparity_metrics(pred: np.ndarray, gt: np.ndarray, depth_of: Any) -> dict[str, float]:
+    """Metrics of one pair; ``depth_of`` maps disparity to metric depth."""
+    if pred.shape != gt.shape:
+        raise ValueError(f"disparity shapes differ: {pred.shape} vs {gt.shape}")
+    has_gt = np.isfinite(gt) & (gt > 0)
+    n = int(has_gt.sum())
+    if n == 0:
+        raise ValueError("no valid ground-truth disparity in this pair")
+    valid = has_gt & np.isfinite(pred)
+    err = np.abs(pred - gt)
+    row = {f"bad_{k}": float(1.0 - (valid & (err <= k)).sum() / n) for k in (1, 2, 4)}
+    row["mae_disp_px"] = float(err[valid].mean()) if valid.any() else math.nan
+    dp, dg = depth_of(pred), depth_of(gt)
+    ok = valid & np.isfinite(dp) & np.isfinite(dg)
+    row["mae_depth_m"] = float(np.abs(dp - dg)[ok].mean()) if ok.any() else math.nan
+    row["valid_frac"] = float(valid.sum() / n)
+    return row
+
+
+def evaluate(ctx: StageContext) -> None:
+    cfg = ctx.cfg
+    sgbm = instantiate(cfg.stereo_accuracy.perception)
+    settings = OmegaConf.to_container(cfg.stereo_accuracy, resolve=True)
+    max_frames = int(settings.get("max_frames_per_session", 0))  # type: ignore[union-attr]
+    rows = []
+    for split, seqs in resolve_splits(cfg.dataset).items():
+        for seq in seqs:
+            if not seq.has_depth:
+                raise DataError(f"{seq.name}: no ground truth to measure stereo accuracy "
+                                f"({seq.path})")
+            ndisp = seq.meta.get("ndisp")
+            nd = (16 * math.ceil(int(ndisp) / 16) if ndisp else
+                  sgbm.range_for(seq.calib, seq.width))
+            depth_of = getattr(seq, "disparity_to_depth", seq.calib.disparity_to_depth)
+            for i in frame_indices(len(seq), max_frames):
+                frame = seq[int(i)]
+                gt = (seq.gt_disparity(int(i)) if hasattr(seq, "gt_disparity")
+                      else seq.calib.depth_to_disparity(frame.depth))
+                t0 = time.perf_counter()
+                pred = sgbm.disparity(frame.left, frame.right, nd)
+                ms = (time.perf_counter() - t0) * 1000
+                rows.append({"split": split, "sequence": f"{seq.environment}/{seq.name}",
+                             "frame": int(i), **disparity_metrics(pred, gt, depth_of),
+                             "time_ms": ms})
+    if not rows:
+        raise DataError("stereo_accuracy: the dataset has no image pairs")
+    df = pd.DataFrame(rows)
+    table = write_table(df, ctx.results_dir, "stereo_accuracy")
+    means = df.drop(columns=["split", "sequence", "frame"]).mean(numeric_only=True)
+    ctx.tracker.log_metrics({f"stereo_{k}": float(v) for k, v in means.items()
+                             if np.isfinite(v)})
+    ctx.tracker.log_artifact(table)
+    ctx.tracker.log_artifact(table.with_suffix(".md"))
+
+
+STAGES = {"evaluate": evaluate}

@@ -1,0 +1,160 @@
+"""The shared error-distribution family: what every introspection function outputs.
+
+ARCHITECTURE.md section 1: evaluation code never special-cases a method; it only calls
+``nll(error)`` and ``p_failure(threshold)`` on an :class:`ErrorDistribution`. Parameters
+and arguments may be numpy arrays or torch tensors (broadcast together); results follow
+the type of the inputs.
+
+Errors are *signed* depth errors ``x = estimated - actual`` (metres), as in the paper:
+a negative error (estimate too close) is a false positive obstacle, a positive error
+(estimate too far) a false negative.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+import torch
+
+Array = Any  # np.ndarray | torch.Tensor | float
+
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+def _is_torch(*xs: Array) -> bool:
+    return any(isinstance(x, torch.Tensor) for x in xs)
+
+
+def _as(x: Array, like_torch: bool) -> Array:
+    if like_torch:
+        return x if isinstance(x, torch.Tensor) else torch.as_tensor(x, dtype=torch.float64)
+    return np.asarray(x, dtype=np.float64)
+
+
+class ErrorDistribution(ABC):
+    """A predicted distribution of the signed error of a perception function's output."""
+
+    @abstractmethod
+    def pdf(self, error: Array) -> Array:
+        """Probability density of ``error``."""
+
+    @abstractmethod
+    def p_failure(self, threshold: Array) -> Array:
+        """P(|error| > threshold): the probability that the estimate is a failure."""
+
+    def nll(self, error: Array) -> Array:
+        """Negative log density of the observed error (inf where the density is 0)."""
+        p = self.pdf(error)
+        if isinstance(p, torch.Tensor):
+            return -torch.log(p)
+        with np.errstate(divide="ignore"):
+            return -np.log(p)
+
+
+class Gaussian(ErrorDistribution):
+    """Zero-mean Gaussian N(0, sigma^2): MC-Dropout, Ensembles and the pixel-wise IPr.
+
+    p_failure(tau) = 1 - erf(tau / (sqrt(2) sigma)) (REFERENCE.md section 2).
+    """
+
+    def __init__(self, sigma: Array) -> None:
+        t = _is_torch(sigma)
+        self.sigma = _as(sigma, t)
+        if (self.sigma <= 0).any():
+            raise ValueError("Gaussian: sigma must be positive")
+
+    def pdf(self, error: Array) -> Array:
+        t = _is_torch(error, self.sigma)
+        e, s = _as(error, t), _as(self.sigma, t)
+        lib = torch if t else np
+        return lib.exp(-0.5 * (e / s) ** 2) / (s * math.sqrt(2.0 * math.pi))
+
+    def nll(self, error: Array) -> Array:
+        # Closed form: stable where the density underflows.
+        t = _is_torch(error, self.sigma)
+        e, s = _as(error, t), _as(self.sigma, t)
+        lib = torch if t else np
+        return 0.5 * _LOG_2PI + lib.log(s) + 0.5 * (e / s) ** 2
+
+    def p_failure(self, threshold: Array) -> Array:
+        t = _is_torch(threshold, self.sigma)
+        tau, s = _as(threshold, t), _as(self.sigma, t)
+        if t:
+            return 1.0 - torch.erf(tau / (math.sqrt(2.0) * s))
+        from scipy.special import erf
+
+        return 1.0 - erf(tau / (math.sqrt(2.0) * s))
+
+
+class Piecewise(ErrorDistribution):
+    """The paper's piecewise-constant error distribution of the patch classifier (IVOA).
+
+    Density of the signed error x = estimated - actual depth (paper, section
+    "Learning Distribution of Error in Depth Estimates")::
+
+        theta_FP   for -R_max <  x < -alpha    (estimate too close: false positive)
+        theta_T    for -alpha <= x <= alpha    (true positive / true negative)
+        theta_FN   for  alpha <  x <  R_max    (estimate too far: false negative)
+        0          elsewhere
+
+    From the classifier's class probabilities: theta_FP = p_FP / (R_max - alpha),
+    theta_FN = p_FN / (R_max - alpha), theta_T = (p_TP + p_TN) / (2 alpha), so the
+    density integrates to p_FP + p_FN + p_TP + p_TN = 1. The constructor checks that.
+    """
+
+    def __init__(self, theta_FP: Array, theta_T: Array, theta_FN: Array,  # noqa: N803
+                 alpha: float, r_max: float) -> None:
+        if not 0 < alpha < r_max:
+            raise ValueError(f"Piecewise: need 0 < alpha < r_max, got {alpha}, {r_max}")
+        t = _is_torch(theta_FP, theta_T, theta_FN)
+        self.theta_FP, self.theta_T, self.theta_FN = (
+            _as(theta_FP, t), _as(theta_T, t), _as(theta_FN, t))
+        self.alpha, self.r_max = float(alpha), float(r_max)
+        for name, v in (("theta_FP", self.theta_FP), ("theta_T", self.theta_T),
+                        ("theta_FN", self.theta_FN)):
+            if (v < 0).any():
+                raise ValueError(f"Piecewise: {name} must be non-negative")
+        total = ((self.theta_FP + self.theta_FN) * (self.r_max - self.alpha)
+                 + self.theta_T * 2 * self.alpha)
+        if (abs(total - 1.0) > 1e-4).any():
+            raise ValueError("Piecewise: densities do not integrate to 1 "
+                             "(use Piecewise.from_probs with class probabilities)")
+
+    @classmethod
+    def from_probs(cls, p_tp: Array, p_tn: Array, p_fp: Array, p_fn: Array,
+                   alpha: float, r_max: float) -> Piecewise:
+        """Build from the classifier's class probabilities (paper's parameterisation)."""
+        return cls(theta_FP=p_fp / (r_max - alpha), theta_T=(p_tp + p_tn) / (2 * alpha),
+                   theta_FN=p_fn / (r_max - alpha), alpha=alpha, r_max=r_max)
+
+    def _lib(self, *xs: Array) -> tuple[bool, Any]:
+        t = _is_torch(self.theta_T, *xs)
+        return t, (torch if t else np)
+
+    def pdf(self, error: Array) -> Array:
+        t, lib = self._lib(error)
+        x = _as(error, t)
+        fp, tt, fn = (_as(v, t) for v in (self.theta_FP, self.theta_T, self.theta_FN))
+        zero = lib.zeros_like(x * tt)
+        out = lib.where((x > -self.r_max) & (x < -self.alpha), fp + zero, zero)
+        out = lib.where((x >= -self.alpha) & (x <= self.alpha), tt + zero, out)
+        return lib.where((x > self.alpha) & (x < self.r_max), fn + zero, out)
+
+    def p_failure(self, threshold: Array) -> Array:
+        """P(|x| > tau), closed form: the area of the density outside [-tau, tau]."""
+        t, lib = self._lib(threshold)
+        tau = _as(threshold, t)
+        fp, tt, fn = (_as(v, t) for v in (self.theta_FP, self.theta_T, self.theta_FN))
+        a, r = self.alpha, self.r_max
+        tails_in = lib.clip(r - lib.clip(tau, a, None), 0, None)       # width of each tail > tau
+        central = 2 * lib.clip(a - lib.clip(tau, 0, None), 0, None)  # central part outside tau
+        return (fp + fn) * tails_in + tt * central
+
+    def p_classes(self) -> dict[str, Array]:
+        """Probability mass of each piece: FP, T (= TP + TN) and FN."""
+        width = self.r_max - self.alpha
+        return {"FP": self.theta_FP * width, "T": self.theta_T * 2 * self.alpha,
+                "FN": self.theta_FN * width}

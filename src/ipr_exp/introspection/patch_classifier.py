@@ -1,0 +1,272 @@
+"""Introspection function I_F of the IVOA experiments: a patch classifier.
+
+The paper implements I_F as a CNN "with the same architecture as AlexNet" over left-image
+patches, outputting <p_TP, p_TN, p_FP, p_FN>, which parameterise the piecewise error
+distribution (:class:`ipr_exp.introspection.distributions.Piecewise`). We keep
+torchvision's AlexNet module structure (``features`` of five convolutions and three
+max-pools, ``avgpool``, ``classifier``) with channel widths and the first convolution
+sized for our small patches, trained from scratch (no weights can be downloaded), with
+the head of the original code: Dropout-F->h1-ReLU-Dropout-h1->h2-ReLU-h2->4 (REFERENCE.md
+section 4), cross-entropy, SGD with momentum, and inverse class-frequency sampling.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+import torch.nn.functional as Fn
+from lightning.pytorch.callbacks import ModelCheckpoint
+from torch import nn
+from torch.utils.data import DataLoader, Sampler, TensorDataset
+from torchvision.models import AlexNet
+
+from ipr_exp.introspection.distributions import Piecewise
+from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP
+
+log = logging.getLogger(__name__)
+
+_ALEXNET_CHANNELS = (64, 192, 384, 256, 256)
+
+
+def build_alexnet(input_size: int = 32, width_mult: float = 0.25,
+                  hidden: Sequence[int] = (2048, 256), dropout: float = 0.5,
+                  num_classes: int = len(CLASSES)) -> AlexNet:
+    """torchvision AlexNet with features scaled to ``input_size`` patches and IVOA's head."""
+    c = [max(4, int(round(ch * width_mult))) for ch in _ALEXNET_CHANNELS]
+    model = AlexNet(num_classes=num_classes, dropout=dropout)
+    # AlexNet's 11x11/4 stem suits 224 px; at patch scale a 5x5/1 stem keeps the detail.
+    model.features = nn.Sequential(
+        nn.Conv2d(3, c[0], kernel_size=5, stride=1, padding=2), nn.ReLU(inplace=True),
+        nn.MaxPool2d(kernel_size=3, stride=2),
+        nn.Conv2d(c[0], c[1], kernel_size=5, padding=2), nn.ReLU(inplace=True),
+        nn.MaxPool2d(kernel_size=3, stride=2),
+        nn.Conv2d(c[1], c[2], kernel_size=3, padding=1), nn.ReLU(inplace=True),
+        nn.Conv2d(c[2], c[3], kernel_size=3, padding=1), nn.ReLU(inplace=True),
+        nn.Conv2d(c[3], c[4], kernel_size=3, padding=1), nn.ReLU(inplace=True),
+        nn.MaxPool2d(kernel_size=3, stride=2),
+    )
+    with torch.no_grad():
+        side = model.features(torch.zeros(1, 3, input_size, input_size)).shape[-1]
+    if side < 1:
+        raise ValueError(f"patch_classifier.input_size={input_size} is too small")
+    model.avgpool = nn.AdaptiveAvgPool2d((side, side))
+    h1, h2 = (int(h) for h in hidden)
+    model.classifier = nn.Sequential(
+        nn.Dropout(p=dropout), nn.Linear(c[4] * side * side, h1), nn.ReLU(inplace=True),
+        nn.Dropout(p=dropout), nn.Linear(h1, h2), nn.ReLU(inplace=True),
+        nn.Linear(h2, num_classes),
+    )
+    # He initialisation (as torchvision's VGG): PyTorch's default init shrinks the signal
+    # through five ReLU convolutions and SGD from scratch then stalls on one class.
+    for m in model.modules():
+        if isinstance(m, nn.Conv2d | nn.Linear):
+            nn.init.kaiming_normal_(m.weight, mode="fan_in", nonlinearity="relu")
+            nn.init.zeros_(m.bias)
+    return model
+
+
+def to_input(patches: np.ndarray | torch.Tensor, input_size: int) -> torch.Tensor:
+    """uint8 (N, s, s, 3) RGB patches -> float (N, 3, input_size, input_size) in [-1, 1]."""
+    x = torch.as_tensor(np.asarray(patches) if not isinstance(patches, torch.Tensor)
+                        else patches)
+    if x.ndim != 4 or x.shape[-1] != 3:
+        raise ValueError(f"patches must be (N, s, s, 3) RGB, got {tuple(x.shape)}")
+    x = x.permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
+    if x.shape[-1] != input_size or x.shape[-2] != input_size:
+        x = Fn.interpolate(x, size=(input_size, input_size), mode="bilinear",
+                           align_corners=False)
+    return x.contiguous()
+
+
+class InverseFrequencySampler(Sampler[int]):
+    """Draw with replacement, each class equally likely (weights 1 / class count).
+
+    Seeded per epoch (``set_epoch``, which Lightning calls), so a resumed run draws the
+    same batches as an uninterrupted one.
+    """
+
+    def __init__(self, labels: np.ndarray, seed: int, num_samples: int | None = None) -> None:
+        labels = np.asarray(labels)
+        counts = np.bincount(labels, minlength=len(CLASSES)).astype(np.float64)
+        self.weights = torch.as_tensor(1.0 / counts[labels], dtype=torch.float64)
+        self.num_samples = int(num_samples or len(labels))
+        self.seed, self.epoch = int(seed), 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return self.num_samples
+
+    def __iter__(self) -> Iterator[int]:
+        g = torch.Generator().manual_seed(self.seed * 1000 + self.epoch)
+        yield from torch.multinomial(self.weights, self.num_samples, True, generator=g).tolist()
+
+
+class PatchClassifierModule(L.LightningModule):
+    """Lightning wrapper: cross-entropy on the four classes, SGD with momentum."""
+
+    def __init__(self, input_size: int = 32, width_mult: float = 0.25,
+                 hidden: Sequence[int] = (2048, 256), dropout: float = 0.5, lr: float = 0.005,
+                 momentum: float = 0.9, weight_decay: float = 0.0, seed: int = 0) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.net = build_alexnet(input_size, width_mult, list(hidden), dropout)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+    def embed(self, x: torch.Tensor) -> torch.Tensor:
+        """The penultimate (h2) activations: the embedding used to cluster failures."""
+        net = self.net
+        z = torch.flatten(net.avgpool(net.features(x)), 1)
+        return net.classifier[:-1](z)
+
+    def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
+        # Dropout and flips draw from a stream fixed by (seed, step), so a resumed run is
+        # bit-identical to an uninterrupted one whatever else consumed the global RNG.
+        torch.manual_seed(int(self.hparams.seed) * 1_000_003 + int(self.global_step))
+
+    def _step(self, batch: tuple[torch.Tensor, torch.Tensor], stage: str) -> torch.Tensor:
+        x, y = batch
+        x = x.float().div(127.5).sub(1.0)
+        if stage == "train":
+            flip = torch.rand(x.shape[0]) < 0.5
+            x = torch.where(flip[:, None, None, None], x.flip(-1), x)
+        logits = self(x)
+        loss = Fn.cross_entropy(logits, y)
+        acc = (logits.argmax(1) == y).float().mean()
+        self.log(f"{stage}_loss", loss, on_epoch=True, on_step=False, prog_bar=False)
+        self.log(f"{stage}_acc", acc, on_epoch=True, on_step=False, prog_bar=False)
+        return loss
+
+    def training_step(self, batch: Any, batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: Any, batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "val")
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        h = self.hparams
+        return torch.optim.SGD(self.parameters(), lr=h.lr, momentum=h.momentum,
+                               weight_decay=h.weight_decay)
+
+
+class PatchClassifier:
+    """I_F = IPr(SGBM): config, training, inference and the piecewise error distribution.
+
+    ``alpha_m`` and ``r_max_m`` are the paper's constant error threshold and the depth
+    estimator's maximum range, used to turn class probabilities into densities.
+    """
+
+    def __init__(self, input_size: int = 32, width_mult: float = 0.25,
+                 hidden: Sequence[int] = (2048, 256), dropout: float = 0.5, lr: float = 0.005,
+                 momentum: float = 0.9, weight_decay: float = 0.0, batch_size: int = 64,
+                 epochs: int = 10, samples_per_epoch: int = 0, alpha_m: float = 0.5,
+                 r_max_m: float = 10.0, infer_batch_size: int = 1024,
+                 num_threads: int = 1) -> None:
+        self.input_size, self.width_mult = int(input_size), float(width_mult)
+        self.hidden, self.dropout = [int(h) for h in hidden], float(dropout)
+        self.lr, self.momentum, self.weight_decay = float(lr), float(momentum), float(weight_decay)
+        self.batch_size, self.epochs = int(batch_size), int(epochs)
+        self.samples_per_epoch = int(samples_per_epoch)
+        self.alpha_m, self.r_max_m = float(alpha_m), float(r_max_m)
+        self.infer_batch_size = int(infer_batch_size)
+        # One thread by default: on a shared 2-core machine, two torch threads fighting other
+        # jobs were 10x slower per step than one (measured; see BENCHMARKS.md).
+        self.num_threads = int(num_threads)
+        self.module: PatchClassifierModule | None = None
+
+    # -- training ----------------------------------------------------------------------------
+
+    def new_module(self, seed: int) -> PatchClassifierModule:
+        return PatchClassifierModule(self.input_size, self.width_mult, self.hidden, self.dropout,
+                                     self.lr, self.momentum, self.weight_decay, seed)
+
+    def prepare(self, patches: np.ndarray) -> torch.Tensor:
+        """Resize once to the network input and keep uint8 (N, 3, S, S): small in memory."""
+        out = []
+        for i in range(0, len(patches), 4096):
+            x = to_input(patches[i:i + 4096], self.input_size)
+            out.append(((x + 1.0) * 127.5).round_().clamp_(0, 255).to(torch.uint8))
+        if not out:
+            return torch.zeros((0, 3, self.input_size, self.input_size), dtype=torch.uint8)
+        return torch.cat(out)
+
+    def fit(self, patches: np.ndarray, labels: np.ndarray, ckpt_dir: Path, seed: int = 0,
+            logger: Any = False, val: tuple[np.ndarray, np.ndarray] | None = None
+            ) -> PatchClassifierModule:
+        """Train (or resume from ``ckpt_dir/last.ckpt``) with inverse-frequency sampling."""
+        labels = np.asarray(labels, dtype=np.int64)
+        if len(labels) == 0:
+            raise ValueError("patch_classifier: no labelled patches to train on")
+        present = np.bincount(labels, minlength=len(CLASSES))
+        log.info("training patches per class: %s",
+                 dict(zip(CLASSES, present.tolist(), strict=True)))
+        if self.num_threads > 0:
+            torch.set_num_threads(self.num_threads)
+        L.seed_everything(seed, workers=True, verbose=False)
+        torch.use_deterministic_algorithms(True)
+        x = self.prepare(patches)
+        sampler = InverseFrequencySampler(labels, seed, self.samples_per_epoch or None)
+        train_dl = DataLoader(TensorDataset(x, torch.as_tensor(labels)),
+                              batch_size=self.batch_size, sampler=sampler, num_workers=0)
+        val_dl = None
+        if val is not None and len(val[1]):
+            val_dl = DataLoader(TensorDataset(self.prepare(val[0]),
+                                              torch.as_tensor(np.asarray(val[1], np.int64))),
+                                batch_size=self.infer_batch_size, shuffle=False)
+        ckpt_dir = Path(ckpt_dir)
+        ckpt_dir.mkdir(parents=True, exist_ok=True)
+        last = ckpt_dir / "last.ckpt"
+        module = self.new_module(seed)
+        trainer = L.Trainer(
+            max_epochs=self.epochs, accelerator="cpu", devices=1, deterministic=True,
+            logger=logger, enable_progress_bar=False, enable_model_summary=False,
+            num_sanity_val_steps=0, log_every_n_steps=10,
+            callbacks=[ModelCheckpoint(dirpath=ckpt_dir, save_last=True, save_top_k=0)],
+        )
+        trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.exists() else None)
+        module.eval()
+        self.module = module
+        return module
+
+    def load(self, ckpt: Path) -> PatchClassifierModule:
+        """Load a trained checkpoint (what the evaluate stage reads)."""
+        self.module = PatchClassifierModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+        self.module.eval()
+        return self.module
+
+    # -- inference ---------------------------------------------------------------------------
+
+    def _batches(self, patches: np.ndarray, fn: Any) -> np.ndarray:
+        if self.module is None:
+            raise RuntimeError("patch_classifier: fit() or load() first")
+        if self.num_threads > 0:
+            torch.set_num_threads(self.num_threads)
+        outs = []
+        with torch.inference_mode():
+            for i in range(0, len(patches), self.infer_batch_size):
+                outs.append(fn(to_input(patches[i:i + self.infer_batch_size],
+                                        self.input_size)).float().numpy())
+        return np.concatenate(outs) if outs else np.zeros((0, 0), np.float32)
+
+    def predict_proba(self, patches: np.ndarray) -> np.ndarray:
+        """(N, 4) class probabilities in CLASSES order for uint8 (N, s, s, 3) patches."""
+        return self._batches(patches, lambda x: torch.softmax(self.module(x), dim=1))
+
+    def embed(self, patches: np.ndarray) -> np.ndarray:
+        """(N, h2) embeddings for clustering predicted failures."""
+        return self._batches(patches, lambda x: self.module.embed(x))
+
+    def error_distribution(self, probs: np.ndarray) -> Piecewise:
+        """The paper's piecewise error distribution from class probabilities."""
+        p = np.asarray(probs, dtype=np.float64)
+        return Piecewise.from_probs(p[..., TP], p[..., TN], p[..., FP], p[..., FN],
+                                    alpha=self.alpha_m, r_max=self.r_max_m)

@@ -1,0 +1,65 @@
+"""End to end: ``ipr-exp experiment=ivoa`` through the real console script."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from helpers import run_cli
+from ivoa_synth import write_dataset
+
+pytestmark = pytest.mark.slow
+
+try:
+    HAVE_SIM = importlib.util.find_spec("ipr_exp.sim.generator") is not None
+except ImportError:  # pragma: no cover
+    HAVE_SIM = False
+
+
+def _check_results(results: Path) -> None:
+    df = pd.read_csv(results / "ivoa_classification.csv")
+    assert {"class", "precision", "recall", "f1", "support", "split"} <= set(df)
+    assert set(df["class"]) == {"TP", "TN", "FP", "FN", "macro avg"}
+    assert set(df["split"]) == {"ID", "OOD"}
+    assert df[["precision", "recall", "f1"]].apply(lambda c: c.between(0, 1)).all().all()
+    for png in ("ivoa_confusion.png", "ivoa_qualitative.png"):
+        assert (results / png).stat().st_size > 1000
+    report = (results / "REPORT.md").read_text()
+    assert "Introspective stereo depth (IVOA): patch classification" in report
+    assert "ivoa_confusion.png" in report
+    if (results / "error_clusters.csv").exists():
+        clusters = pd.read_csv(results / "error_clusters.csv")
+        assert {"cluster", "size", "dominant_source", "purity"} <= set(clusters)
+        assert (results / "error_clusters_tsne.png").exists()
+        assert "clusters of predicted failures" in report
+
+
+def test_ivoa_on_synthetic_boxes(tmp_path: Path) -> None:
+    """The whole part on a tiny ray-cast dataset (no simulator needed)."""
+    data = write_dataset(tmp_path / "data", n=6, w=96, h=72)
+    run_cli(["experiment=ivoa", "profile=fast", f"paths.root={tmp_path}", "dataset=custom",
+             f"dataset.root={data}", "dataset.train=[city/s000,city/s001]",
+             "dataset.id_test=[city/s002]", "dataset.ood_test=[neighborhood/*]",
+             "ivoa.introspection.epochs=1", "ivoa.introspection.samples_per_epoch=1000",
+             "ivoa.clustering.max_points=100"], cwd=tmp_path)
+    results = tmp_path / "results" / "fast"
+    _check_results(results)
+    work = tmp_path / "intermediate" / "fast" / "ivoa"
+    assert (work / "checkpoints" / "last.ckpt").exists()
+    assert list((work / "label" / "train").glob("*.npz"))
+    # Rerunning evaluate alone reads only what earlier stages wrote.
+    run_cli(["experiment=ivoa", "profile=fast", f"paths.root={tmp_path}", "dataset=custom",
+             f"dataset.root={data}", "dataset.train=[city/s000,city/s001]",
+             "dataset.id_test=[city/s002]", "dataset.ood_test=[neighborhood/*]",
+             "stages=[evaluate]", "mlflow.enabled=false"], cwd=tmp_path)
+
+
+@pytest.mark.skipif(not HAVE_SIM, reason="ipr_exp.sim.generator is not importable yet: the "
+                    "MuJoCo simulator is still being written (remove this skip once it is)")
+def test_ivoa_fast_profile_on_simulated_data(tmp_path: Path) -> None:
+    run_cli(["experiment=ivoa", "profile=fast", f"paths.root={tmp_path}"], cwd=tmp_path)
+    results = tmp_path / "results" / "fast"
+    _check_results(results)
+    assert (results / "error_clusters.csv").exists()

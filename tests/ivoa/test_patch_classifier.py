@@ -1,0 +1,103 @@
+"""The patch classifier: learns a separable toy problem, deterministic, resumable."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ipr_exp.introspection.distributions import Piecewise
+from ipr_exp.introspection.patch_classifier import (
+    InverseFrequencySampler,
+    PatchClassifier,
+    build_alexnet,
+)
+
+logging.getLogger("lightning").setLevel(logging.ERROR)
+COLOURS = np.array([[200, 30, 30], [30, 200, 30], [30, 30, 200], [200, 200, 30]])
+
+
+def _toy(n: int = 800, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Patch colour decides the class; TN dominates as in real labels."""
+    rng = np.random.default_rng(seed)
+    y = rng.choice(4, n, p=[0.15, 0.7, 0.05, 0.1])
+    x = COLOURS[y][:, None, None, :] * 0.7 + rng.integers(0, 80, (n, 9, 9, 3))
+    return x.clip(0, 255).astype(np.uint8), y
+
+
+def _model(epochs: int = 3) -> PatchClassifier:
+    return PatchClassifier(input_size=16, width_mult=0.25, hidden=[64, 32], epochs=epochs,
+                           samples_per_epoch=800, batch_size=32)
+
+
+def _weights(m: PatchClassifier) -> torch.Tensor:
+    return torch.cat([p.detach().flatten() for p in m.module.parameters()])
+
+
+def test_alexnet_structure_and_head() -> None:
+    net = build_alexnet(input_size=16, width_mult=0.25, hidden=[2048, 256])
+    convs = [m for m in net.features if isinstance(m, torch.nn.Conv2d)]
+    assert len(convs) == 5 and len([m for m in net.features
+                                    if isinstance(m, torch.nn.MaxPool2d)]) == 3
+    linear = [m for m in net.classifier if isinstance(m, torch.nn.Linear)]
+    assert [(m.in_features, m.out_features) for m in linear][1:] == [(2048, 256), (256, 4)]
+    assert net(torch.zeros(2, 3, 16, 16)).shape == (2, 4)
+
+
+def test_inverse_frequency_sampling_balances_classes() -> None:
+    y = np.array([0] * 900 + [2] * 100)
+    s = InverseFrequencySampler(y, seed=1, num_samples=4000)
+    drawn = y[list(s)]
+    assert 0.4 < (drawn == 2).mean() < 0.6
+    s.set_epoch(1)
+    assert list(s)[:20] != list(InverseFrequencySampler(y, seed=1, num_samples=4000))[:20]
+
+
+def test_learns_separable_toy_problem(tmp_path: Path) -> None:
+    x, y = _toy()
+    m = _model()
+    m.fit(x, y, tmp_path / "ckpt", seed=0)
+    xt, yt = _toy(400, seed=1)
+    probs = m.predict_proba(xt)
+    assert probs.shape == (400, 4) and np.allclose(probs.sum(1), 1, atol=1e-5)
+    assert (probs.argmax(1) == yt).mean() > 0.9
+    d = m.error_distribution(probs)
+    assert isinstance(d, Piecewise) and d.p_failure(1.0).shape == (400,)
+    assert m.embed(xt[:5]).shape == (5, 32)
+
+
+def test_same_seed_same_weights(tmp_path: Path) -> None:
+    x, y = _toy(300)
+    a, b, c = _model(1), _model(1), _model(1)
+    a.fit(x, y, tmp_path / "a", seed=3)
+    b.fit(x, y, tmp_path / "b", seed=3)
+    c.fit(x, y, tmp_path / "c", seed=4)
+    assert torch.equal(_weights(a), _weights(b))
+    assert not torch.equal(_weights(a), _weights(c))
+    assert np.array_equal(a.predict_proba(x[:50]), b.predict_proba(x[:50]))
+
+
+def test_resume_after_checkpoint_matches_uninterrupted(tmp_path: Path) -> None:
+    x, y = _toy(300)
+    full = _model(2)
+    full.fit(x, y, tmp_path / "full", seed=0)
+    part = _model(1)
+    part.fit(x, y, tmp_path / "resumed", seed=0)
+    assert (tmp_path / "resumed" / "last.ckpt").exists()
+    resumed = _model(2)
+    resumed.fit(x, y, tmp_path / "resumed", seed=0)  # picks up last.ckpt at epoch 1
+    assert resumed.module.current_epoch == 2
+    assert torch.allclose(_weights(full), _weights(resumed))
+    loaded = _model(2)
+    loaded.load(tmp_path / "resumed" / "last.ckpt")
+    assert torch.equal(_weights(loaded), _weights(resumed))
+
+
+def test_no_patches_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no labelled patches"):
+        _model().fit(np.zeros((0, 9, 9, 3), np.uint8), np.zeros(0), tmp_path)
+    with pytest.raises(RuntimeError, match="fit"):
+        _model().predict_proba(np.zeros((1, 9, 9, 3), np.uint8))
