@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pandas as pd
@@ -11,12 +10,6 @@ from helpers import run_cli
 from ivoa_synth import write_dataset
 
 pytestmark = pytest.mark.slow
-
-try:
-    HAVE_SIM = importlib.util.find_spec("ipr_exp.sim.generator") is not None
-except ImportError:  # pragma: no cover
-    HAVE_SIM = False
-
 
 def _check_results(results: Path) -> None:
     df = pd.read_csv(results / "ivoa_classification.csv")
@@ -56,10 +49,8 @@ def test_ivoa_on_synthetic_boxes(tmp_path: Path) -> None:
              "stages=[evaluate]", "mlflow.enabled=false"], cwd=tmp_path)
 
 
-@pytest.mark.skipif(not HAVE_SIM, reason="ipr_exp.sim.generator is not importable yet: the "
-                    "MuJoCo simulator is still being written (remove this skip once it is)")
-def test_ivoa_fast_profile_on_simulated_data(tmp_path: Path) -> None:
-    run_cli(["experiment=ivoa", "profile=fast", f"paths.root={tmp_path}"], cwd=tmp_path)
-    results = tmp_path / "results" / "fast"
+def test_ivoa_in_the_fast_paper_run(fast_run: Path) -> None:
+    """The shared `experiment=paper profile=fast` run on simulated data (tests/conftest.py)."""
+    results = fast_run / "results" / "fast"
     _check_results(results)
     assert (results / "error_clusters.csv").exists()
