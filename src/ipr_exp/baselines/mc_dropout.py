@@ -1,0 +1,55 @@
+"""MC-Dropout (Gal and Ghahramani): one net, dropout kept on at inference, S samples."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from ipr_exp.baselines.sampling import SamplingBaseline
+
+
+class MCDropout(SamplingBaseline):
+    """S stochastic forward passes of one unchanged net with its dropout layers on.
+
+    Only the dropout modules are switched to training mode; everything else stays in
+    eval mode. ``seed`` (optional) makes the dropout masks reproducible per call.
+    """
+
+    name = "MCDropout"
+
+    def __init__(self, model: nn.Module | None = None, samples: int = 3,
+                 uncalibrated_sigma_m: float = 0.1, seed: int | None = None) -> None:
+        super().__init__(uncalibrated_sigma_m)
+        if samples < 2:
+            raise ValueError(f"mc_dropout.samples must be >= 2 (a variance needs two), got "
+                             f"{samples}")
+        self.samples, self.seed = int(samples), seed
+        self.model = model
+        if model is not None:
+            self.attach(model)
+
+    def attach(self, model: nn.Module) -> MCDropout:
+        drops = [m for m in model.modules() if isinstance(m, nn.Dropout)]
+        if not drops or all(m.p == 0 for m in drops):
+            raise ValueError("MC-Dropout needs a model with dropout rate > 0 (set "
+                             "perception.dropout)")
+        self.model = model
+        return self
+
+    def min_disparity(self) -> float:
+        return float(getattr(self.model, "min_disparity", 0.25))
+
+    def disparity_samples(self, left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
+        if self.model is None:
+            raise RuntimeError("MCDropout: no model attached")
+        model = self.model.eval()
+        for m in model.modules():
+            if isinstance(m, nn.Dropout):
+                m.train()
+        if self.seed is not None:
+            torch.manual_seed(self.seed)
+        try:
+            with torch.no_grad():
+                return torch.stack([model(left, right) for _ in range(self.samples)])
+        finally:
+            model.eval()

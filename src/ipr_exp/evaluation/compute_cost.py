@@ -1,0 +1,301 @@
+"""Compute cost of uncertainty estimation: per-frame time and peak memory, IPr vs baselines.
+
+What is measured, per method, on one frame of the experiment's image size:
+
+- ``uncertainty`` alone: IPr runs I_F on F's inputs and F's disparity (already computed);
+  Ensemble runs its N members and combines them; MC-Dropout runs S dropout samples and
+  combines them. A sampling baseline's estimate *is* its mean, so it has no cheaper
+  "perception only" part: its perception+uncertainty cost is the same run.
+- ``perception+uncertainty``: IPr runs F then I_F.
+
+Time: ``warmup`` untimed runs, then at least ``runs`` timed ones; median and standard
+deviation (and the 10-90 % spread) in ms. On a GPU each run is timed with CUDA events;
+on the CPU with ``time.perf_counter`` (monotonic) and torch's intra-op threads fixed to
+``threads``.
+
+Memory: measured in a fresh subprocess per method and mode so that nothing earlier in the
+process (other models, allocator caches) is counted. On a GPU: ``max_memory_allocated``
+after building the method's networks and running it once, minus what was allocated
+before (the input tensors). On the CPU: the growth of the process's peak resident set
+over the same span (VmHWM, reset through ``/proc/self/clear_refs`` after the imports;
+``ru_maxrss`` where that is unavailable); tracemalloc would miss torch's allocations. Both
+count the method's weights plus its peak activations.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+METHODS = ("IPr", "Ensemble", "MCDropout")
+
+
+@dataclass
+class CostSpec:
+    """Everything a fresh process needs to rebuild and run one method."""
+
+    method: str
+    mode: str  # "uncertainty" or "total"
+    height: int
+    width: int
+    device: str
+    threads: int
+    stereo_ckpts: list[str]
+    pixel_ckpt: str
+    mc_samples: int
+    fx_baseline: float = 50.0
+
+
+def resolve_device(device: str) -> str:
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise RuntimeError(f"compute_cost.device={device} but no CUDA device is available")
+    return device
+
+
+def _inputs(spec: CostSpec) -> tuple[torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(0)
+    left = torch.rand(1, 3, spec.height, spec.width, generator=g) - 0.5
+    right = torch.roll(left, shifts=-4, dims=-1)
+    return left.to(spec.device), right.to(spec.device)
+
+
+def build_runner(spec: CostSpec) -> Callable[[], Any]:
+    """Load the method's networks and return a zero-argument function running it once."""
+    from ipr_exp.baselines.ensemble import Ensemble
+    from ipr_exp.baselines.mc_dropout import MCDropout
+    from ipr_exp.introspection.pixel_net import PixelIntrospectionNet
+    from ipr_exp.perception.stereo_net import GANetLike, disparity_to_depth, load_net_checkpoint
+
+    dev = torch.device(spec.device)
+    left, right = _inputs(spec)
+    fxb = spec.fx_baseline
+    if spec.method == "IPr":
+        pix = load_net_checkpoint(Path(spec.pixel_ckpt), PixelIntrospectionNet).to(dev).eval()
+        if spec.mode == "uncertainty":
+            disp = torch.full(left.shape[:1] + left.shape[-2:], 8.0, device=dev)
+            depth = fxb / disp
+
+            def run() -> Any:
+                return pix(left, disp, depth)
+            return run
+        net = load_net_checkpoint(Path(spec.stereo_ckpts[0]), GANetLike).to(dev).eval()
+
+        def run_total() -> Any:
+            d = net(left, right)
+            z = disparity_to_depth(d, fxb, net.min_disparity)
+            return z, pix(left, d, z)
+        return run_total
+    if spec.method == "Ensemble":
+        nets = [load_net_checkpoint(Path(p), GANetLike).to(dev) for p in spec.stereo_ckpts]
+        ens = Ensemble(nets, members=len(nets))
+        return lambda: ens.moments(left, right, fxb)
+    if spec.method == "MCDropout":
+        net = load_net_checkpoint(Path(spec.stereo_ckpts[0]), GANetLike).to(dev)
+        mc = MCDropout(net, samples=spec.mc_samples)
+        return lambda: mc.moments(left, right, fxb)
+    raise ValueError(f"compute_cost: unknown method {spec.method!r}; expected {METHODS}")
+
+
+def time_runner(run: Callable[[], Any], device: str, runs: int, warmup: int) -> np.ndarray:
+    """Per-run times in ms: CUDA events on a GPU, the monotonic clock on the CPU."""
+    times = []
+    with torch.no_grad():
+        for _ in range(warmup):
+            run()
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+            for _ in range(runs):
+                start = torch.cuda.Event(enable_timing=True)
+                end = torch.cuda.Event(enable_timing=True)
+                start.record()
+                run()
+                end.record()
+                torch.cuda.synchronize()
+                times.append(start.elapsed_time(end))
+        else:
+            for _ in range(runs):
+                t0 = time.perf_counter()
+                run()
+                times.append((time.perf_counter() - t0) * 1e3)
+    return np.asarray(times)
+
+
+def _reset_peak_rss() -> bool:
+    """Reset the kernel's peak-RSS mark (VmHWM) of this process (Linux >= 4.0)."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+        return True
+    except OSError:
+        return False
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident set (MB): VmHWM where the kernel has it, else ru_maxrss."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return float(line.split()[1]) / 1024.0  # kB
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+def _warm_runtime() -> None:
+    """Run each kind of kernel once on tiny tensors, so that one-time runtime set-up
+    (oneDNN kernels, thread pools) is not counted as a method's memory. A GPU's
+    ``max_memory_allocated`` counts tensors only, and this keeps the CPU figure alike."""
+    import torch.nn.functional as F  # noqa: N812
+
+    with torch.no_grad():
+        x = torch.rand(1, 4, 8, 8)
+        F.conv2d(x, torch.rand(4, 4, 3, 3), padding=1)
+        F.conv2d(x, torch.rand(4, 4, 3, 3), padding=2, dilation=2, stride=2)
+        v = torch.rand(1, 4, 4, 8, 8)
+        F.conv3d(v, torch.rand(4, 4, 3, 3, 3), padding=1)
+        F.interpolate(v, size=(8, 16, 16), mode="trilinear", align_corners=False)
+        F.interpolate(x, size=(16, 16), mode="bilinear", align_corners=False)
+        torch.softmax(v, dim=2)
+
+
+def measure_memory_here(spec: CostSpec) -> float:
+    """Peak memory (MB) the method allocates; meant to run in a fresh process."""
+    torch.set_num_threads(max(1, spec.threads))
+    if spec.device.startswith("cuda"):
+        torch.cuda.synchronize()
+        torch.cuda.reset_peak_memory_stats()
+        before = torch.cuda.memory_allocated()
+        run = build_runner(spec)
+        with torch.no_grad():
+            run()
+        torch.cuda.synchronize()
+        return (torch.cuda.max_memory_allocated() - before) / 2 ** 20
+    _inputs(spec)  # the inputs are not the method's cost
+    import lightning  # noqa: F401  (checkpoints unpickle Lightning types: import them first)
+
+    import ipr_exp.baselines.ensemble  # noqa: F401
+    import ipr_exp.baselines.mc_dropout  # noqa: F401
+    import ipr_exp.introspection.pixel_net  # noqa: F401
+    _warm_runtime()
+    # the peak of importing torch is not the method's either: reset the mark, so the
+    # growth below is what building and running the method adds
+    _reset_peak_rss()
+    before = _peak_rss_mb()
+    run = build_runner(spec)
+    with torch.no_grad():
+        run()
+    return _peak_rss_mb() - before
+
+
+def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> float:
+    """Run :func:`measure_memory_here` in a fresh interpreter and return its result."""
+    # a fixed mmap threshold: glibc then maps every large buffer and unmaps it on free, so
+    # the resident set follows the live tensors instead of glibc's retained heap
+    env = {**os.environ, "OMP_NUM_THREADS": str(max(1, spec.threads)),
+           "MALLOC_MMAP_THRESHOLD_": "65536"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "ipr_exp.evaluation.compute_cost", json.dumps(spec.__dict__)],
+        capture_output=True, text=True, timeout=timeout_s, env=env)
+    if proc.returncode != 0:
+        raise RuntimeError(f"memory measurement of {spec.method} failed:\n{proc.stderr[-2000:]}")
+    return float(json.loads(proc.stdout.strip().splitlines()[-1])["memory_mb"])
+
+
+class ComputeCost:
+    """Times and measures IPr, Ensemble and MC-Dropout side by side (one process)."""
+
+    def __init__(self, runs: int = 30, warmup: int = 3, threads: int = 1,
+                 device: str = "auto") -> None:
+        if runs < 30:
+            raise ValueError(f"compute_cost.runs must be >= 30 for a stable median, got {runs}")
+        self.runs, self.warmup, self.threads, self.device = int(runs), int(warmup), \
+            int(threads), device
+
+    def measure(self, stereo_ckpts: list[str], pixel_ckpt: str, mc_samples: int,
+                height: int, width: int, fx_baseline: float) -> list[dict[str, Any]]:
+        device = resolve_device(self.device)
+        if device == "cpu":
+            torch.set_num_threads(max(1, self.threads))
+        label = (torch.cuda.get_device_name(0) if device.startswith("cuda")
+                 else f"cpu ({torch.get_num_threads()} threads)")
+        rows = []
+        for method in METHODS:
+            row: dict[str, Any] = {"method": method, "device": label}
+            for mode in ("uncertainty", "total"):
+                if method != "IPr" and mode == "total":
+                    continue
+                spec = CostSpec(method, mode, height, width, device, self.threads,
+                                list(stereo_ckpts), pixel_ckpt, mc_samples, fx_baseline)
+                times = time_runner(build_runner(spec), device, self.runs, self.warmup)
+                mem = measure_memory(spec)
+                p10, p90 = np.percentile(times, [10, 90])
+                key = "" if mode == "uncertainty" else "total_"
+                row.update({f"{key}time_ms": float(np.median(times)),
+                            f"{key}time_ms_std": float(statistics.pstdev(times)),
+                            f"{key}time_ms_p10": float(p10), f"{key}time_ms_p90": float(p90),
+                            f"{key}memory_mb": float(mem)})
+            if method != "IPr":  # the estimate is the mean: same run
+                for k in ("time_ms", "time_ms_std", "time_ms_p10", "time_ms_p90",
+                          "memory_mb"):
+                    row[f"total_{k}"] = row[k]
+            row["runs"] = self.runs
+            rows.append(row)
+        ipr = rows[0]
+        for row in rows:
+            row["time_ratio_vs_ipr"] = row["time_ms"] / ipr["time_ms"]
+            row["memory_ratio_vs_ipr"] = row["memory_mb"] / max(ipr["memory_mb"], 1e-6)
+            row["total_time_ratio_vs_ipr"] = row["total_time_ms"] / ipr["total_time_ms"]
+        return rows
+
+
+COLUMNS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
+           "memory_ratio_vs_ipr", "total_time_ms", "total_time_ms_std", "total_memory_mb",
+           "total_time_ratio_vs_ipr", "time_ms_p10", "time_ms_p90", "runs"]
+
+
+def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
+    """Bars of per-frame time and peak memory per method (log scale), with spreads."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [r["method"] for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    x = np.arange(len(rows))
+    axes[0].bar(x - 0.2, [r["time_ms"] for r in rows], 0.4,
+                yerr=[r["time_ms_std"] for r in rows], label="uncertainty alone")
+    axes[0].bar(x + 0.2, [r["total_time_ms"] for r in rows], 0.4,
+                yerr=[r["total_time_ms_std"] for r in rows], label="perception + uncertainty")
+    axes[0].set_ylabel("time per frame (ms)")
+    axes[1].bar(x - 0.2, [max(r["memory_mb"], 1e-3) for r in rows], 0.4,
+                label="uncertainty alone")
+    axes[1].bar(x + 0.2, [max(r["total_memory_mb"], 1e-3) for r in rows], 0.4,
+                label="perception + uncertainty")
+    axes[1].set_ylabel("peak memory (MB)")
+    for ax in axes:
+        ax.set_xticks(x, names)
+        ax.set_yscale("log")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Compute cost per frame ({rows[0]['device']})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    spec = CostSpec(**json.loads(sys.argv[1]))
+    print(json.dumps({"memory_mb": measure_memory_here(spec)}))

@@ -1,0 +1,155 @@
+"""Failure prediction: how well each method's error distribution predicts depth failures.
+
+Per pixel (paper, "Failure Prediction Accuracy"): a failure is |depth error| > tau
+(1.0 m) against ground truth; a method predicts failure where p(failure) > 0.5, with
+p(failure) = ``dist.p_failure(tau)`` of its ErrorDistribution (for a Gaussian,
+1 - erf(tau / (sqrt(2) sigma))). Precision, recall and F1 are macro averages over the two
+classes {no failure, failure} with zero_division = 1 (scikit-learn), which is how the
+paper's numbers were averaged (REFERENCE.md section 2): a method that never predicts
+failure scores recall 0.5 and precision (2 - r) / 2, r the failure rate. NLL is the mean
+negative log density of the observed error under the predicted distribution. All pixels
+of a split are pooled. Evaluation code never special-cases a method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from sklearn.metrics import precision_recall_fscore_support  # noqa: E402
+
+from ipr_exp.introspection.distributions import ErrorDistribution  # noqa: E402
+
+METRIC_COLUMNS = ["method", "precision", "recall", "f1", "nll"]
+
+
+@dataclass
+class Reliability:
+    """Observed failure frequency per bin of predicted p(failure)."""
+
+    edges: np.ndarray
+    predicted: np.ndarray   # mean p per bin (NaN if empty)
+    observed: np.ndarray    # failure frequency per bin (NaN if empty)
+    counts: np.ndarray
+
+
+class FailurePrediction:
+    """Per-pixel failure-prediction metrics; ``max_depth_m`` bounds the evaluated range.
+
+    Pixels whose ground truth is invalid or farther than ``max_depth_m`` are out of range
+    (blue in the qualitative figure) and not scored.
+    """
+
+    def __init__(self, threshold_m: float = 1.0, p_threshold: float = 0.5,
+                 max_depth_m: float = 20.0, reliability_bins: int = 10) -> None:
+        if threshold_m <= 0 or not 0 < p_threshold < 1 or max_depth_m <= 0:
+            raise ValueError("failure_prediction: need threshold_m > 0, 0 < p_threshold < 1, "
+                             "max_depth_m > 0")
+        self.threshold_m, self.p_threshold = float(threshold_m), float(p_threshold)
+        self.max_depth_m, self.reliability_bins = float(max_depth_m), int(reliability_bins)
+
+    def in_range(self, gt_depth: np.ndarray, estimate: np.ndarray) -> np.ndarray:
+        gt = np.asarray(gt_depth)
+        with np.errstate(invalid="ignore"):
+            return np.isfinite(gt) & (gt > 0) & (gt <= self.max_depth_m) & np.isfinite(estimate)
+
+    def p_failure(self, dist: ErrorDistribution) -> np.ndarray:
+        return np.asarray(dist.p_failure(self.threshold_m), dtype=np.float64)
+
+    def metrics(self, errors: np.ndarray, dist: ErrorDistribution) -> dict[str, float]:
+        """Macro precision / recall / F1 at p > p_threshold and the mean NLL."""
+        e = np.asarray(errors, dtype=np.float64)
+        if e.size == 0:
+            raise ValueError("failure_prediction: no pixels in range to evaluate")
+        if not np.isfinite(e).all():
+            raise ValueError("failure_prediction: errors must be finite (mask first)")
+        truth = np.abs(e) > self.threshold_m
+        p = self.p_failure(dist)
+        pred = p > self.p_threshold
+        prec, rec, f1, _ = precision_recall_fscore_support(
+            truth, pred, labels=[False, True], average="macro", zero_division=1)
+        nll = np.asarray(dist.nll(e), dtype=np.float64)
+        return {"precision": float(prec), "recall": float(rec), "f1": float(f1),
+                "nll": float(np.mean(nll)), "failure_rate": float(truth.mean()),
+                "predicted_failure_rate": float(pred.mean()), "pixels": float(e.size)}
+
+    def reliability(self, errors: np.ndarray, dist: ErrorDistribution) -> Reliability:
+        truth = np.abs(np.asarray(errors)) > self.threshold_m
+        p = np.broadcast_to(self.p_failure(dist), truth.shape)
+        edges = np.linspace(0.0, 1.0, self.reliability_bins + 1)
+        idx = np.clip(np.digitize(p, edges[1:-1]), 0, self.reliability_bins - 1)
+        counts = np.bincount(idx, minlength=self.reliability_bins).astype(float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pred = np.bincount(idx, weights=p, minlength=self.reliability_bins) / counts
+            obs = np.bincount(idx, weights=truth.astype(float),
+                              minlength=self.reliability_bins) / counts
+        return Reliability(edges, pred, obs, counts)
+
+
+def reliability_figure(curves: dict[str, dict[str, Reliability]], path: str) -> None:
+    """One panel per method; a line per split (ID, OOD) against the diagonal."""
+    methods = list(curves)
+    cols = min(3, len(methods))
+    rows = int(np.ceil(len(methods) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.4 * rows), squeeze=False)
+    for ax, method in zip(axes.flat, methods, strict=False):
+        ax.plot([0, 1], [0, 1], color="0.6", lw=1, ls="--")
+        for split, rel in curves[method].items():
+            ok = rel.counts > 0
+            ax.plot(rel.predicted[ok], rel.observed[ok], marker="o", ms=3, label=split)
+        ax.set_title(method, fontsize=10)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("predicted p(failure)")
+        ax.set_ylabel("observed failure rate")
+        ax.legend(fontsize=8, loc="upper left")
+    for ax in list(axes.flat)[len(methods):]:
+        ax.axis("off")
+    fig.suptitle("Reliability of predicted depth failures (|error| > tau)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+GREEN = np.array([0.1, 0.8, 0.1])
+RED = np.array([0.9, 0.1, 0.1])
+BLUE = np.array([0.15, 0.3, 0.95])
+
+
+def overlay(image: np.ndarray, failure: np.ndarray, in_range: np.ndarray,
+            alpha: float = 0.5) -> np.ndarray:
+    """Colour the image: green predicted correct, red predicted failure, blue out of range."""
+    img = image.astype(np.float64) / 255.0
+    colour = np.where(failure[..., None], RED, GREEN)
+    colour = np.where(in_range[..., None], colour, BLUE)
+    return (1 - alpha) * img + alpha * colour
+
+
+def qualitative_figure(panels: list[dict], path: str) -> None:
+    """Rows: ground-truth failures then each method; one column per sample frame.
+
+    ``panels``: one dict per column with ``title``, ``image`` (H,W,3 uint8), ``in_range``
+    (H,W bool) and ``rows``: {row name: (H,W) bool failure map}.
+    """
+    names = list(panels[0]["rows"])
+    fig, axes = plt.subplots(len(names), len(panels),
+                             figsize=(3.3 * len(panels), 2.5 * len(names)), squeeze=False)
+    for j, panel in enumerate(panels):
+        for i, name in enumerate(names):
+            ax = axes[i, j]
+            ax.imshow(overlay(panel["image"], panel["rows"][name], panel["in_range"]))
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if j == 0:
+                ax.set_ylabel(name, fontsize=9)
+            if i == 0:
+                ax.set_title(panel["title"], fontsize=9)
+    fig.suptitle("Depth failures: green predicted correct, red predicted failure, "
+                 "blue out of range", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

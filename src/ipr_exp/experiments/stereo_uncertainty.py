@@ -1,0 +1,425 @@
+"""Part ``stereo_uncertainty``: IPr for a learned stereo net against MC-Dropout and Ensembles.
+
+Stages (each reads only what earlier stages wrote under ``ctx.part_work_dir()``):
+
+- ``perceive``: train the perception function F (a GA-Net-like net) N times from
+  different seeds on the City training sessions against ground-truth disparity; member 0
+  is F (the net IPr introspects and MC-Dropout samples), all N form the Ensemble. Then
+  run F, MC-Dropout and the Ensemble over the train / ID / OOD frames and store their
+  depth estimates (and the variance of the sample means) in ``perceive/<split>.npz``.
+- ``label``: autonomous supervision across sensors: per-pixel error of F's depth against
+  the *supervisory* sensor on the training frames (``label/train_errors.npz``).
+- ``train``: the introspection function I_F (pixel net; several seeds for IPr-Ensemble)
+  by NLL on those errors; NLL calibration of sigma_h for MC-Dropout and Ensemble on the
+  training frames (against ground truth, as the paper calibrates on its training data).
+- ``evaluate``: failure prediction on ID (held-out City) and OOD (Neighborhood) frames,
+  figures, and the compute cost of each method.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from ipr_exp.baselines.calibration import fit_sigma_h
+from ipr_exp.baselines.ensemble import Ensemble
+from ipr_exp.baselines.mc_dropout import MCDropout
+from ipr_exp.baselines.mixture import mixture_sigma
+from ipr_exp.data.errors import DataError
+from ipr_exp.data.sequence import Sequence
+from ipr_exp.data.splits import resolve_split
+from ipr_exp.evaluation.compute_cost import COLUMNS, ComputeCost, cost_figure
+from ipr_exp.evaluation.failure_prediction import (
+    METRIC_COLUMNS,
+    FailurePrediction,
+    qualitative_figure,
+    reliability_figure,
+)
+from ipr_exp.introspection.distributions import Gaussian
+from ipr_exp.introspection.pixel_net import (
+    PixelIntrospectionNet,
+    PixelNetModule,
+    ensemble_gaussian,
+)
+from ipr_exp.perception.stereo_net import (
+    GANetLike,
+    StereoNetModule,
+    disparity_to_depth,
+    images_to_tensor,
+    load_net_checkpoint,
+)
+from ipr_exp.pipeline import StageContext
+from ipr_exp.report.tables import write_table
+from ipr_exp.tracking import lightning_logger
+from ipr_exp.training.datasets import CropDataset, seeded_loader
+from ipr_exp.training.trainer import LAST, TrainerSettings, fit_resumable
+
+log = logging.getLogger(__name__)
+
+SPLITS = ("train", "id_test", "ood_test")
+ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncalib"]
+OOD_ROWS = ["IPr", "IPr-Ensemble", "Ensemble", "Ensemble-Uncalib", "MCDropout",
+            "MCDropout-Uncalib"]
+MEMBER_SEED_STRIDE = 1000
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _kwargs(node: DictConfig) -> dict[str, Any]:
+    """A component's constructor arguments (its keys without ``_target_``)."""
+    data = OmegaConf.to_container(node, resolve=True)
+    return {k: v for k, v in data.items() if not str(k).startswith("_")}
+
+
+def _part_cfg(ctx: StageContext) -> DictConfig:
+    """The part's config; also fixes torch's threads for the stage (trainer.num_threads)."""
+    cfg = ctx.cfg[ctx.part or "stereo_uncertainty"]
+    threads = int(cfg.trainer.get("num_threads", 0))
+    if threads > 0:
+        torch.set_num_threads(threads)
+    return cfg
+
+
+def frame_indices(n: int, max_frames: int) -> list[int]:
+    """Evenly spaced frames (all if ``max_frames`` <= 0 or >= n)."""
+    if max_frames <= 0 or max_frames >= n:
+        return list(range(n))
+    return sorted({int(round(i)) for i in np.linspace(0, n - 1, max_frames)})
+
+
+def load_frames(seqs: list[Sequence], max_frames: int, need_supervisory: bool) -> dict:
+    """Stack the chosen frames of ``seqs``: images, ground truth, supervisory depth."""
+    out: dict[str, list] = {k: [] for k in ("left", "right", "depth", "supervisory", "fxb",
+                                            "name")}
+    for seq in seqs:
+        if not seq.has_depth:
+            raise DataError(f"{seq.path}: no ground-truth depth/ folder; the learned stereo "
+                            "net is trained and evaluated against it")
+        if need_supervisory and not seq.has_supervisory:
+            raise DataError(f"{seq.path}: no supervisory/ folder; IPr is trained on the "
+                            "supervisory sensor's depth")
+        for i in frame_indices(len(seq), max_frames):
+            f = seq[i]
+            out["left"].append(f.left)
+            out["right"].append(f.right)
+            out["depth"].append(f.depth.astype(np.float32))
+            sup = f.supervisory if f.supervisory is not None else np.full_like(f.depth, np.nan)
+            out["supervisory"].append(sup.astype(np.float32))
+            out["fxb"].append(seq.calib.fx * seq.calib.baseline_m)
+            out["name"].append(f"{seq.environment}/{seq.name}/{i:06d}")
+    if not out["left"]:
+        raise DataError("stereo_uncertainty: the split has no frames")
+    sizes = {a.shape for a in out["left"]}
+    if len(sizes) != 1:
+        raise DataError(f"stereo_uncertainty: sessions of one split differ in image size: "
+                        f"{sorted(sizes)}")
+    return {k: np.stack(v) if k != "name" else np.array(v) for k, v in out.items()}
+
+
+def _ckpt_dir(ctx: StageContext, kind: str, member: int) -> Path:
+    return ctx.part_work_dir() / kind / f"member{member}"
+
+
+def _stereo_ckpts(ctx: StageContext, members: int) -> list[Path]:
+    paths = [_ckpt_dir(ctx, "stereo_net", m) / LAST for m in range(members)]
+    missing = [p for p in paths if not p.exists()]
+    if missing:
+        raise FileNotFoundError(f"stereo_uncertainty: missing stereo net checkpoints "
+                                f"{[str(p) for p in missing]}; run the perceive stage first")
+    return paths
+
+
+def _pixel_ckpts(ctx: StageContext, members: int) -> list[Path]:
+    paths = [_ckpt_dir(ctx, "pixel_net", m) / LAST for m in range(members)]
+    missing = [p for p in paths if not p.exists()]
+    if missing:
+        raise FileNotFoundError(f"stereo_uncertainty: missing pixel net checkpoints "
+                                f"{[str(p) for p in missing]}; run the train stage first")
+    return paths
+
+
+def _load(path: Path, stage: str) -> dict[str, np.ndarray]:
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: not found; run the {stage} stage first")
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _batches(n: int, size: int) -> list[slice]:
+    return [slice(i, min(i + size, n)) for i in range(0, n, size)]
+
+
+# ----------------------------------------------------------------------------- perceive
+
+
+def train_stereo_members(ctx: StageContext, frames: dict) -> list[GANetLike]:
+    """Train the N GA-Net-like nets (Ensemble members; member 0 is F)."""
+    cfg = _part_cfg(ctx)
+    sched = cfg.schedule
+    members = int(cfg.ensemble.members)
+    net_kwargs = _kwargs(cfg.perception)
+    settings: TrainerSettings = instantiate(cfg.trainer)
+    disp = np.stack([fxb / np.where(d > 0, d, np.nan)
+                     for d, fxb in zip(frames["depth"], frames["fxb"], strict=True)])
+    ds = CropDataset({"left": frames["left"], "right": frames["right"],
+                      "disparity": disp.astype(np.float32)},
+                     (int(sched.crop_height), int(sched.crop_width)))
+    nets = []
+    for m in range(members):
+        seed = int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m
+        torch.manual_seed(seed)  # initialisation differs per member
+        module = StereoNetModule(net_kwargs, lr=float(sched.stereo_lr),
+                                 log_prefix=f"stereo_net{m}")
+        loader = seeded_loader(ds, int(sched.stereo_batch_size), seed)  # and data order
+        fit_resumable(module, loader, settings, int(sched.stereo_epochs),
+                      _ckpt_dir(ctx, "stereo_net", m), seed,
+                      logger=lightning_logger(ctx.tracker))
+        nets.append(module.net.eval())
+    return nets
+
+
+@torch.no_grad()
+def run_methods(nets: list[GANetLike], mc: MCDropout, frames: dict,
+                batch: int = 2) -> dict[str, np.ndarray]:
+    """F's disparity/depth, MC-Dropout and Ensemble depth moments for every frame."""
+    ens = Ensemble(nets, members=len(nets))
+    out: dict[str, list] = {k: [] for k in ("f_disp", "f_depth", "mc_mean", "mc_var",
+                                            "ens_mean", "ens_var")}
+    for sl in _batches(len(frames["left"]), batch):
+        left = images_to_tensor(frames["left"][sl])
+        right = images_to_tensor(frames["right"][sl])
+        fxb = torch.as_tensor(frames["fxb"][sl], dtype=torch.float32)[:, None, None]
+        disp = nets[0].eval()(left, right)
+        out["f_disp"].append(disp)
+        out["f_depth"].append(disparity_to_depth(disp, 1.0, nets[0].min_disparity) * fxb)
+        for key, method in (("mc", mc), ("ens", ens)):
+            mu, var = method.moments(left, right, 1.0)
+            out[f"{key}_mean"].append(mu * fxb)
+            out[f"{key}_var"].append(var * fxb ** 2)
+    return {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
+
+
+def perceive(ctx: StageContext) -> None:
+    cfg = _part_cfg(ctx)
+    sched = cfg.schedule
+    out_dir = ctx.part_work_dir() / "perceive"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    train = load_frames(resolve_split(ctx.cfg.dataset, "train"),
+                        int(sched.train_frames_per_session), need_supervisory=True)
+    nets = train_stereo_members(ctx, train)
+    mc = instantiate(cfg.mc_dropout, model=nets[0])
+    metrics: dict[str, float] = {}
+    for split in SPLITS:
+        frames = train if split == "train" else load_frames(
+            resolve_split(ctx.cfg.dataset, split), int(sched.eval_frames_per_session),
+            need_supervisory=False)
+        torch.manual_seed(int(ctx.cfg.seed))  # reproducible dropout masks
+        res = run_methods(nets, mc, frames)
+        np.savez(out_dir / f"{split}.npz", **{k: v for k, v in frames.items() if k != "right"},
+                 **res)
+        gt = frames["depth"]
+        ok = np.isfinite(gt) & (gt > 0) & (gt <= float(cfg.evaluation.max_depth_m))
+        err = np.abs(res["f_depth"] - gt)[ok]
+        metrics[f"{split}/f_depth_mae_m"] = float(err.mean())
+        metrics[f"{split}/f_failure_rate"] = float(
+            (err > float(cfg.evaluation.threshold_m)).mean())
+        metrics[f"{split}/frames"] = float(len(gt))
+    ctx.tracker.log_metrics(metrics)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
+    log.info("stereo_uncertainty perceive: %s", metrics)
+
+
+# ----------------------------------------------------------------------------- label
+
+
+def label(ctx: StageContext) -> None:
+    cfg = _part_cfg(ctx)
+    data = _load(ctx.part_work_dir() / "perceive" / "train.npz", "perceive")
+    labeler = instantiate(cfg.labeler)
+    ref_key = "supervisory" if labeler.reference == "supervisory" else "depth"
+    errors = np.stack([labeler.error_map(p, r)
+                       for p, r in zip(data["f_depth"], data[ref_key], strict=True)])
+    out_dir = ctx.part_work_dir() / "label"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    np.savez(out_dir / "train_errors.npz", error=errors.astype(np.float32))
+    valid = np.isfinite(errors)
+    gt_err = data["f_depth"] - data["depth"]
+    both = valid & np.isfinite(gt_err)
+    metrics = {
+        "label/labelled_fraction": float(valid.mean()),
+        "label/mean_abs_error_m": float(np.abs(errors[valid]).mean()) if valid.any() else 0.0,
+        # how well autonomous supervision agrees with ground truth (never used to train)
+        "label/abs_diff_vs_gt_error_m": float(np.abs(errors[both] - gt_err[both]).mean())
+        if both.any() else 0.0,
+    }
+    ctx.tracker.log_metrics(metrics)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
+
+
+# ----------------------------------------------------------------------------- train
+
+
+def train_pixel_nets(ctx: StageContext, data: dict, errors: np.ndarray) -> list[Path]:
+    cfg = _part_cfg(ctx)
+    sched = cfg.schedule
+    settings: TrainerSettings = instantiate(cfg.trainer)
+    ds = CropDataset({"left": data["left"], "disparity": data["f_disp"],
+                      "depth": data["f_depth"], "error": errors},
+                     (int(sched.crop_height), int(sched.crop_width)))
+    net_kwargs = _kwargs(cfg.introspection)
+    paths = []
+    for k in range(int(sched.introspection_members)):
+        seed = int(ctx.cfg.seed) + 7 + MEMBER_SEED_STRIDE * k
+        torch.manual_seed(seed)
+        module = PixelNetModule(net_kwargs, lr=float(sched.introspection_lr),
+                                log_prefix=f"pixel_net{k}")
+        loader = seeded_loader(ds, int(sched.introspection_batch_size), seed)
+        ckpt_dir = _ckpt_dir(ctx, "pixel_net", k)
+        fit_resumable(module, loader, settings, int(sched.introspection_epochs), ckpt_dir,
+                      seed, logger=lightning_logger(ctx.tracker))
+        paths.append(ckpt_dir / LAST)
+    return paths
+
+
+def calibrate(cfg: DictConfig, data: dict) -> dict[str, float]:
+    """sigma_h of MC-Dropout and Ensemble by NLL on the training frames (ground truth)."""
+    ev: FailurePrediction = instantiate(cfg.evaluation)
+    out = {}
+    for name, key in (("MCDropout", "mc"), ("Ensemble", "ens")):
+        mean, var = data[f"{key}_mean"], data[f"{key}_var"]
+        ok = ev.in_range(data["depth"], mean)
+        out[name] = fit_sigma_h((mean - data["depth"])[ok], var[ok])
+    return out
+
+
+def train(ctx: StageContext) -> None:
+    cfg = _part_cfg(ctx)
+    data = _load(ctx.part_work_dir() / "perceive" / "train.npz", "perceive")
+    errors = _load(ctx.part_work_dir() / "label" / "train_errors.npz", "label")["error"]
+    if not np.isfinite(errors).any():
+        raise DataError("stereo_uncertainty: no pixel has a supervisory depth; cannot "
+                        "train the introspection function")
+    train_pixel_nets(ctx, data, errors)
+    sigma = calibrate(cfg, data)
+    out_dir = ctx.part_work_dir() / "train"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    calib = {"sigma_h_calibrated": sigma,
+             "sigma_h_uncalibrated": {"MCDropout": float(cfg.mc_dropout.uncalibrated_sigma_m),
+                                      "Ensemble": float(cfg.ensemble.uncalibrated_sigma_m)}}
+    (out_dir / "calibration.json").write_text(json.dumps(calib, indent=2))
+    ctx.tracker.log_metrics({f"sigma_h/{k}": v for k, v in sigma.items()})
+
+
+# ----------------------------------------------------------------------------- evaluate
+
+
+@torch.no_grad()
+def ipr_sigmas(nets: list[PixelIntrospectionNet], data: dict, batch: int = 4) -> np.ndarray:
+    """(K, N, H, W) predicted sigma of F's depth error, one map per introspection net."""
+    out = []
+    for net in nets:
+        maps = []
+        for sl in _batches(len(data["left"]), batch):
+            left = images_to_tensor(data["left"][sl])
+            maps.append(net.eval()(left, torch.from_numpy(data["f_disp"][sl]),
+                                   torch.from_numpy(data["f_depth"][sl])))
+        out.append(torch.cat(maps).numpy())
+    return np.stack(out)
+
+
+def method_maps(data: dict, sig: np.ndarray, calib: dict) -> dict[str, tuple]:
+    """Each method's depth estimate and predicted sigma (per pixel, metres)."""
+    sc, su = calib["sigma_h_calibrated"], calib["sigma_h_uncalibrated"]
+    maps = {"IPr": (data["f_depth"], sig[0]),
+            "IPr-Ensemble": (data["f_depth"],
+                             ensemble_gaussian(torch.from_numpy(sig)).numpy())}
+    for name, key in (("Ensemble", "ens"), ("MCDropout", "mc")):
+        var = torch.from_numpy(data[f"{key}_var"])
+        maps[name] = (data[f"{key}_mean"], mixture_sigma(var, sc[name]).numpy())
+        maps[f"{name}-Uncalib"] = (data[f"{key}_mean"], mixture_sigma(var, su[name]).numpy())
+    return maps
+
+
+def evaluate(ctx: StageContext) -> None:
+    cfg = _part_cfg(ctx)
+    ev: FailurePrediction = instantiate(cfg.evaluation)
+    work = ctx.part_work_dir()
+    calib = json.loads((work / "train" / "calibration.json").read_text()) \
+        if (work / "train" / "calibration.json").exists() else None
+    if calib is None:
+        raise FileNotFoundError(f"{work / 'train' / 'calibration.json'}: run train first")
+    k = int(cfg.schedule.introspection_members)
+    pixel_paths = _pixel_ckpts(ctx, k)
+    pixel_nets = [load_net_checkpoint(p, PixelIntrospectionNet, _kwargs(cfg.introspection))
+                  for p in pixel_paths]
+    curves: dict[str, dict] = {}
+    panels = []
+    metrics: dict[str, float] = {}
+    for split, rows, stem in (("id_test", ID_ROWS, "failure_prediction_id"),
+                              ("ood_test", OOD_ROWS, "failure_prediction_ood")):
+        data = _load(work / "perceive" / f"{split}.npz", "perceive")
+        maps = method_maps(data, ipr_sigmas(pixel_nets, data), calib)
+        table = []
+        tag = "ID" if split == "id_test" else "OOD"
+        frame = len(data["left"]) // 2
+        gt = data["depth"]
+        panel_rows = {}
+        for name in rows:
+            est, sigma = maps[name]
+            ok = ev.in_range(gt, est)
+            dist = Gaussian(sigma[ok].astype(np.float64))
+            m = ev.metrics((est - gt)[ok], dist)
+            table.append({"method": name, **m})
+            metrics.update({f"{tag}/{name}/{key}": v for key, v in m.items()})
+            curves.setdefault(name, {})[tag] = ev.reliability((est - gt)[ok], dist)
+            p = np.zeros(gt.shape[1:], dtype=bool)
+            ok0 = ok[frame]
+            p[ok0] = ev.p_failure(Gaussian(sigma[frame][ok0].astype(np.float64))) \
+                > ev.p_threshold
+            panel_rows[name] = p
+        in_range = ev.in_range(gt[frame], data["f_depth"][frame])
+        with np.errstate(invalid="ignore"):
+            gt_fail = np.abs(data["f_depth"][frame] - gt[frame]) > ev.threshold_m
+        panels.append({"title": f"{tag}: {data['name'][frame]}", "image": data["left"][frame],
+                       "in_range": in_range,
+                       "rows": {"Ground truth (F)": gt_fail & in_range, **panel_rows}})
+        df = pd.DataFrame(table)
+        df = df[METRIC_COLUMNS + [c for c in df.columns if c not in METRIC_COLUMNS]]
+        path = write_table(df, ctx.results_dir, stem)
+        ctx.tracker.log_artifact(path, "tables")
+    # qualitative figure: common rows (IPr-Ensemble only exists for OOD)
+    for panel in panels:
+        panel["rows"] = {r: panel["rows"].get(r, np.zeros_like(panel["in_range"]))
+                         for r in ["Ground truth (F)", *OOD_ROWS]}
+    qualitative_figure(panels, str(ctx.results_dir / "failure_qualitative.png"))
+    reliability_figure(curves, str(ctx.results_dir / "failure_reliability.png"))
+    for png in ("failure_qualitative.png", "failure_reliability.png"):
+        ctx.tracker.log_artifact(ctx.results_dir / png, "figures")
+    # compute cost, on the experiment's image size
+    costs: ComputeCost = instantiate(cfg.compute_cost)
+    stereo = _stereo_ckpts(ctx, int(cfg.ensemble.members))
+    h, w = data["left"].shape[1:3]
+    rows_cost = costs.measure([str(p) for p in stereo], str(pixel_paths[0]),
+                              int(cfg.mc_dropout.samples), int(h), int(w),
+                              float(data["fxb"][0]))
+    cost_df = pd.DataFrame(rows_cost)[COLUMNS]
+    path = write_table(cost_df, ctx.results_dir, "compute_cost")
+    cost_figure(rows_cost, str(ctx.results_dir / "compute_cost.png"))
+    ctx.tracker.log_artifact(path, "tables")
+    ctx.tracker.log_artifact(ctx.results_dir / "compute_cost.png", "figures")
+    for r in rows_cost:
+        metrics.update({f"cost/{r['method']}/{k}": float(r[k]) for k in
+                        ("time_ms", "memory_mb", "time_ratio_vs_ipr", "memory_ratio_vs_ipr")})
+    ctx.tracker.log_metrics({k.replace("-", "_"): v for k, v in metrics.items()})
+
+
+STAGES = {"perceive": perceive, "label": label, "train": train, "evaluate": evaluate}

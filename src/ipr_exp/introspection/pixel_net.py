@@ -1,0 +1,103 @@
+"""I_F for the learned stereo net: a small fully convolutional per-pixel error predictor.
+
+IPr(F) = I_F maps F's inputs to a predicted error distribution of F's output; here a
+zero-mean Gaussian per pixel of F's depth image. Inputs (our choice): the left image
+and F's estimated disparity. The image carries what makes stereo fail (texture-less
+walls, reflections, thin structures, occlusion edges); the disparity tells how far the
+pixel is, and depth errors grow with distance for the same disparity error.
+
+Parameterisation (the paper's advice, "parametrize the error distribution ... such that
+it simplifies the learning task"): the net predicts log sigma_d, a disparity-space
+spread, and the depth spread follows by first-order propagation through z = f b / d,
+sigma_z = sigma_d z / d (+ a floor ``min_sigma_m``). The net then only has to learn where
+matching is hard, not the quadratic growth of depth error with range.
+
+Trained by NLL against errors from the cross-sensor labeler (F's depth minus the
+supervisory sensor's registered depth), never against ground truth.
+IPr-Ensemble: several of these nets from different seeds, Gaussians averaged as a mixture.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import lightning as L  # noqa: N812
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import nn
+
+from ipr_exp.baselines.mixture import mixture_moments
+from ipr_exp.introspection.distributions import Gaussian
+
+
+class PixelIntrospectionNet(nn.Module):
+    """(left image, F's disparity, F's depth) -> per-pixel sigma of F's depth error (m)."""
+
+    def __init__(self, channels: int = 8, max_disp: int = 48, min_sigma_m: float = 0.02,
+                 max_log_sigma: float = 6.0) -> None:
+        super().__init__()
+        if channels < 1 or max_disp < 1 or min_sigma_m <= 0:
+            raise ValueError("pixel_net: channels, max_disp and min_sigma_m must be positive")
+        self.hparams_dict: dict[str, Any] = dict(channels=channels, max_disp=max_disp,
+                                                 min_sigma_m=min_sigma_m,
+                                                 max_log_sigma=max_log_sigma)
+        self.max_disp, self.min_sigma_m = float(max_disp), float(min_sigma_m)
+        self.max_log_sigma = float(max_log_sigma)
+        c = channels
+        self.stem = nn.Sequential(nn.Conv2d(4, c, 3, 1, 1), nn.ReLU(inplace=True))
+        self.down = nn.Sequential(
+            nn.Conv2d(c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
+            nn.Conv2d(2 * c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
+            nn.Conv2d(2 * c, 2 * c, 3, 1, 2, dilation=2), nn.ReLU(inplace=True))
+        self.head = nn.Sequential(nn.Conv2d(3 * c, c, 3, 1, 1), nn.ReLU(inplace=True),
+                                  nn.Conv2d(c, 1, 1))
+
+    def log_sigma_disp(self, left: torch.Tensor, disparity: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([left, (disparity / self.max_disp)[:, None]], dim=1)
+        s = self.stem(x)
+        d = F.interpolate(self.down(s), size=s.shape[-2:], mode="bilinear",
+                          align_corners=False)
+        out = self.head(torch.cat([s, d], dim=1))[:, 0]
+        return out.clamp(-self.max_log_sigma, self.max_log_sigma)
+
+    def forward(self, left: torch.Tensor, disparity: torch.Tensor,
+                depth: torch.Tensor) -> torch.Tensor:
+        """sigma of the depth error (B, H, W), metres."""
+        if left.shape[-2:] != disparity.shape[-2:] or disparity.shape != depth.shape:
+            raise ValueError(f"pixel_net: image {tuple(left.shape)}, disparity "
+                             f"{tuple(disparity.shape)} and depth {tuple(depth.shape)} differ")
+        scale = depth / disparity.clamp(min=1e-3)  # dz/dd = z / d
+        return self.min_sigma_m + torch.exp(self.log_sigma_disp(left, disparity)) * scale
+
+
+def ensemble_gaussian(sigmas: torch.Tensor) -> torch.Tensor:
+    """IPr-Ensemble: average of zero-mean Gaussians as one Gaussian (sqrt of mean var)."""
+    _, var_of_means = mixture_moments(torch.zeros_like(sigmas))
+    return torch.sqrt(sigmas.pow(2).mean(dim=0) + var_of_means)
+
+
+class PixelNetModule(L.LightningModule):
+    """NLL of the cross-sensor error under the predicted Gaussian, on labelled pixels."""
+
+    def __init__(self, net_kwargs: dict[str, Any], lr: float = 2e-3,
+                 architecture: str = "PixelIntrospectionNet",
+                 log_prefix: str = "pixel_net") -> None:
+        super().__init__()
+        self.save_hyperparameters(ignore=["log_prefix"])  # same params for every member
+        self.net = PixelIntrospectionNet(**net_kwargs)
+        self.lr, self.log_prefix = float(lr), log_prefix
+
+    def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        sigma = self.net(batch["left"], batch["disparity"], batch["depth"])
+        err = batch["error"]
+        valid = torch.isfinite(err)
+        if not valid.any():
+            loss = sigma.sum() * 0.0
+        else:
+            loss = Gaussian(sigma[valid]).nll(err[valid]).mean()
+        self.log(f"{self.log_prefix}/train_nll", loss, on_step=False, on_epoch=True,
+                 batch_size=err.shape[0], sync_dist=True)
+        return loss
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        return torch.optim.Adam(self.parameters(), lr=self.lr)

@@ -1,0 +1,1 @@
+"""Training helpers shared by Lightning modules: trainer settings, crop datasets, fitting."""

@@ -1,0 +1,36 @@
+"""Checks of the part's result files, shared by the end-to-end tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncalib"]
+OOD_ROWS = ["IPr", "IPr-Ensemble", "Ensemble", "Ensemble-Uncalib", "MCDropout",
+            "MCDropout-Uncalib"]
+FP_COLS = ["method", "precision", "recall", "f1", "nll"]
+COST_COLS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
+             "memory_ratio_vs_ipr"]
+
+
+def check_results(results: Path) -> None:
+    for stem, rows in (("failure_prediction_id", ID_ROWS), ("failure_prediction_ood", OOD_ROWS)):
+        df = pd.read_csv(results / f"{stem}.csv")
+        assert list(df.columns[:5]) == FP_COLS
+        assert list(df["method"]) == rows
+        vals = df[["precision", "recall", "f1"]].to_numpy()
+        assert np.isfinite(vals).all() and (vals >= 0).all() and (vals <= 1).all()
+        assert np.isfinite(df["nll"]).all()
+        assert (results / f"{stem}.md").exists()
+    cost = pd.read_csv(results / "compute_cost.csv")
+    assert list(cost.columns[:7]) == COST_COLS
+    assert list(cost["method"]) == ["IPr", "Ensemble", "MCDropout"]
+    assert cost.loc[0, "time_ratio_vs_ipr"] == 1.0
+    assert (cost["time_ms"] > 0).all() and (cost["runs"] >= 30).all()
+    for png in ("failure_reliability.png", "failure_qualitative.png", "compute_cost.png"):
+        assert (results / png).stat().st_size > 1000, png
+    report = (results / "REPORT.md").read_text()
+    for text in ("failure_prediction_id.csv", "compute_cost.csv", "failure_qualitative.png"):
+        assert text in report
