@@ -14,14 +14,9 @@ dataset:
   format: sim
   root: ${paths.sim_dir}/${profile.name}
   generate: true
-  train:
-  - city/s000
-  - city/s001
-  - city/s002
-  id_test:
-  - city/s003
-  ood_test:
-  - neighborhood/*
+  train: ${profile.sim_splits.train}
+  id_test: ${profile.sim_splits.id_test}
+  ood_test: ${profile.sim_splits.ood_test}
 sim:
   width: 320
   height: 240
@@ -51,8 +46,8 @@ sim:
     dynamic_objects: true
     low_light: true
   supervisory:
-    width: 160
-    height: 120
+    width: 256
+    height: 192
     fovy_deg: 55.0
     min_range_m: 0.5
     max_range_m: 30.0
@@ -93,6 +88,15 @@ experiment:
 profile:
   name: default
   description: 320x240, 4 City + 2 Neighborhood sessions, for a laptop-class CPU
+  sim_splits:
+    train:
+    - city/s000
+    - city/s001
+    - city/s002
+    id_test:
+    - city/s003
+    ood_test:
+    - neighborhood/*
 stages:
 - simulate
 - perceive
@@ -101,7 +105,203 @@ stages:
 - evaluate
 - report
 seed: 0
-ivoa: {}
-stereo_uncertainty: {}
-ivslam: {}
+ivoa:
+  perception:
+    _target_: ipr_exp.perception.sgbm.SGBMDepth
+    num_disparities: 0
+    min_depth_m: 1.5
+    max_depth_m: 40.0
+    block_size: 5
+    p1: 8
+    p2: 32
+    disp12_max_diff: 1
+    uniqueness_ratio: 10
+    speckle_window_size: 100
+    speckle_range: 2
+    pre_filter_cap: 63
+    mode: 3way
+  obstacles:
+    _target_: ipr_exp.perception.obstacles.ObstacleDetector
+    camera_height_m: ${sim.camera_height_m}
+    obstacle_height_m: 0.3
+    max_range_m: 10.0
+    patch_obstacle_frac: 0.05
+    patch_size_px: 50
+    patch_stride_px: 30
+    patch_ref_size:
+    - 960
+    - 600
+    grid_cell_m: 0.5
+    grid_width_m: 10.0
+  labeler:
+    _target_: ipr_exp.labelers.cross_sensor.CrossSensorLabeler
+    reference: supervisory
+    tolerance_m: 0.5
+    tolerance_frac: 0.1
+    min_valid_frac: 0.5
+  introspection:
+    _target_: ipr_exp.introspection.patch_classifier.PatchClassifier
+    input_size: 16
+    width_mult: 0.25
+    hidden:
+    - 512
+    - 128
+    dropout: 0.5
+    lr: 0.005
+    momentum: 0.9
+    weight_decay: 0.0
+    batch_size: 64
+    epochs: 8
+    samples_per_epoch: 20000
+    alpha_m: 0.5
+    r_max_m: 10.0
+    infer_batch_size: 1024
+    num_threads: 1
+  max_frames_per_session: 50
+  val_fraction: 0.1
+  clustering:
+    k: 0
+    k_min: 2
+    k_max: 6
+    max_points: 1500
+    min_tag_frac: 0.1
+    perplexity: 30.0
+stereo_uncertainty:
+  perception:
+    _target_: ipr_exp.perception.stereo_net.GANetLike
+    max_disp: 64
+    channels: 16
+    cost_channels: 8
+    dropout: 0.1
+    downsample: 4
+    lga_kernel: 5
+    min_disparity: 0.25
+  introspection:
+    _target_: ipr_exp.introspection.pixel_net.PixelIntrospectionNet
+    channels: 8
+    max_disp: ${stereo_uncertainty.perception.max_disp}
+    min_sigma_m: 0.02
+    max_log_sigma: 6.0
+  labeler:
+    _target_: ipr_exp.labelers.cross_sensor.CrossSensorLabeler
+    reference: supervisory
+  mc_dropout:
+    _target_: ipr_exp.baselines.mc_dropout.MCDropout
+    samples: 3
+    uncalibrated_sigma_m: 0.1
+    seed: null
+  ensemble:
+    _target_: ipr_exp.baselines.ensemble.Ensemble
+    members: 3
+    uncalibrated_sigma_m: 0.1
+  trainer:
+    _target_: ipr_exp.training.trainer.TrainerSettings
+    accelerator: cpu
+    devices: 1
+    num_nodes: 1
+    strategy: auto
+    process_group_backend: null
+    precision: 32-true
+    deterministic: true
+    log_every_n_steps: 10
+    enable_progress_bar: false
+    num_threads: 1
+  evaluation:
+    _target_: ipr_exp.evaluation.failure_prediction.FailurePrediction
+    threshold_m: 1.0
+    p_threshold: 0.5
+    max_depth_m: 20.0
+    reliability_bins: 10
+  compute_cost:
+    _target_: ipr_exp.evaluation.compute_cost.ComputeCost
+    runs: 30
+    warmup: 3
+    threads: 1
+    device: auto
+  schedule:
+    train_frames_per_session: 30
+    eval_frames_per_session: 20
+    crop_height: 96
+    crop_width: 160
+    stereo_epochs: 4
+    stereo_lr: 0.002
+    stereo_batch_size: 4
+    introspection_members: 3
+    introspection_epochs: 20
+    introspection_lr: 0.004
+    introspection_batch_size: 8
+ivslam:
+  perception:
+    _target_: ipr_exp.perception.vslam.tracker.SlamSettings
+    n_features: 600
+    scale_factor: 1.2
+    n_levels: 6
+    patch_size: 19
+    fast_threshold: 12
+    cell_px: 30
+    max_disparity_px: 80.0
+    max_depth_baselines: 60.0
+    subpixel_window: 4
+    subpixel_search: 4
+    introspection_aware: false
+    search_radius_px: 10.0
+    local_search_radius_px: 4.0
+    min_init_points: 60
+    min_matches: 10
+    min_tracked: 20
+    ba_rounds: 4
+    ba_iterations: 10
+    robust_rounds: 2
+    theta_max: 2.7955
+    local_ba_keyframes: 5
+    local_ba_iterations:
+    - 5
+    - 5
+    kf_max_frames: 10
+    kf_ref_ratio: 0.75
+    kf_close_tracked_frac: 0.05
+    kf_close_new_frac: 0.035
+    max_new_points: 250
+    reset_min_keyframes: 3
+    max_local_points: 2000
+  labeler:
+    _target_: ipr_exp.labelers.spatiotemporal.SpatioTemporalLabeler
+    min_back: 10
+    max_back: 20
+    chi2_gate: 12.59
+    info_rot: 2000.0
+    info_trans: 200.0
+    min_speed_mps: 0.3
+    min_rot_deg_s: 10.0
+    min_seen: 3
+    min_features: 5
+    dof: 3
+    gp:
+      signal_std: 80.0
+      length_scale_px: 150.0
+      noise_std: 20.0
+      bin_px: 40.0
+      stride_px: 20.0
+      var_threshold: 300.0
+      reference_width: 960
+  introspection:
+    _target_: ipr_exp.introspection.costmap_net.CostmapNetSettings
+    width_mult: 0.5
+    decoder_channels: 32
+    aux_weight: 0.4
+    weights_path: null
+    lr: 0.02
+    momentum: 0.9
+    weight_decay: 0.0001
+    epochs: 30
+    batch_size: 8
+    input_width: 160
+    num_threads: 1
+    resume: true
+  holdout: null
+  delta_m: 10.0
+  ranking_shuffles: 1000
+  easy:
+    enabled: true
+    sessions: 2
 stereo_accuracy: {}

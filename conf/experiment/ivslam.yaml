@@ -1,5 +1,11 @@
 # @package _global_
 # Introspective visual SLAM against ORB-SLAM.
+defaults:
+  - /perception@ivslam.perception: orb_vslam
+  - /labeler@ivslam.labeler: spatiotemporal
+  - /introspection@ivslam.introspection: costmap_net
+  - /ivslam_eval@ivslam: default
+
 experiment:
   name: ivslam
   parts: [ivslam]

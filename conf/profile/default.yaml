@@ -3,8 +3,36 @@
 profile:
   name: default
   description: 320x240, 4 City + 2 Neighborhood sessions, for a laptop-class CPU
+  sim_splits:  # which simulated sessions are train / ID test / OOD test
+    train: [city/s000, city/s001, city/s002]
+    id_test: [city/s003]
+    ood_test: [neighborhood/*]
 sim:
   width: 320
   height: 240
   frames_per_session: 150
   sessions: {city: 4, neighborhood: 2}
+ivoa:
+  max_frames_per_session: 50
+  introspection: {epochs: 8, samples_per_epoch: 20000}
+  clustering: {max_points: 1500}
+# IV-SLAM at 320x240, 150-frame sessions (~75 m): RPE over 10 m segments (paper: 20 m on
+# longer AirSim runs), label gate 10-20 frames back; 30 epochs: with 6 the net never
+# predicted a cost over 0.5 even on its training images (chosen on training fit only).
+ivslam:
+  delta_m: 10.0
+  easy: {sessions: 2}
+  perception: {n_features: 600, n_levels: 6, patch_size: 19, cell_px: 30, max_disparity_px: 80.0,
+               subpixel_window: 4, subpixel_search: 4, search_radius_px: 10.0,
+               local_search_radius_px: 4.0, min_init_points: 60, min_matches: 10,
+               min_tracked: 20, max_new_points: 250, reset_min_keyframes: 3}
+  labeler: {min_back: 10, max_back: 20, gp: {length_scale_px: 150.0, var_threshold: 300.0}}
+  introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 30, batch_size: 8,
+                  input_width: 160}
+# Learned stereo (IPr vs MC-Dropout / Ensemble): 320x240, f*b ~ 104 px m -> 64 px reach 1.6 m.
+stereo_uncertainty:
+  perception: {max_disp: 64, channels: 16, cost_channels: 8}
+  schedule: {train_frames_per_session: 30, eval_frames_per_session: 20, crop_height: 96,
+             crop_width: 160, stereo_epochs: 4, stereo_lr: 0.002, stereo_batch_size: 4,
+             introspection_members: 3, introspection_epochs: 20, introspection_lr: 0.004,
+             introspection_batch_size: 8}

@@ -3,12 +3,38 @@
 profile:
   name: fast
   description: tiny images and few frames, for tests and CI
+  sim_splits:  # which simulated sessions are train / ID test / OOD test
+    train: [city/s000, city/s001]
+    id_test: [city/s002]
+    ood_test: [neighborhood/*]
 sim:
   width: 160
   height: 120
   frames_per_session: 12
   sessions: {city: 3, neighborhood: 1}
-dataset:
-  train: [city/s000, city/s001]
-  id_test: [city/s002]
-  ood_test: [neighborhood/*]
+ivoa:
+  max_frames_per_session: 12
+  introspection: {epochs: 5, samples_per_epoch: 6000}
+  clustering: {max_points: 300}
+# IV-SLAM at 160x120, 12-frame sessions (~5 m): small pyramid and windows, gate 3-8 frames
+# back instead of 20-35, RPE over 2 m segments.
+ivslam:
+  delta_m: 2.0
+  easy: {sessions: 1}
+  # chosen on the training sessions city/s000-s001 (tiny, low-texture images)
+  perception: {n_features: 300, n_levels: 3, patch_size: 11, fast_threshold: 6, cell_px: 16,
+               max_disparity_px: 48.0, subpixel_window: 3, subpixel_search: 3,
+               search_radius_px: 6.0, local_search_radius_px: 3.0, min_init_points: 20,
+               min_matches: 6, min_tracked: 8, max_new_points: 150, reset_min_keyframes: 1}
+  # few features per GP length scale at this size: longer kernel, looser mask
+  labeler: {min_back: 3, max_back: 8, min_seen: 2,
+            gp: {length_scale_px: 200.0, var_threshold: 800.0}}
+  introspection: {width_mult: 0.35, decoder_channels: 16, epochs: 2, batch_size: 4,
+                  input_width: 96}
+# Learned stereo (IPr vs MC-Dropout / Ensemble): 160x120, f*b ~ 52 px m -> 32 px reach 1.6 m.
+stereo_uncertainty:
+  perception: {max_disp: 32, channels: 8, cost_channels: 4}
+  schedule: {train_frames_per_session: 6, eval_frames_per_session: 4, crop_height: 48,
+             crop_width: 96, stereo_epochs: 2, stereo_lr: 0.002, stereo_batch_size: 4,
+             introspection_members: 3, introspection_epochs: 3, introspection_lr: 0.004,
+             introspection_batch_size: 4}

@@ -1,0 +1,80 @@
+"""Feature ranking: mean ground-truth reprojection error of the top x% of features sorted
+randomly (mean of 1000 shuffles), by predicted reliability (low cost first) and ideally
+(by the ground-truth error itself). A lower curve means better ranking.
+
+The ground-truth error of a feature tracked from frame t-1 to t: back-project it at t with
+the simulator's depth and pose, project it into t-1 with the true pose, and compare with
+where the feature was observed at t-1. Reflections and moving objects give large errors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ipr_exp.perception.vslam.tracker import FrameLog
+
+TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
+
+
+def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
+                           K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ground-truth reprojection error px, predicted cost) of features tracked between
+    consecutive frames of the same map. ``depth_of(i)`` returns frame i's GT depth map."""
+    errs, costs = [], []
+    by_index = {fl.index: fl for fl in logs}
+    Kinv = np.linalg.inv(K)
+    for fl in logs:
+        prev = by_index.get(fl.index - 1)
+        if fl.event != "tracked" or prev is None or prev.T_wc is None or prev.map_id != \
+                fl.map_id or len(fl.uv) == 0:
+            continue
+        common, ia, ib = np.intersect1d(fl.point_ids, prev.point_ids, return_indices=True)
+        if len(common) == 0:
+            continue
+        depth = depth_of(fl.index)  # type: ignore[operator]
+        h, w = depth.shape
+        uv = fl.uv[ia]
+        u = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
+        v = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
+        z = depth[v, u]
+        ok = np.isfinite(z) & (z > 0)
+        pc = (np.c_[uv, np.ones(len(uv))] @ Kinv.T) * z[:, None]
+        T = np.linalg.inv(poses[prev.index]) @ poses[fl.index]
+        pp = pc @ T[:3, :3].T + T[:3, 3]
+        ok &= pp[:, 2] > 0
+        proj = (pp @ K.T)[:, :2] / np.where(pp[:, 2:3] > 0, pp[:, 2:3], 1.0)
+        e = np.linalg.norm(proj - prev.uv[ib], axis=1)
+        errs.append(e[ok])
+        costs.append(fl.cost[ia][ok])
+    if not errs:
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(errs), np.concatenate(costs)
+
+
+def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
+                  seed: int = 0) -> pd.DataFrame:
+    """Mean error of the top x% features: random (mean of shuffles), introspection, ideal."""
+    n = len(errors)
+    rows = []
+    if n == 0:
+        return pd.DataFrame(columns=["top_pct", "random", "introspection", "ideal"])
+    rng = np.random.default_rng(seed)
+    ks = np.array([max(1, int(round(n * pct / 100))) for pct in TOP_PCT])
+    rand_sum = np.zeros(len(ks))
+    chunk = max(1, min(shuffles, 2_000_000 // n))
+    done = 0
+    while done < shuffles:  # chunks keep shuffles x n within memory
+        m = min(chunk, shuffles - done)
+        perms = np.argsort(rng.random((m, n)), axis=1)
+        rand_sum += np.cumsum(errors[perms], axis=1)[:, ks - 1].sum(axis=0)
+        done += m
+    # ties in the predicted cost (a saturated cost map) are broken at random, so a flat
+    # prediction scores like the random baseline instead of inheriting the log order
+    intro = np.cumsum(errors[np.lexsort((rng.random(n), costs))])
+    ideal = np.cumsum(np.sort(errors))
+    for j, pct in enumerate(TOP_PCT):
+        k = ks[j]
+        rows.append({"top_pct": pct, "random": float(rand_sum[j] / shuffles / k),
+                     "introspection": float(intro[k - 1] / k), "ideal": float(ideal[k - 1] / k)})
+    return pd.DataFrame(rows)

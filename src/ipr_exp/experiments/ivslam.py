@@ -1,0 +1,327 @@
+"""IV-SLAM against ORB-SLAM (the paper's first implementation of introspective perception).
+
+perceive  plain ORB-SLAM on the training sessions -> frame logs (per-feature chi2, poses);
+          also renders the easy preset (clear weather, no hard cases) if it is missing
+label     spatio-temporal labels, frame-gated against the reference poses, GP cost maps
+train     the cost-map net (MobileNetV2 + C1 deep supervision), exported for inference
+evaluate  ORB-SLAM and IV-SLAM on the test sessions (challenging) and the easy preset:
+          RPE, failures, MDBF, TUM files, figures, feature ranking
+
+Leave-one-out (the paper's protocol on KITTI / EuRoC): ``ivslam.holdout=<env>/<session>``
+trains on every train + id_test session but that one and tests on it; sweep with
+``ipr-exp -m experiment=ivslam ivslam.holdout=city/s000,city/s001,...``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import logging
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from ipr_exp.data.sequence import Sequence, load_sequence
+from ipr_exp.data.splits import resolve_split, session_dirs
+from ipr_exp.evaluation import feature_ranking, slam_metrics
+from ipr_exp.perception.vslam import SlamSettings, StereoSlam
+from ipr_exp.perception.vslam.logio import load_logs, save_logs
+from ipr_exp.pipeline import StageContext
+from ipr_exp.report.tables import write_table
+
+log = logging.getLogger(__name__)
+
+METHODS = ("ORB-SLAM", "IV-SLAM")
+
+
+# ------------------------------------------------------------------------------ layout
+
+
+def _tag(seq: Sequence) -> str:
+    return f"{seq.environment}_{seq.name}"
+
+
+def _dirs(ctx: StageContext) -> tuple[Path, Path]:
+    """(work dir, results dir) of this run; a leave-one-out fold gets its own subfolders."""
+    work, results = ctx.part_work_dir(), ctx.results_dir
+    holdout = ctx.cfg.ivslam.get("holdout")
+    if holdout:
+        sub = Path("loo") / str(holdout).replace("/", "_")
+        work, results = work / sub, results / sub
+    work.mkdir(parents=True, exist_ok=True)
+    results.mkdir(parents=True, exist_ok=True)
+    return work, results
+
+
+def _settings(cfg: DictConfig) -> SlamSettings:
+    return instantiate(cfg.ivslam.perception, _convert_="all")
+
+
+def _pool(cfg: DictConfig) -> list[Sequence]:
+    seqs = resolve_split(cfg.dataset, "train")
+    if cfg.dataset.id_test:
+        seqs += [s for s in resolve_split(cfg.dataset, "id_test")
+                 if s.path not in {q.path for q in seqs}]
+    return seqs
+
+
+def train_sequences(cfg: DictConfig) -> list[Sequence]:
+    holdout = cfg.ivslam.get("holdout")
+    if holdout:
+        return [s for s in _pool(cfg) if f"{s.environment}/{s.name}" != holdout]
+    return resolve_split(cfg.dataset, "train")
+
+
+def test_sequences(cfg: DictConfig) -> list[tuple[str, Sequence]]:
+    """(dataset label, sequence): the challenging test sessions and the easy preset."""
+    holdout = cfg.ivslam.get("holdout")
+    if holdout:
+        tests = [s for s in _pool(cfg) if f"{s.environment}/{s.name}" == holdout]
+        if not tests:
+            raise ValueError(f"ivslam.holdout: '{holdout}' is not a train or id_test session")
+    else:
+        tests = []
+        for split in ("id_test", "ood_test"):
+            if cfg.dataset[split]:
+                tests += resolve_split(cfg.dataset, split)
+    out = [("challenging", s) for s in tests]
+    easy = easy_root(cfg)
+    if easy is not None and easy.is_dir():
+        out += [("easy", load_sequence(easy / rel)) for rel in session_dirs(easy)]
+    return out
+
+
+def easy_root(cfg: DictConfig) -> Path | None:
+    if not cfg.ivslam.easy.enabled or not cfg.dataset.generate:
+        return None
+    return Path(cfg.paths.sim_dir) / f"{cfg.profile.name}_easy"
+
+
+def ensure_easy_preset(cfg: DictConfig) -> Path | None:
+    """Render the easy preset (KITTI's role): clear weather, no hard cases, no fast turns,
+    City only, its own seed stream; skipped when already complete."""
+    root = easy_root(cfg)
+    if root is None:
+        return None
+    try:
+        from ipr_exp.sim.config import HardCasesConfig, SimConfig
+        from ipr_exp.sim.generator import generate_dataset
+    except ImportError as err:
+        log.warning("easy preset skipped: simulator not importable (%s)", err)
+        return None
+    sim = OmegaConf.to_object(cfg.sim)
+    assert isinstance(sim, SimConfig)
+    fields = {f.name: False for f in dataclasses.fields(HardCasesConfig)}
+    easy = dataclasses.replace(sim, weather=["clear"], fast_turn_every=0,
+                               hard_cases=HardCasesConfig(**fields),
+                               sessions={"city": int(cfg.ivslam.easy.sessions),
+                                         "neighborhood": 0})
+    generate_dataset(easy, root, seed=int(cfg.seed) + 1000)
+    return root
+
+
+def run_slam(seq: Sequence, settings: SlamSettings, cost_fn: object = None) -> tuple[
+        StereoSlam, float]:
+    slam = StereoSlam(settings, seq.calib, cost_fn)  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    for i in range(len(seq)):
+        fr = seq[i]
+        slam.process(fr.index, fr.timestamp, fr.left, fr.right)
+    slam.finish()
+    return slam, time.perf_counter() - t0
+
+
+# ------------------------------------------------------------------------------ perceive
+
+
+def perceive(ctx: StageContext) -> None:
+    work, _ = _dirs(ctx)
+    ensure_easy_preset(ctx.cfg)
+    settings = _settings(ctx.cfg)
+    out = work / "perceive"
+    frames = fails = 0
+    secs = 0.0
+    for seq in train_sequences(ctx.cfg):
+        slam, dt = run_slam(seq, settings)
+        save_logs(out / f"{_tag(seq)}.npz", slam.logs, slam.failures,
+                  [s.map_id for s in slam.subtrajectories])
+        (out / f"{_tag(seq)}.path").write_text(str(seq.path))
+        frames += len(seq)
+        fails += len(slam.failures)
+        secs += dt
+        log.info("perceive %s: %d frames, %d failures, %.1f fps", _tag(seq), len(seq),
+                 len(slam.failures), len(seq) / max(dt, 1e-9))
+    ctx.tracker.log_metrics({"train_frames": frames, "train_failures": fails,
+                             "orbslam_fps": frames / max(secs, 1e-9)})
+
+
+# --------------------------------------------------------------------------------- label
+
+
+def label(ctx: StageContext) -> None:
+    work, _ = _dirs(ctx)
+    labeler = instantiate(ctx.cfg.ivslam.labeler, _convert_="all")
+    out = work / "labels"
+    rows = []
+    status_counts: dict[str, int] = {}
+    for npz in sorted((work / "perceive").glob("*.npz")):
+        seq = load_sequence(Path(npz.with_suffix(".path").read_text()))
+        ref = seq.reference_poses if seq.reference_poses is not None else seq.poses
+        if ref is None:  # real KITTI / EuRoC: ground truth plays the reference, as in the paper
+            raise ValueError(f"{seq.path}: reference or ground-truth poses needed for labels")
+        logs, _, _ = load_logs(npz)
+        shape = (seq.height, seq.width)
+        for lab in labeler.label_frames(logs, ref, seq.times):
+            status_counts[lab.status] = status_counts.get(lab.status, 0) + 1
+            if lab.status != "labelled":
+                continue
+            cost, mask = labeler.costmap(lab, shape)
+            if not mask.any():
+                status_counts["empty_mask"] = status_counts.get("empty_mask", 0) + 1
+                continue
+            base = out / npz.stem
+            cpath = base / "costmap" / f"{lab.index:06d}.png"
+            mpath = base / "mask" / f"{lab.index:06d}.png"
+            cpath.parent.mkdir(parents=True, exist_ok=True)
+            mpath.parent.mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(cpath), np.rint(cost * 255).astype(np.uint8))
+            cv2.imwrite(str(mpath), mask.astype(np.uint8) * 255)
+            rows.append({"session": npz.stem, "frame": lab.index,
+                         "image": str(seq._left[lab.index]), "costmap": str(cpath),
+                         "mask": str(mpath), "features": len(lab.uv),
+                         "mean_label": float(np.mean(lab.value)), "gate_chi2": lab.gate_chi2})
+    out.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows, columns=["session", "frame", "image", "costmap", "mask", "features",
+                                "mean_label", "gate_chi2"]).to_csv(out / "index.csv",
+                                                                   index=False)
+    ctx.tracker.log_metrics({"labelled_frames": len(rows),
+                             **{f"frames_{k}": v for k, v in status_counts.items()}})
+    log.info("labels: %d frames (%s)", len(rows), status_counts)
+
+
+# --------------------------------------------------------------------------------- train
+
+
+def train(ctx: StageContext) -> None:
+    import lightning as L
+    import torch
+
+    from ipr_exp.introspection.costmap_net import CostmapDataset, CostmapModule, export
+    from ipr_exp.tracking import lightning_logger
+
+    work, _ = _dirs(ctx)
+    settings = instantiate(ctx.cfg.ivslam.introspection, _convert_="all")
+    with open(work / "labels" / "index.csv") as fh:
+        items = [(Path(r["image"]), Path(r["costmap"]), Path(r["mask"]))
+                 for r in csv.DictReader(fh)]
+    L.seed_everything(int(ctx.cfg.seed), workers=True)
+    torch.set_num_threads(int(settings.num_threads))
+    module = CostmapModule(settings)
+    model_dir = work / "model"
+    model_dir.mkdir(parents=True, exist_ok=True)
+    if not items:
+        log.warning("no labelled frames: exporting the untrained cost-map net")
+    else:
+        loader = torch.utils.data.DataLoader(
+            CostmapDataset(items, settings.input_width), batch_size=settings.batch_size,
+            shuffle=True, num_workers=0, generator=torch.Generator().manual_seed(
+                int(ctx.cfg.seed)))
+        ckpt = model_dir / "last.ckpt"
+        trainer = L.Trainer(max_epochs=settings.epochs, accelerator="cpu", devices=1,
+                            logger=lightning_logger(ctx.tracker), deterministic=True,
+                            enable_progress_bar=False, enable_model_summary=False,
+                            default_root_dir=str(model_dir),
+                            callbacks=[L.pytorch.callbacks.ModelCheckpoint(
+                                dirpath=str(model_dir), save_last=True, save_top_k=0)])
+        trainer.fit(module, loader,
+                    ckpt_path=str(ckpt) if settings.resume and ckpt.exists() else None)
+        ctx.tracker.log_metrics({k: float(v) for k, v in trainer.callback_metrics.items()})
+    path = export(module, model_dir / "costmap_net.pt")
+    ctx.tracker.log_metrics({"train_items": len(items)})
+    ctx.tracker.log_artifact(path.with_suffix(".json"), "model")
+
+
+# ------------------------------------------------------------------------------ evaluate
+
+
+def evaluate(ctx: StageContext) -> None:
+    from ipr_exp.experiments import ivslam_figures as figs
+    from ipr_exp.introspection.costmap_net import CostmapPredictor
+
+    work, results = _dirs(ctx)
+    cfg = ctx.cfg
+    settings = _settings(cfg)
+    delta = float(cfg.ivslam.delta_m)
+    predictor = CostmapPredictor(work / "model" / "costmap_net.pt")
+    traj_root = results / "trajectories"
+    rows: list[dict] = []
+    runs: dict[tuple[str, str, str], StereoSlam] = {}
+    errs, costs = [], []
+    timing = {m: 0.0 for m in METHODS}
+    n_frames = 0
+    tests = test_sequences(cfg)
+    for dataset, seq in tests:
+        traj = _tag(seq)
+        gt = seq.poses
+        slam_metrics.write_tum(traj_root / dataset / traj / "reference.tum", gt, seq.times)
+        n_frames += len(seq)
+        for method in METHODS:
+            cost_fn = predictor if method == "IV-SLAM" else None
+            before = predictor.seconds
+            slam, dt = run_slam(seq, settings, cost_fn)
+            timing[method] += dt - (predictor.seconds - before)
+            runs[(dataset, traj, method)] = slam
+            subs = []
+            for k, st in enumerate(slam.subtrajectories):
+                est, fr = np.stack(st.poses), np.array(st.frames)
+                slam_metrics.write_tum(traj_root / dataset / traj / method / f"{k:03d}.tum",
+                                       est, seq.times[fr])
+                subs.append((est, gt[fr], seq.times[fr]))
+            m = slam_metrics.trajectory_metrics(subs, len(slam.failures), delta)
+            rows.append({"method": method, "dataset": dataset, "trajectory": traj, **m})
+            if method == "IV-SLAM" and seq.has_depth:
+                e, c = feature_ranking.gt_reprojection_errors(
+                    slam.logs, gt, lambda i, s=seq: s[i].depth, seq.calib.K)
+                errs.append(e)
+                costs.append(c)
+    per = pd.DataFrame(rows)
+    cols = ["method", "dataset", "trajectory", "delta_m", "trans_err_pct",
+            "rot_err_deg_per_m", "failures", "distance_m", "evaluated_m", "subtrajectories"]
+    write_table(per[cols], results, "slam_per_trajectory")
+    agg = []
+    for (method, dataset), g in per.groupby(["method", "dataset"], sort=False):
+        a = slam_metrics.aggregate(g.to_dict("records"), delta)
+        agg.append({"method": method, "dataset": dataset, **a})
+        for k in ("trans_err_pct", "rot_err_deg_per_m", "failures", "mdbf_m"):
+            ctx.tracker.log_metrics({f"{dataset}.{method}.{k}": a[k]})
+    agg_df = pd.DataFrame(agg)[["method", "dataset", "delta_m", "trans_err_pct",
+                                "rot_err_deg_per_m", "failures", "distance_m", "mdbf_m"]]
+    write_table(agg_df, results, "slam_aggregate")
+    e = np.concatenate(errs) if errs else np.zeros(0)
+    c = np.concatenate(costs) if costs else np.zeros(0)
+    rank = feature_ranking.ranking_table(e, c, int(cfg.ivslam.ranking_shuffles),
+                                         int(cfg.seed))
+    write_table(rank, results, "feature_ranking")
+    ctx.tracker.log_metrics({
+        "orbslam_ms_per_frame": 1e3 * timing["ORB-SLAM"] / max(n_frames, 1),
+        "ivslam_ms_per_frame_without_net": 1e3 * timing["IV-SLAM"] / max(n_frames, 1),
+        "costmap_net_ms_per_frame": 1e3 * predictor.seconds / max(predictor.calls, 1),
+        "ranked_features": len(e),
+        # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
+        "ivslam_mean_feature_cost": float(c.mean()) if len(c) else float("nan"),
+        "ivslam_frac_cost_over_0.1": float((c > 0.1).mean()) if len(c) else float("nan")})
+    figs.per_trajectory_bars(per, results / "slam_per_trajectory.png")
+    by_key = {(d, _tag(s)): s for d, s in tests}
+    figs.trajectories(per, runs, by_key, results / "slam_trajectories.png")
+    figs.feature_snapshot(runs, by_key, results / "slam_features.png")
+    figs.ranking_curve(rank, results / "feature_ranking.png")
+    for p in sorted(results.glob("slam_*")) + sorted(results.glob("feature_ranking*")):
+        ctx.tracker.log_artifact(p, "ivslam")
+
+
+STAGES = {"perceive": perceive, "label": label, "train": train, "evaluate": evaluate}

@@ -1,0 +1,201 @@
+"""IV-SLAM's introspection function: image -> per-pixel cost map c in [0, 1].
+
+MobileNetV2 (torchvision, trained from scratch unless a local weights file is given) dilated
+to output stride 8, with the "C1 deep supervision" decoder: a main head on the 320-channel
+feature and an auxiliary head on the 160-channel one. Trained with a masked MSE against the
+GP cost maps; exported as an eval-mode module that applies sigmoid(20 (pred - 0.5)).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import lightning as L
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torchvision.models import mobilenet_v2
+
+
+@dataclass
+class CostmapNetSettings:
+    """Net and training settings (``conf/introspection/costmap_net.yaml``)."""
+
+    width_mult: float = 1.0
+    decoder_channels: int = 64
+    aux_weight: float = 0.4
+    weights_path: str | None = None
+    lr: float = 0.02
+    momentum: float = 0.9
+    weight_decay: float = 1e-4
+    epochs: int = 10
+    batch_size: int = 8
+    input_width: int = 320
+    num_threads: int = 1
+    resume: bool = True
+
+
+def _dilate(features: nn.Sequential) -> None:
+    """Output stride 8: the stride-2 blocks at /16 and /32 become stride 1 and every later
+    3x3 depthwise conv is dilated (2 after /16, 4 after /32), as in the PSPNet recipe."""
+    for idx, block in enumerate(features):
+        if idx < 7:
+            continue
+        dil = 1 if idx == 7 else (2 if idx < 14 else (2 if idx == 14 else 4))
+        for m in block.modules():
+            if isinstance(m, nn.Conv2d) and m.kernel_size == (3, 3):
+                m.stride = (1, 1)
+                m.dilation = (dil, dil)
+                m.padding = (dil, dil)
+
+
+class _C1(nn.Module):
+    def __init__(self, cin: int, mid: int) -> None:
+        super().__init__()
+        self.conv = nn.Sequential(nn.Conv2d(cin, mid, 3, padding=1, bias=False),
+                                  nn.BatchNorm2d(mid), nn.ReLU(inplace=True))
+        self.out = nn.Conv2d(mid, 1, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.out(self.conv(x))
+
+
+class CostmapNet(nn.Module):
+    """Returns (main, aux) raw cost predictions at the input resolution."""
+
+    def __init__(self, width_mult: float = 1.0, decoder_channels: int = 64,
+                 weights_path: str | None = None) -> None:
+        super().__init__()
+        feats = mobilenet_v2(weights=None, width_mult=width_mult).features
+        if weights_path:
+            state = torch.load(weights_path, map_location="cpu")
+            feats.load_state_dict({k.removeprefix("features."): v for k, v in state.items()
+                                   if k.startswith("features.")}, strict=False)
+        _dilate(feats)
+        self.stem = feats[:17]  # up to the 160-channel feature (output of block 16)
+        self.last = feats[17]  # the 320-channel block
+        with torch.no_grad():
+            f160 = self.stem(torch.zeros(1, 3, 32, 32))
+            c160, c320 = f160.shape[1], self.last(f160).shape[1]
+        self.head = _C1(c320, decoder_channels)
+        self.aux = _C1(c160, decoder_channels // 2)
+        self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1))
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        size = x.shape[-2:]
+        x = (x - self.mean) / self.std
+        f160 = self.stem(x)
+        f320 = self.last(f160)
+        main = F.interpolate(self.head(f320), size=size, mode="bilinear", align_corners=False)
+        aux = F.interpolate(self.aux(f160), size=size, mode="bilinear", align_corners=False)
+        return main[:, 0], aux[:, 0]
+
+
+def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """sum(mask (pred - target)^2) / sum(mask)."""
+    return (mask * (pred - target) ** 2).sum() / mask.sum().clamp_min(1.0)
+
+
+class CostmapModule(L.LightningModule):
+    """Lightning wrapper: masked MSE with the auxiliary head at ``aux_weight``; SGD."""
+
+    def __init__(self, settings: CostmapNetSettings) -> None:
+        super().__init__()
+        self.settings = settings
+        self.save_hyperparameters(asdict(settings))
+        self.net = CostmapNet(settings.width_mult, settings.decoder_channels,
+                              settings.weights_path)
+
+    def training_step(self, batch: tuple[torch.Tensor, ...], _: int) -> torch.Tensor:
+        img, target, mask = batch
+        main, aux = self.net(img)
+        loss_main = masked_mse(main, target, mask)
+        loss = loss_main + self.settings.aux_weight * masked_mse(aux, target, mask)
+        self.log("train_loss", loss, on_epoch=True, on_step=False, prog_bar=False)
+        self.log("train_mse", loss_main, on_epoch=True, on_step=False)
+        return loss
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        s = self.settings
+        return torch.optim.SGD(self.parameters(), lr=s.lr, momentum=s.momentum,
+                               weight_decay=s.weight_decay)
+
+
+class CostmapDataset(torch.utils.data.Dataset):
+    """(image, cost map, mask) triples listed in the labeler's index, resized for training."""
+
+    def __init__(self, items: list[tuple[Path, Path, Path]], width: int) -> None:
+        self.items = items
+        self.width = width
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        img_p, cost_p, mask_p = self.items[i]
+        img = cv2.cvtColor(cv2.imread(str(img_p), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        cost = cv2.imread(str(cost_p), cv2.IMREAD_UNCHANGED).astype(np.float32) / 255.0
+        mask = (cv2.imread(str(mask_p), cv2.IMREAD_UNCHANGED) > 0).astype(np.float32)
+        h, w = img.shape[:2]
+        size = (self.width, max(8, round(h * self.width / w / 8) * 8))
+        img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+        cost = cv2.resize(cost, size, interpolation=cv2.INTER_LINEAR)
+        mask = cv2.resize(mask, size, interpolation=cv2.INTER_NEAREST)
+        x = torch.from_numpy(img).permute(2, 0, 1).float() / 255.0
+        return x, torch.from_numpy(cost), torch.from_numpy(mask)
+
+
+class ExportedCostmap(nn.Module):
+    """The deployed introspection function: eval mode, main head, sigmoid(20 (pred - 0.5))."""
+
+    def __init__(self, net: CostmapNet) -> None:
+        super().__init__()
+        self.net = net.eval()
+
+    @torch.no_grad()
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        main, _ = self.net(x)
+        return torch.sigmoid(20.0 * (main - 0.5))
+
+
+def export(module: CostmapModule, path: Path) -> Path:
+    """Write the exported weights and the settings needed to rebuild the net."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(ExportedCostmap(module.net).state_dict(), path)
+    path.with_suffix(".json").write_text(json.dumps(asdict(module.settings), indent=2))
+    return path
+
+
+class CostmapPredictor:
+    """Loads an exported cost-map net and maps an RGB frame to its cost map (H, W) float32;
+    this is the ``cost_fn`` IV-SLAM calls on every frame."""
+
+    def __init__(self, path: Path, input_width: int | None = None) -> None:
+        settings = CostmapNetSettings(**json.loads(Path(path).with_suffix(".json").read_text()))
+        settings.weights_path = None
+        net = CostmapNet(settings.width_mult, settings.decoder_channels)
+        self.model = ExportedCostmap(net)
+        self.model.load_state_dict(torch.load(path, map_location="cpu"))
+        self.model.eval()
+        self.width = input_width or settings.input_width
+        self.seconds = 0.0
+        self.calls = 0
+
+    def __call__(self, rgb: np.ndarray) -> np.ndarray:
+        import time
+
+        t0 = time.perf_counter()
+        h, w = rgb.shape[:2]
+        size = (self.width, max(8, round(h * self.width / w / 8) * 8))
+        img = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+        x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None].float() / 255.0
+        c = self.model(x)[0].numpy()
+        out = cv2.resize(c, (w, h), interpolation=cv2.INTER_LINEAR)
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        return out

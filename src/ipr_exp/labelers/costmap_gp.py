@@ -1,0 +1,62 @@
+"""Sparse per-feature error values -> dense cost map by Gaussian-process regression.
+
+Closed form (fixed squared-exponential kernel, no hyper-parameter fitting, zero prior mean),
+so the latent variance is available without the observation noise: the uncertainty mask
+keeps only pixels whose latent variance is well below the prior variance.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+
+class CostmapGP:
+    """GP settings of the original IV-SLAM (0-255 scale, pixels at ``reference_width``),
+    scaled to the image width it is applied to."""
+
+    def __init__(self, signal_std: float = 80.0, length_scale_px: float = 100.0,
+                 noise_std: float = 20.0, bin_px: float = 40.0, stride_px: float = 20.0,
+                 var_threshold: float = 50.0, reference_width: int = 960) -> None:
+        self.signal_std = signal_std
+        self.length_scale_px = length_scale_px
+        self.noise_std = noise_std
+        self.bin_px = bin_px
+        self.stride_px = stride_px
+        self.var_threshold = var_threshold
+        self.reference_width = reference_width
+
+    def _kernel(self, a: np.ndarray, b: np.ndarray, ell: float) -> np.ndarray:
+        d2 = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
+        return self.signal_std ** 2 * np.exp(-0.5 * d2 / ell ** 2)
+
+    def fit_predict(self, uv: np.ndarray, values: np.ndarray,
+                    shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Cost map in [0, 1] (float32, ``shape``) and its mask (bool) from values in [0, 1]
+        at pixels ``uv``; predicted on bins at a fixed stride, then resized to the image."""
+        h, w = shape
+        scale = w / self.reference_width
+        ell = self.length_scale_px * scale
+        stride = max(self.stride_px * scale, 1.0)
+        half = self.bin_px * scale / 2
+        xs = np.arange(half, max(w - half, half) + 1e-9, stride)
+        ys = np.arange(half, max(h - half, half) + 1e-9, stride)
+        gx, gy = np.meshgrid(xs, ys)
+        centers = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        uv = np.asarray(uv, float).reshape(-1, 2)
+        y = 255.0 * np.clip(np.asarray(values, float).reshape(-1), 0, 1)
+        if len(uv) == 0:
+            mean = np.zeros(len(centers))
+            var = np.full(len(centers), self.signal_std ** 2)
+        else:
+            Kxx = self._kernel(uv, uv, ell) + self.noise_std ** 2 * np.eye(len(uv))
+            Ksx = self._kernel(centers, uv, ell)
+            cf = cho_factor(Kxx, lower=True)
+            mean = Ksx @ cho_solve(cf, y)
+            var = self.signal_std ** 2 - np.einsum("ij,ji->i", Ksx, cho_solve(cf, Ksx.T))
+        grid_mean = (mean / 255.0).reshape(len(ys), len(xs)).astype(np.float32)
+        grid_var = var.reshape(len(ys), len(xs)).astype(np.float32)
+        cost = np.clip(cv2.resize(grid_mean, (w, h), interpolation=cv2.INTER_LINEAR), 0, 1)
+        var_img = cv2.resize(grid_var, (w, h), interpolation=cv2.INTER_LINEAR)
+        return cost, var_img < self.var_threshold

@@ -1,0 +1,111 @@
+"""Spatio-temporal labels for IV-SLAM: a feature's reprojection error against its refined map
+point, kept only on frames whose SLAM pose agrees with the reference (lidar-SLAM stand-in).
+
+Consistency constraint 2 of the paper: error = F(x_t) minus the posterior estimate made at
+time t. Per feature: the chi-square of its stereo edge at the final motion-only BA round,
+normalised with the chi-square quantiles of the edge's dof.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2 as chi2_dist
+
+from ipr_exp.labelers.costmap_gp import CostmapGP
+from ipr_exp.perception.vslam.tracker import FrameLog
+
+#: 95% chi-square quantile for 6 dof: the frame gate on the relative pose error
+CHI2_POSE_6DOF = 12.59
+
+
+def normalised_chi2(chi2: np.ndarray, dof: int = 3) -> np.ndarray:
+    """s = clamp((chi2 - q50) / (q99 - q50), 0, 1) with the chi-square quantiles of ``dof``."""
+    q50, q99 = chi2_dist.ppf(0.5, dof), chi2_dist.ppf(0.99, dof)
+    return np.clip((np.asarray(chi2, float) - q50) / (q99 - q50), 0.0, 1.0)
+
+
+def relative_pose_error(T_a_est: np.ndarray, T_b_est: np.ndarray, T_a_ref: np.ndarray,
+                        T_b_ref: np.ndarray) -> np.ndarray:
+    """6-vector [axis-angle, translation] of the estimated vs reference relative pose a -> b."""
+    rel_est = np.linalg.inv(T_a_est) @ T_b_est
+    rel_ref = np.linalg.inv(T_a_ref) @ T_b_ref
+    E = np.linalg.inv(rel_ref) @ rel_est
+    return np.concatenate([Rotation.from_matrix(E[:3, :3]).as_rotvec(), E[:3, 3]])
+
+
+def pose_chi2(e: np.ndarray, info_rot: float = 2e3, info_trans: float = 2e2) -> float:
+    """e^T diag(info_rot x3, info_trans x3) e."""
+    w = np.array([info_rot] * 3 + [info_trans] * 3)
+    return float(np.sum(w * np.asarray(e) ** 2))
+
+
+@dataclass
+class FrameLabel:
+    """Sparse labels of one frame (pixel, normalised error) and why it was kept or gated."""
+
+    index: int
+    uv: np.ndarray
+    value: np.ndarray
+    gate_chi2: float
+    status: str  # "labelled", "no_keyframe", "pose_gate", "motion_gate", "few_features"
+
+
+class SpatioTemporalLabeler:
+    """Turns a plain SLAM run's logs plus reference poses into dense cost-map labels."""
+
+    def __init__(self, min_back: int = 20, max_back: int = 35,
+                 chi2_gate: float = CHI2_POSE_6DOF, info_rot: float = 2e3,
+                 info_trans: float = 2e2, min_speed_mps: float = 0.3,
+                 min_rot_deg_s: float = 10.0, min_seen: int = 3, min_features: int = 5,
+                 dof: int = 3, gp: dict | None = None) -> None:
+        self.min_back, self.max_back = min_back, max_back
+        self.chi2_gate = chi2_gate
+        self.info_rot, self.info_trans = info_rot, info_trans
+        self.min_speed_mps, self.min_rot_deg_s = min_speed_mps, min_rot_deg_s
+        self.min_seen, self.min_features, self.dof = min_seen, min_features, dof
+        self.gp = CostmapGP(**(gp or {}))
+
+    def gate(self, logs: list[FrameLog], i: int, ref_poses: np.ndarray,
+             times: np.ndarray) -> tuple[str, float]:
+        """Chi2 gate of the relative pose to a keyframe ``min_back``-``max_back`` frames back
+        (same map) against the reference, then the motion gate."""
+        cur = logs[i]
+        cands = [j for j in range(max(0, i - self.max_back), i - self.min_back + 1)
+                 if logs[j].keyframe and logs[j].T_wc is not None
+                 and logs[j].map_id == cur.map_id]
+        if not cands:
+            return "no_keyframe", float("nan")
+        j = cands[-1]
+        a, b = logs[j].index, cur.index
+        e = relative_pose_error(logs[j].T_wc, cur.T_wc, ref_poses[a], ref_poses[b])
+        c2 = pose_chi2(e, self.info_rot, self.info_trans)
+        if c2 > self.chi2_gate:
+            return "pose_gate", c2
+        dt = max(float(times[b] - times[a]), 1e-9)
+        rel = np.linalg.inv(ref_poses[a]) @ ref_poses[b]
+        speed = np.linalg.norm(rel[:3, 3]) / dt
+        rot = np.degrees(np.linalg.norm(Rotation.from_matrix(rel[:3, :3]).as_rotvec())) / dt
+        if speed < self.min_speed_mps and rot < self.min_rot_deg_s:
+            return "motion_gate", c2
+        return "labelled", c2
+
+    def label_frames(self, logs: list[FrameLog], ref_poses: np.ndarray,
+                     times: np.ndarray) -> list[FrameLabel]:
+        out = []
+        for i, fl in enumerate(logs):
+            if fl.event != "tracked" or fl.T_wc is None:
+                continue
+            status, c2 = self.gate(logs, i, ref_poses, times)
+            keep = fl.n_seen >= self.min_seen
+            uv, val = fl.uv[keep], normalised_chi2(fl.chi2[keep], self.dof)
+            if status == "labelled" and len(uv) < self.min_features:
+                status = "few_features"
+            out.append(FrameLabel(fl.index, uv, val, c2, status))
+        return out
+
+    def costmap(self, label: FrameLabel, shape: tuple[int, int]) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+        return self.gp.fit_predict(label.uv, label.value, shape)

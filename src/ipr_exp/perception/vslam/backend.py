@@ -1,0 +1,227 @@
+"""GTSAM back end: motion-only and local bundle adjustment with stereo factors.
+
+Each edge carries its own Huber threshold: theta_max for ORB-SLAM, and
+theta_max (1 - c) / (1 + c) for IV-SLAM with the predicted cost c of the feature's pixel.
+Outlier gates stay at the unscaled 95% chi-square quantile (REFERENCE.md section 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import L, X
+
+#: 95% chi-square quantile, 3 dof (stereo edge) and its square root (ORB-SLAM's Huber delta)
+CHI2_STEREO = 7.815
+THETA_MAX_STEREO = float(np.sqrt(CHI2_STEREO))
+MIN_HUBER = 1e-3
+
+
+def huber_thresholds(cost: np.ndarray | None, n: int,
+                     theta_max: float = THETA_MAX_STEREO) -> np.ndarray:
+    """Per-feature Huber thresholds theta_max (1 - c) / (1 + c); theta_max without a cost."""
+    if cost is None:
+        return np.full(n, theta_max)
+    c = np.clip(np.asarray(cost, np.float64), 0.0, 1.0)
+    return np.maximum(theta_max * (1.0 - c) / (1.0 + c), MIN_HUBER)
+
+
+def to_pose3(T: np.ndarray) -> gtsam.Pose3:
+    return gtsam.Pose3(np.asarray(T, np.float64))
+
+
+def calibration(fx: float, fy: float, cx: float, cy: float, baseline: float) -> gtsam.Cal3_S2Stereo:
+    return gtsam.Cal3_S2Stereo(fx, fy, 0.0, cx, cy, baseline)
+
+
+def project_stereo(T_wc: np.ndarray, points_w: np.ndarray, fx: float, fy: float, cx: float,
+                   cy: float, baseline: float) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-form stereo projection (uL, uR, v) of world points, and their camera depth."""
+    R, t = T_wc[:3, :3], T_wc[:3, 3]
+    pc = (np.asarray(points_w) - t) @ R
+    z = pc[:, 2]
+    zs = np.where(np.abs(z) < 1e-9, 1e-9, z)
+    ul = fx * pc[:, 0] / zs + cx
+    ur = fx * (pc[:, 0] - baseline) / zs + cx
+    v = fy * pc[:, 1] / zs + cy
+    return np.stack([ul, ur, v], axis=1), z
+
+
+def triangulate_stereo(uv: np.ndarray, u_right: np.ndarray, fx: float, fy: float, cx: float,
+                       cy: float, baseline: float) -> np.ndarray:
+    """Closed-form stereo triangulation in the left camera frame: z = fx b / (uL - uR)."""
+    disp = uv[:, 0] - u_right
+    z = fx * baseline / disp
+    x = (uv[:, 0] - cx) * z / fx
+    y = (uv[:, 1] - cy) * z / fy
+    return np.stack([x, y, z], axis=1)
+
+
+_NOISE_CACHE: dict[tuple[float, float], gtsam.noiseModel.Base] = {}
+
+
+def _noise(sigma: float, delta: float | None) -> gtsam.noiseModel.Base:
+    """Isotropic (or Huber-robust) stereo noise; models shared through a small cache."""
+    # thresholds rounded to 0.01 px: negligible for the loss, and models can be shared
+    key = (round(float(sigma), 6), -1.0 if delta is None else round(float(delta), 2))
+    model = _NOISE_CACHE.get(key)
+    if model is None:
+        if len(_NOISE_CACHE) > 20000:
+            _NOISE_CACHE.clear()
+        model = _NOISE_CACHE[key] = _make_noise(sigma, delta)
+    return model
+
+
+def _make_noise(sigma: float, delta: float | None) -> gtsam.noiseModel.Base:
+    base = gtsam.noiseModel.Isotropic.Sigma(3, float(sigma))
+    if delta is None:
+        return base
+    return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(float(delta)),
+                                          base)
+
+
+def _lm_params(iterations: int) -> gtsam.LevenbergMarquardtParams:
+    p = gtsam.LevenbergMarquardtParams()
+    p.setMaxIterations(int(iterations))
+    p.setLinearSolverType("SEQUENTIAL_CHOLESKY")
+    p.setRelativeErrorTol(1e-4)
+    p.setAbsoluteErrorTol(1e-6)
+    return p
+
+
+@dataclass
+class MotionOnlyResult:
+    """Optimised pose, inlier mask and each edge's chi-square at the final round."""
+
+    T_wc: np.ndarray
+    inliers: np.ndarray
+    chi2: np.ndarray
+    rounds: int
+    fidx: np.ndarray | None = None  # the tracker's feature index of each edge
+    pids: np.ndarray | None = None  # and its map point id
+
+
+def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
+                   sigmas: np.ndarray, huber: np.ndarray, K: gtsam.Cal3_S2Stereo,
+                   rounds: int = 4, iterations: int = 10, robust_rounds: int = 2,
+                   chi2_gate: float = CHI2_STEREO) -> MotionOnlyResult:
+    """ORB-SLAM's PoseOptimization in GTSAM: map points fixed, the camera pose optimised.
+
+    ``rounds`` rounds of ``iterations`` LM iterations; after each round edges whose chi2
+    (from the *unwhitened* error over sigma^2, so the robust loss does not hide it) exceeds
+    ``chi2_gate`` are deactivated, and re-activated if they fall back under it; the robust
+    kernel is dropped after ``robust_rounds`` rounds (removed from round 3, REFERENCE 3).
+    """
+    n = len(obs)
+    if n == 0:
+        return MotionOnlyResult(np.asarray(T_init, float), np.zeros(0, bool), np.zeros(0), 0)
+    sigmas = np.asarray(sigmas, float)
+    active = np.ones(n, bool)
+    pose = to_pose3(T_init)
+    meas = [gtsam.StereoPoint2(*o) for o in np.asarray(obs, float)]
+    pts = [gtsam.Point3(*p) for p in np.asarray(points_w, float)]
+    tight = gtsam.noiseModel.Isotropic.Sigma(3, 1e-6)
+    chi2 = np.zeros(n)
+    done = 0
+    for r in range(rounds):
+        robust = r < robust_rounds
+        idx = np.flatnonzero(active)
+        if len(idx) < 3:
+            break
+        graph = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        values.insert(X(0), pose)
+        for j in idx:
+            graph.add(gtsam.GenericStereoFactor3D(
+                meas[j], _noise(sigmas[j], huber[j] if robust else None), X(0), L(j), K))
+            graph.add(gtsam.PriorFactorPoint3(L(j), pts[j], tight))
+            values.insert(L(j), pts[j])
+        try:
+            result = gtsam.LevenbergMarquardtOptimizer(graph, values,
+                                                       _lm_params(iterations)).optimize()
+            pose = result.atPose3(X(0))
+        except RuntimeError:
+            break
+        done = r + 1
+        pred, z = project_stereo(pose.matrix(), points_w, K.fx(), K.fy(), K.px(), K.py(),
+                                 K.baseline())
+        err = pred - obs
+        chi2 = np.sum(err * err, axis=1) / sigmas ** 2
+        chi2[z <= 0] = np.inf
+        active = chi2 <= chi2_gate
+    return MotionOnlyResult(pose.matrix(), active, chi2, done)
+
+
+@dataclass
+class LocalBAProblem:
+    """Edges of a local BA window: edge e observes point ``point_ids[e]`` from keyframe
+    ``kf_ids[e]`` with measurement ``obs[e]``, sigma ``sigmas[e]`` and Huber ``huber[e]``."""
+
+    kf_poses: dict[int, np.ndarray]
+    fixed_kfs: set[int]
+    points: dict[int, np.ndarray]
+    kf_ids: np.ndarray
+    point_ids: np.ndarray
+    obs: np.ndarray
+    sigmas: np.ndarray
+    huber: np.ndarray
+
+
+def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo, iterations: tuple[int, int] = (5, 5),
+             chi2_gate: float = CHI2_STEREO) -> tuple[dict[int, np.ndarray],
+                                                      dict[int, np.ndarray], np.ndarray]:
+    """Local BA over covisible keyframes (robust, per-edge Huber), then again without outliers.
+
+    Returns optimised keyframe poses, point positions and the per-edge outlier mask.
+    """
+    n = len(problem.obs)
+    outlier = np.zeros(n, bool)
+    poses = {k: to_pose3(T) for k, T in problem.kf_poses.items()}
+    points = {p: np.asarray(x, float) for p, x in problem.points.items()}
+    if n == 0:
+        return problem.kf_poses, problem.points, outlier
+    meas = [gtsam.StereoPoint2(*o) for o in problem.obs]
+    tight = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
+    for it in iterations:
+        graph = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        used_k: set[int] = set()
+        used_p: set[int] = set()
+        for e in np.flatnonzero(~outlier):
+            k, p = int(problem.kf_ids[e]), int(problem.point_ids[e])
+            graph.add(gtsam.GenericStereoFactor3D(
+                meas[e], _noise(problem.sigmas[e], problem.huber[e]), X(k), L(p), K))
+            used_k.add(k)
+            used_p.add(p)
+        for k in used_k:
+            values.insert(X(k), poses[k])
+            if k in problem.fixed_kfs:
+                graph.add(gtsam.PriorFactorPose3(X(k), poses[k], tight))
+        if not used_k & problem.fixed_kfs:  # gauge: fix the oldest keyframe
+            k0 = min(used_k)
+            graph.add(gtsam.PriorFactorPose3(X(k0), poses[k0], tight))
+        for p in used_p:
+            values.insert(L(p), gtsam.Point3(*points[p]))
+        try:
+            result = gtsam.LevenbergMarquardtOptimizer(graph, values, _lm_params(it)).optimize()
+        except RuntimeError:
+            break
+        for k in used_k:
+            if k not in problem.fixed_kfs:
+                poses[k] = result.atPose3(X(k))
+        for p in used_p:
+            points[p] = np.asarray(result.atPoint3(L(p)), float)
+        # outlier check over every edge with the current estimate
+        P = np.stack([points[int(p)] for p in problem.point_ids])
+        chi2 = np.empty(n)
+        for k in np.unique(problem.kf_ids):
+            sel = problem.kf_ids == k
+            pred, z = project_stereo(poses[int(k)].matrix(), P[sel], K.fx(), K.fy(), K.px(),
+                                     K.py(), K.baseline())
+            e2 = np.sum((pred - problem.obs[sel]) ** 2, axis=1) / problem.sigmas[sel] ** 2
+            e2[z <= 0] = np.inf
+            chi2[sel] = e2
+        outlier = chi2 > chi2_gate
+    return ({k: poses[k].matrix() for k in poses}, points, outlier)

@@ -1,0 +1,477 @@
+"""Stereo ORB-SLAM-style tracking: constant-velocity projection search, fallback to the
+reference keyframe, motion-only BA, keyframes with local BA, and reset on tracking loss.
+
+There is no loop closure and no relocalisation: a tracking loss is recorded as a failure
+event and a new map is initialised on the next frame with enough stereo points, which is
+how the paper counts failures. The same code runs ORB-SLAM (no cost map) and IV-SLAM
+(a cost-map function giving each feature its own Huber threshold).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ipr_exp.data.calib import StereoCalib
+from ipr_exp.perception.vslam import backend
+from ipr_exp.perception.vslam.frontend import (
+    TH_HIGH,
+    FrontendConfig,
+    OrbFrontend,
+    StereoFeatures,
+    best_per_row,
+    hamming,
+    hamming_pairs,
+    unique_targets,
+)
+from ipr_exp.perception.vslam.map import KeyFrame, Map
+
+log = logging.getLogger(__name__)
+
+CostFn = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class SlamSettings:
+    """Every setting of the stereo SLAM (``conf/perception/orb_vslam.yaml``)."""
+
+    n_features: int = 1000
+    scale_factor: float = 1.2
+    n_levels: int = 8
+    patch_size: int = 31
+    fast_threshold: int = 12
+    cell_px: int = 40
+    max_disparity_px: float = 128.0
+    max_depth_baselines: float = 60.0
+    subpixel_window: int = 5
+    subpixel_search: int = 5
+    introspection_aware: bool = False
+    search_radius_px: float = 15.0
+    local_search_radius_px: float = 5.0
+    min_init_points: int = 100
+    min_matches: int = 10
+    min_tracked: int = 30
+    ba_rounds: int = 4
+    ba_iterations: int = 10
+    robust_rounds: int = 2
+    theta_max: float = backend.THETA_MAX_STEREO
+    local_ba_keyframes: int = 5
+    local_ba_iterations: list[int] = field(default_factory=lambda: [5, 5])
+    kf_max_frames: int = 10
+    kf_ref_ratio: float = 0.75
+    kf_close_tracked_frac: float = 0.05
+    kf_close_new_frac: float = 0.035
+    max_new_points: int = 300
+    reset_min_keyframes: int = 3
+    max_local_points: int = 2000
+
+    def frontend(self) -> FrontendConfig:
+        return FrontendConfig(
+            n_features=self.n_features, scale_factor=self.scale_factor, n_levels=self.n_levels,
+            patch_size=self.patch_size, fast_threshold=self.fast_threshold,
+            cell_px=self.cell_px, max_disparity_px=self.max_disparity_px,
+            subpixel_window=self.subpixel_window, subpixel_search=self.subpixel_search,
+            max_depth_baselines=self.max_depth_baselines,
+            introspection_aware=self.introspection_aware)
+
+
+@dataclass
+class FrameLog:
+    """What SLAM did on one frame: the labeler's raw material and the evaluation's input.
+
+    ``uv``, ``chi2``, ``n_seen``, ``cost`` and ``point_ids`` describe the features of the
+    final motion-only BA round (``inlier`` after its last gate).
+    """
+
+    index: int
+    timestamp: float
+    event: str  # "init", "tracked", "lost", "skipped"
+    map_id: int
+    T_wc: np.ndarray | None
+    keyframe: bool = False
+    uv: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    chi2: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    inlier: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    n_seen: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    point_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    n_features: int = 0
+
+
+@dataclass
+class SubTrajectory:
+    """Frames tracked by one map; saved for evaluation when the map grew enough keyframes."""
+
+    map_id: int
+    frames: list[int]
+    poses: list[np.ndarray]
+    n_keyframes: int
+
+
+class StereoSlam:
+    """Stereo visual SLAM on one sequence; call :meth:`process` frame by frame."""
+
+    def __init__(self, settings: SlamSettings, calib: StereoCalib,
+                 cost_fn: CostFn | None = None) -> None:
+        self.s = settings
+        self.calib = calib
+        self.cost_fn = cost_fn
+        self.frontend = OrbFrontend(settings.frontend())
+        self.frontend.set_stereo(calib.fx, calib.baseline_m)
+        self.K = backend.calibration(calib.fx, calib.fy, calib.cx, calib.cy, calib.baseline_m)
+        self.sigmas = settings.scale_factor ** np.arange(settings.n_levels)
+        self.map = Map(0)
+        self.n_maps = 0
+        self.state = "uninitialised"
+        self.failures: list[int] = []
+        self.losses: list[int] = []
+        self.logs: list[FrameLog] = []
+        self.subtrajectories: list[SubTrajectory] = []
+        self._current: SubTrajectory | None = None
+        self.T_last: np.ndarray = np.eye(4)
+        self.T_prev: np.ndarray | None = None
+        self.ref_kf: KeyFrame | None = None
+        self.last_kf_frame = -1
+        self.ref_tracked = 0
+        self.last_costmap: np.ndarray | None = None
+        self._hw: tuple[int, int] = (0, 0)
+
+    # ------------------------------------------------------------------------------ helpers
+
+    @property
+    def _intr(self) -> tuple[float, float, float, float, float]:
+        c = self.calib
+        return c.fx, c.fy, c.cx, c.cy, c.baseline_m
+
+    def _feature_cost(self, feats: StereoFeatures, costmap: np.ndarray | None) -> np.ndarray:
+        if costmap is None or len(feats) == 0:
+            return np.zeros(len(feats))
+        h, w = costmap.shape[:2]
+        u = np.clip(np.rint(feats.uv[:, 0]).astype(int), 0, w - 1)
+        v = np.clip(np.rint(feats.uv[:, 1]).astype(int), 0, h - 1)
+        return np.clip(costmap[v, u].astype(float), 0.0, 1.0)
+
+    def _obs(self, feats: StereoFeatures, idx: np.ndarray) -> np.ndarray:
+        return np.stack([feats.uv[idx, 0], feats.u_right[idx], feats.uv[idx, 1]], axis=1)
+
+    # --------------------------------------------------------------------------- main entry
+
+    def process(self, index: int, timestamp: float, left: np.ndarray,
+                right: np.ndarray) -> FrameLog:
+        """Track one stereo frame; returns (and keeps) its log."""
+        self._hw = left.shape[:2]
+        costmap = None
+        if self.cost_fn is not None:
+            costmap = np.asarray(self.cost_fn(left), np.float32)
+            self.last_costmap = costmap
+        feats = self.frontend.extract(left, right, costmap)
+        cost = self._feature_cost(feats, costmap)
+        huber = backend.huber_thresholds(cost if self.cost_fn else None, len(feats),
+                                         self.s.theta_max)
+        if self.state != "tracking":
+            entry = self._initialise(index, timestamp, feats, huber)
+        else:
+            entry = self._track(index, timestamp, feats, cost, huber)
+        entry.n_features = len(feats)
+        self.logs.append(entry)
+        return entry
+
+    def finish(self) -> list[SubTrajectory]:
+        """Close the current sub-trajectory at the end of the sequence."""
+        self._close_subtrajectory()
+        return self.subtrajectories
+
+    # ----------------------------------------------------------------------- initialisation
+
+    def _initialise(self, index: int, ts: float, feats: StereoFeatures,
+                    huber: np.ndarray) -> FrameLog:
+        stereo = np.flatnonzero(feats.has_stereo)
+        if len(stereo) < self.s.min_init_points:
+            return FrameLog(index, ts, "skipped", self.n_maps, None)
+        self.map = Map(self.n_maps)
+        T = self.T_last.copy()
+        kf = self.map.new_keyframe(index, T, feats, huber)
+        pc = backend.triangulate_stereo(feats.uv[stereo], feats.u_right[stereo], *self._intr)
+        pw = pc @ T[:3, :3].T + T[:3, 3]
+        for f, p in zip(stereo, pw, strict=True):
+            self.map.new_point(kf, int(f), p)
+        self.ref_kf = kf
+        self.ref_tracked = len(stereo)
+        self.last_kf_frame = index
+        self.T_prev = None
+        self.T_last = T
+        self.state = "tracking"
+        self._current = SubTrajectory(self.map.map_id, [index], [T.copy()], 1)
+        return FrameLog(index, ts, "init", self.map.map_id, T.copy(), keyframe=True,
+                        uv=feats.uv[stereo], chi2=np.zeros(len(stereo)),
+                        inlier=np.ones(len(stereo), bool), n_seen=np.ones(len(stereo), int),
+                        point_ids=kf.point_ids[stereo].copy())
+
+    def _close_subtrajectory(self) -> None:
+        cur = self._current
+        if cur is not None:
+            cur.n_keyframes = len(self.map.keyframes)
+            if cur.n_keyframes >= self.s.reset_min_keyframes and len(cur.frames) >= 2:
+                self.subtrajectories.append(cur)
+        self._current = None
+
+    def _lose_track(self, index: int, ts: float) -> FrameLog:
+        """Tracking loss: record it, save the sub-trajectory, reset the map.
+
+        Every loss is in ``losses``; it counts as a *failure* when the lost map was
+        established (at least ``reset_min_keyframes`` keyframes, so its sub-trajectory is
+        saved), so a run of failed re-initialisations is one failure, not many.
+        """
+        self.losses.append(index)
+        n_saved = len(self.subtrajectories)
+        self._close_subtrajectory()
+        if len(self.subtrajectories) > n_saved:
+            self.failures.append(index)
+        log.info("tracking lost at frame %d (map %d)", index, self.map.map_id)
+        self.n_maps += 1
+        self.state = "lost"
+        if self.T_prev is not None:  # continue the new map from the predicted pose
+            self.T_last = self.T_last @ (np.linalg.inv(self.T_prev) @ self.T_last)
+        self.T_prev = None
+        return FrameLog(index, ts, "lost", self.map.map_id, None)
+
+    # ----------------------------------------------------------------------------- matching
+
+    def search_by_projection(self, T_wc: np.ndarray, point_ids: np.ndarray,
+                             feats: StereoFeatures, radius: float,
+                             taken: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Match map points to features near their projection (vectorised over all pairs).
+
+        Returns (feature index, point id) of new matches and the ids of points that
+        projected inside the image (for the visible counters).
+        """
+        if len(point_ids) == 0 or len(feats) == 0:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
+        pos, desc, oct_ref, dist_ref = self.map.arrays(point_ids)
+        proj, z = backend.project_stereo(T_wc, pos, *self._intr)
+        h, w = self._hw
+        inside = (z > 0) & (proj[:, 0] >= 0) & (proj[:, 0] < w) & (proj[:, 2] >= 0) & \
+            (proj[:, 2] < h)
+        dist = np.linalg.norm(pos - T_wc[:3, 3], axis=1)
+        pred_oct = np.clip(np.rint(oct_ref + np.log(np.maximum(dist_ref, 1e-6) /
+                                                    np.maximum(dist, 1e-6))
+                                   / np.log(self.s.scale_factor)), 0, self.s.n_levels - 1)
+        vis = np.flatnonzero(inside)
+        if len(vis) == 0:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0, int)
+        p = proj[vis]
+        po = pred_oct[vis].astype(int)
+        r = radius * self.sigmas[po]
+        tree = self._tree(feats)
+        hits = tree.query_ball_point(p[:, [0, 2]], r, return_sorted=False)
+        counts = np.fromiter((len(hh) for hh in hits), int, len(hits))
+        rows = np.repeat(np.arange(len(vis)), counts)
+        fidx = np.fromiter((f for hh in hits for f in hh), int, int(counts.sum()))
+        keep = (np.abs(po[rows] - feats.octave[fidx]) <= 1) & ~taken[fidx]
+        has_r = feats.has_stereo[fidx]
+        keep &= ~has_r | (np.abs(p[rows, 1] - np.where(has_r, feats.u_right[fidx], 0.0))
+                          <= r[rows])
+        rows, fidx = rows[keep], fidx[keep]
+        if len(rows) == 0:
+            return np.zeros(0, int), np.zeros(0, int), point_ids[vis]
+        d = hamming_pairs(desc[vis], feats.desc, rows, fidx)
+        rows, fidx, d = best_per_row(rows, fidx, d)
+        good = d <= TH_HIGH
+        rows, fidx, d = unique_targets(rows[good], fidx[good], d[good])
+        return fidx, point_ids[vis[rows]], point_ids[vis]
+
+    def _tree(self, feats: StereoFeatures) -> cKDTree:
+        if getattr(self, "_tree_for", None) is not feats:
+            self._tree_cache = cKDTree(feats.uv)
+            self._tree_for = feats
+        return self._tree_cache
+
+    def search_reference_kf(self, feats: StereoFeatures) -> tuple[np.ndarray, np.ndarray]:
+        """Fallback: descriptor matching against the reference keyframe (ratio test 0.7)."""
+        kf = self.ref_kf
+        if kf is None or len(feats) < 2:
+            return np.zeros(0, int), np.zeros(0, int)
+        ok = np.flatnonzero((kf.point_ids >= 0) &
+                            np.isin(kf.point_ids, list(self.map.points.keys())))
+        if len(ok) == 0:
+            return np.zeros(0, int), np.zeros(0, int)
+        hd = hamming(kf.feats.desc[ok], feats.desc)
+        part = np.partition(hd, 1, axis=1)
+        best = np.argmin(hd, axis=1)
+        b1, b2 = part[:, 0], part[:, 1]
+        good = (b1 <= TH_HIGH * 0.5) & (b1 < 0.7 * b2)
+        f, pids, d = best[good], kf.point_ids[ok[good]], b1[good]
+        order = np.argsort(d, kind="stable")
+        _, first = np.unique(f[order], return_index=True)
+        sel = order[first]
+        return f[sel], pids[sel]
+
+    def _pose_optimisation(self, T0: np.ndarray, feats: StereoFeatures, fidx: np.ndarray,
+                           pids: np.ndarray, huber: np.ndarray) -> backend.MotionOnlyResult:
+        # Only features with a stereo match make stereo edges (no monocular edges here).
+        st = feats.has_stereo[fidx]
+        fidx, pids = fidx[st], pids[st]
+        pos, _, _, _ = self.map.arrays(pids)
+        res = backend.motion_only_ba(
+            T0, pos, self._obs(feats, fidx), self.sigmas[feats.octave[fidx]], huber[fidx],
+            self.K, rounds=self.s.ba_rounds, iterations=self.s.ba_iterations,
+            robust_rounds=self.s.robust_rounds)
+        res.fidx, res.pids = fidx, pids
+        return res
+
+    # ----------------------------------------------------------------------------- tracking
+
+    def _track(self, index: int, ts: float, feats: StereoFeatures, cost: np.ndarray,
+               huber: np.ndarray) -> FrameLog:
+        if len(feats) == 0:
+            return self._lose_track(index, ts)
+        T_pred = self.T_last if self.T_prev is None else \
+            self.T_last @ (np.linalg.inv(self.T_prev) @ self.T_last)
+        local_kfs = self._local_keyframes()
+        local_pts = self.map.points_of(local_kfs)[-self.s.max_local_points:]
+        taken = np.zeros(len(feats), bool)
+        fidx, pids, visible = self.search_by_projection(T_pred, local_pts, feats,
+                                                        self.s.search_radius_px, taken)
+        res = None
+        if len(fidx) >= self.s.min_matches:
+            res = self._pose_optimisation(T_pred, feats, fidx, pids, huber)
+            if int(res.inliers.sum()) < self.s.min_matches:
+                res = None
+        if res is None:  # fall back to the reference keyframe
+            fidx, pids = self.search_reference_kf(feats)
+            if len(fidx) < self.s.min_matches:
+                return self._lose_track(index, ts)
+            res = self._pose_optimisation(self.T_last, feats, fidx, pids, huber)
+            if int(res.inliers.sum()) < self.s.min_matches:
+                return self._lose_track(index, ts)
+        # track the local map from the optimised pose
+        T = res.T_wc
+        fidx, pids = res.fidx[res.inliers], res.pids[res.inliers]
+        taken[:] = False
+        taken[fidx] = True
+        rest = np.setdiff1d(local_pts, pids)
+        f2, p2, vis2 = self.search_by_projection(T, rest, feats, self.s.local_search_radius_px,
+                                                 taken)
+        fidx, pids = np.concatenate([fidx, f2]), np.concatenate([pids, p2])
+        res = self._pose_optimisation(T, feats, fidx, pids, huber)
+        n_in = int(res.inliers.sum())
+        for pid in np.union1d(visible, vis2):
+            self.map.points[int(pid)].n_visible += 1
+        if n_in < self.s.min_tracked:
+            return self._lose_track(index, ts)
+        fin, pin = res.fidx, res.pids
+        for pid in pin[res.inliers]:
+            self.map.points[int(pid)].n_found += 1
+        n_seen = np.array([self.map.points[int(p)].n_found for p in pin], int)
+        entry = FrameLog(index, ts, "tracked", self.map.map_id, res.T_wc.copy(),
+                         uv=feats.uv[fin].copy(), chi2=res.chi2.copy(),
+                         inlier=res.inliers.copy(), n_seen=n_seen, cost=cost[fin].copy(),
+                         point_ids=pin.copy())
+        self.T_prev, self.T_last = self.T_last, res.T_wc.copy()
+        if self._need_keyframe(index, feats, fin[res.inliers], n_in):
+            self._insert_keyframe(index, feats, huber, fin[res.inliers], pin[res.inliers])
+            entry.keyframe = True
+            entry.T_wc = self.T_last.copy()
+        assert self._current is not None
+        self._current.frames.append(index)
+        self._current.poses.append(self.T_last.copy())
+        return entry
+
+    def _local_keyframes(self) -> list[int]:
+        assert self.ref_kf is not None
+        return [self.ref_kf.id] + self.map.covisible(self.ref_kf.id, self.s.local_ba_keyframes)
+
+    def _need_keyframe(self, index: int, feats: StereoFeatures, tracked_f: np.ndarray,
+                       n_in: int) -> bool:
+        """ORB-SLAM2's stereo rule: too few tracked points relative to the reference
+        keyframe, or too few close tracked points while many new close ones could be
+        added; or a maximum number of frames since the last keyframe."""
+        if index - self.last_kf_frame >= self.s.kf_max_frames:
+            return n_in > 15
+        close = feats.has_stereo & (feats.depth < 35 * self.calib.baseline_m)
+        tracked = np.zeros(len(feats), bool)
+        tracked[tracked_f] = True
+        n = self.s.n_features
+        need_close = (np.sum(close & tracked) < self.s.kf_close_tracked_frac * n and
+                      np.sum(close & ~tracked) > self.s.kf_close_new_frac * n)
+        return (n_in < self.s.kf_ref_ratio * self.ref_tracked or need_close) and n_in > 15
+
+    def _insert_keyframe(self, index: int, feats: StereoFeatures, huber: np.ndarray,
+                         tracked_f: np.ndarray, tracked_p: np.ndarray) -> None:
+        kf = self.map.new_keyframe(index, self.T_last, feats, huber)
+        for f, p in zip(tracked_f, tracked_p, strict=True):
+            if int(p) in self.map.points and kf.id not in self.map.points[int(p)].obs:
+                self.map.add_observation(kf, int(f), int(p))
+        free = np.flatnonzero(feats.has_stereo & (kf.point_ids < 0))
+        free = free[np.argsort(feats.depth[free])][: self.s.max_new_points]
+        if len(free):
+            pc = backend.triangulate_stereo(feats.uv[free], feats.u_right[free], *self._intr)
+            pw = pc @ self.T_last[:3, :3].T + self.T_last[:3, 3]
+            for f, p in zip(free, pw, strict=True):
+                self.map.new_point(kf, int(f), p)
+        self.ref_kf = kf
+        self.last_kf_frame = index
+        self.map.cull_points(kf.id)
+        self._local_ba(kf)
+        self.T_last = self.map.keyframes[kf.id].T_wc.copy()
+        self.ref_tracked = self._ref_matches(kf)
+
+    def _ref_matches(self, kf: KeyFrame) -> int:
+        """Points of the reference keyframe seen by >= 2 keyframes (all if it is the only one)."""
+        pids = [int(p) for p in kf.point_ids if p >= 0 and int(p) in self.map.points]
+        if len(self.map.keyframes) <= 1:
+            return len(pids)
+        return sum(len(self.map.points[p].obs) >= 2 for p in pids)
+
+    def _local_ba(self, kf: KeyFrame) -> None:
+        """Local BA over the new keyframe and its covisible ones, others observing fixed."""
+        local = [kf.id] + self.map.covisible(kf.id, self.s.local_ba_keyframes)
+        if len(local) < 2:
+            return
+        pts = self.map.points_of(local)
+        kf_ids, pt_ids, obs, sig, hub = [], [], [], [], []
+        fixed: set[int] = set()
+        for pid in pts:
+            mp = self.map.points[int(pid)]
+            for k, f in mp.obs.items():
+                o = self.map.keyframes[k]
+                if not np.isfinite(o.feats.u_right[f]):
+                    continue
+                if k not in local:
+                    fixed.add(k)
+                kf_ids.append(k)
+                pt_ids.append(int(pid))
+                obs.append((o.feats.uv[f, 0], o.feats.u_right[f], o.feats.uv[f, 1]))
+                sig.append(self.sigmas[o.feats.octave[f]])
+                hub.append(o.huber[f])
+        if not kf_ids:
+            return
+        if not fixed:
+            fixed = {min(local)}
+        problem = backend.LocalBAProblem(
+            kf_poses={k: self.map.keyframes[k].T_wc for k in set(kf_ids)}, fixed_kfs=fixed,
+            points={int(p): self.map.points[int(p)].pos for p in pts},
+            kf_ids=np.array(kf_ids), point_ids=np.array(pt_ids), obs=np.array(obs, float),
+            sigmas=np.array(sig), huber=np.array(hub))
+        poses, points, outlier = backend.local_ba(problem, self.K,
+                                                  tuple(self.s.local_ba_iterations))
+        for k, T in poses.items():
+            if k not in fixed:
+                self.map.keyframes[k].T_wc = T
+        for p, x in points.items():
+            if p in self.map.points:
+                self.map.points[p].pos = x
+        for e in np.flatnonzero(outlier):
+            self.map.erase_observation(int(problem.kf_ids[e]), int(problem.point_ids[e]))
+
+
+def run_sequence(slam: StereoSlam, frames: object) -> StereoSlam:
+    """Run SLAM over an iterable of frames (``ipr_exp.data.Frame``) and close it."""
+    for fr in frames:  # type: ignore[attr-defined]
+        slam.process(fr.index, fr.timestamp, fr.left, fr.right)
+    slam.finish()
+    return slam

@@ -1,0 +1,89 @@
+"""Spatio-temporal labels: normalised chi2, the frame gate on constructed poses, GP cost maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ipr_exp.labelers.costmap_gp import CostmapGP
+from ipr_exp.labelers.spatiotemporal import (
+    SpatioTemporalLabeler,
+    normalised_chi2,
+    pose_chi2,
+    relative_pose_error,
+)
+from ipr_exp.perception.vslam.tracker import FrameLog
+
+
+def _T(yaw: float, t: tuple[float, float, float]) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_rotvec([0, yaw, 0]).as_matrix()
+    T[:3, 3] = t
+    return T
+
+
+def test_normalised_chi2_uses_3dof_quantiles() -> None:
+    s = normalised_chi2(np.array([0.0, 2.366, 11.345, 50.0, np.inf]))
+    assert s == pytest.approx([0.0, 0.0, 1.0, 1.0, 1.0], abs=1e-3)
+
+
+def test_pose_chi2_closed_form() -> None:
+    a, b = _T(0, (0, 0, 0)), _T(0.0, (0, 0, 2.0))
+    b_est = _T(0.01, (0.05, 0, 2.0))
+    e = relative_pose_error(a, b_est, a, b)
+    assert e[:3] == pytest.approx([0, 0.01, 0], abs=1e-9)
+    assert pose_chi2(e) == pytest.approx(2e3 * 0.01**2 + 2e2 * float(np.sum(e[3:] ** 2)))
+
+
+def _logs(poses: np.ndarray, kf_every: int = 5) -> list[FrameLog]:
+    out = []
+    for i, T in enumerate(poses):
+        fl = FrameLog(i, 0.1 * i, "init" if i == 0 else "tracked", 0, T, keyframe=i % kf_every
+                      == 0)
+        fl.uv = np.array([[10.0 + i, 20.0], [50.0, 60.0], [80.0, 30.0], [5, 5], [40, 40],
+                          [70, 70]])
+        fl.chi2 = np.array([0.5, 20.0, 3.0, 1.0, 1.0, 1.0])
+        fl.n_seen = np.array([5, 5, 1, 5, 5, 5])
+        fl.inlier = np.ones(6, bool)
+        out.append(fl)
+    return out
+
+
+def test_frame_gate_on_constructed_poses() -> None:
+    ref = np.stack([_T(0, (0, 0, 0.5 * i)) for i in range(40)])
+    times = 0.1 * np.arange(40)
+    lab = SpatioTemporalLabeler(min_back=20, max_back=35)
+    good = _logs(ref)
+    drift = _logs(np.stack([_T(0.0, (0.02 * i, 0, 0.5 * i)) for i in range(40)]))
+    labels = {fl.index: fl for fl in lab.label_frames(good, ref, times)}
+    assert labels[10].status == "no_keyframe"  # nothing 20-35 frames back yet
+    assert labels[30].status == "labelled" and labels[30].gate_chi2 == pytest.approx(0.0)
+    # 0.02 m/frame lateral drift over 25 frames: 0.5 m -> chi2 = 200 * 0.25 = 50 > 12.59
+    dl = {fl.index: fl for fl in lab.label_frames(drift, ref, times)}
+    assert dl[30].status == "pose_gate" and dl[30].gate_chi2 > 12.59
+    # the motion gate: a robot standing still is not labelled
+    still = np.stack([np.eye(4)] * 40)
+    sl = {fl.index: fl for fl in lab.label_frames(_logs(still), still, times)}
+    assert sl[30].status == "motion_gate"
+    # features seen fewer than 3 times are dropped
+    assert len(labels[30].uv) == 5
+    assert labels[30].value[1] == pytest.approx(1.0) and labels[30].value[0] == 0.0
+
+
+def test_gp_costmap_on_a_constructed_sparse_pattern() -> None:
+    """High values on the left half, low on the right: the map follows, the mask covers
+    only where features are (the empty bottom band stays unmasked)."""
+    gp = CostmapGP(reference_width=960)
+    h, w = 480, 960
+    xs, ys = np.meshgrid(np.arange(10, w, 20), np.arange(10, 300, 20))
+    uv = np.c_[xs.ravel(), ys.ravel()].astype(float)
+    vals = (uv[:, 0] < w / 2).astype(float)
+    cost, mask = gp.fit_predict(uv, vals, (h, w))
+    assert cost.shape == (h, w) and mask.shape == (h, w)
+    assert cost[150, 100] > 0.8 and cost[150, 860] < 0.1
+    assert mask[150, 100] and mask[150, 860]
+    assert not mask[460, 480]
+    assert 0.0 <= cost.min() and cost.max() <= 1.0
+    empty_cost, empty_mask = gp.fit_predict(np.zeros((0, 2)), np.zeros(0), (h, w))
+    assert not empty_mask.any() and np.allclose(empty_cost, 0.0)

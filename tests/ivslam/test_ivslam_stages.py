@@ -1,0 +1,54 @@
+"""The ivslam stages end to end on ray-cast street sessions (no simulator needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+from helpers import run_cli
+
+from ipr_exp.data.street_scene import write_street_session
+
+
+def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    for env, name, seed in (("train", "s000", 0), ("train", "s001", 1), ("test", "s002", 2)):
+        write_street_session(data / env / name, 14, 160, 120, seed=seed, environment=env)
+    run_cli(["experiment=ivslam", "profile=fast", f"paths.root={tmp_path}", "dataset=custom",
+             f"dataset.root={data}", "dataset.train=[train/*]", "dataset.id_test=[test/*]",
+             "dataset.ood_test=[]", "stages=[perceive,label,train,evaluate,report]"],
+            cwd=tmp_path)
+    res = tmp_path / "results" / "fast"
+    agg = pd.read_csv(res / "slam_aggregate.csv")
+    assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM"}
+    assert {"delta_m", "trans_err_pct", "rot_err_deg_per_m", "failures", "distance_m",
+            "mdbf_m"} <= set(agg.columns)
+    per = pd.read_csv(res / "slam_per_trajectory.csv")
+    assert len(per) == 2 and (per["trajectory"] == "test_s002").all()
+    assert len(pd.read_csv(res / "feature_ranking.csv")) == 10
+    for png in ("slam_per_trajectory", "slam_trajectories", "slam_features", "feature_ranking"):
+        assert (res / f"{png}.png").stat().st_size > 0
+    tdir = res / "trajectories" / "challenging" / "test_s002"
+    assert (tdir / "reference.tum").exists()
+    assert list((tdir / "ORB-SLAM").glob("*.tum")) and list((tdir / "IV-SLAM").glob("*.tum"))
+    work = tmp_path / "intermediate" / "fast" / "ivslam"
+    assert (work / "labels" / "index.csv").exists()
+    assert (work / "model" / "costmap_net.pt").exists()
+    report = (res / "REPORT.md").read_text()
+    assert "IV-SLAM vs ORB-SLAM" in report
+
+
+def test_leave_one_out_holdout_selects_train_and_test(tmp_path: Path) -> None:
+    from helpers import compose_cfg
+
+    from ipr_exp.experiments.ivslam import test_sequences, train_sequences
+
+    data = tmp_path / "data"
+    for env, name in (("train", "s000"), ("train", "s001"), ("test", "s002")):
+        write_street_session(data / env / name, 2, 64, 48, environment=env)
+    cfg = compose_cfg(["experiment=ivslam", "profile=fast", "dataset=custom",
+                       f"dataset.root={data}", "dataset.train=[train/*]",
+                       "dataset.id_test=[test/*]", "dataset.ood_test=[]",
+                       "ivslam.holdout=train/s001"])
+    assert [s.name for s in train_sequences(cfg)] == ["s000", "s002"]
+    assert [(d, s.name) for d, s in test_sequences(cfg)] == [("challenging", "s001")]

@@ -1,0 +1,80 @@
+"""SLAM metrics against evo itself on a constructed trajectory, the combination rule, TUM."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from evo.core import metrics
+from evo.core.metrics import PoseRelation, Unit
+from evo.core.trajectory import PoseTrajectory3D
+from evo.tools import file_interface
+from scipy.spatial.transform import Rotation
+
+from ipr_exp.evaluation import feature_ranking, slam_metrics
+
+
+def _traj(n: int, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    gt = np.repeat(np.eye(4)[None], n, axis=0)
+    for i in range(n):
+        gt[i, :3, :3] = Rotation.from_rotvec([0, 0.02 * i, 0]).as_matrix()
+        gt[i, :3, 3] = [np.sin(0.05 * i), 0, 0.5 * i]
+    est = gt.copy()
+    est[:, :3, 3] += np.cumsum(rng.normal(0, noise, (n, 3)), axis=0)
+    return est, gt, 0.1 * np.arange(n)
+
+
+def test_rpe_agrees_with_evo() -> None:
+    est, gt, t = _traj(80, 0.01, 0)
+    ours = slam_metrics.rpe(est, gt, t, 5.0)
+    assert ours is not None
+    ref = PoseTrajectory3D(poses_se3=list(gt), timestamps=t)
+    e = PoseTrajectory3D(poses_se3=list(est), timestamps=t)
+    e.align(ref)
+    m = metrics.RPE(PoseRelation.translation_part, delta=5.0, delta_unit=Unit.meters,
+                    all_pairs=True, pairs_from_reference=True)
+    m.process_data((ref, e))
+    assert ours.trans_rmse_m == pytest.approx(m.get_statistic(metrics.StatisticsType.rmse))
+    row = slam_metrics.trajectory_metrics([(est, gt, t)], failures=0, delta_m=5.0)
+    assert row["trans_err_pct"] == pytest.approx(100 * ours.trans_rmse_m / 5.0)
+    assert row["distance_m"] == pytest.approx(slam_metrics.path_length(gt))
+
+
+def test_short_subtrajectories_are_skipped_and_rmse_is_length_weighted() -> None:
+    est, gt, t = _traj(80, 0.01, 1)
+    short = (est[:2], gt[:2], t[:2])  # 0.5 m < 1.3 m
+    assert slam_metrics.rpe(*short, 2.0) is None
+    assert slam_metrics.combine_rmse([1.0, 2.0], [1.0, 3.0]) == pytest.approx(np.sqrt(13 / 4))
+    row = slam_metrics.trajectory_metrics([(est, gt, t), short], failures=1, delta_m=5.0)
+    assert row["subtrajectories"] == 2 and row["failures"] == 1
+    assert row["evaluated_m"] < row["distance_m"]
+    agg = slam_metrics.aggregate([row, row], 5.0)
+    assert agg["mdbf_m"] == pytest.approx(2 * row["distance_m"] / 2)
+    assert agg["trans_err_pct"] == pytest.approx(row["trans_err_pct"])
+
+
+def test_tum_file_round_trips_through_evo(tmp_path) -> None:
+    est, _, t = _traj(10, 0.0, 2)
+    path = slam_metrics.write_tum(tmp_path / "a" / "000.tum", est, t)
+    back = file_interface.read_tum_trajectory_file(str(path))
+    assert np.allclose(back.positions_xyz, est[:, :3, 3])
+    assert np.allclose(back.timestamps, t)
+
+
+def test_feature_ranking_curves() -> None:
+    rng = np.random.default_rng(0)
+    err = rng.exponential(1.0, 500)
+    cost = err / err.max() + rng.normal(0, 0.05, 500)  # informative prediction
+    tab = feature_ranking.ranking_table(err, cost, shuffles=1000)
+    assert list(tab.columns) == ["top_pct", "random", "introspection", "ideal"]
+    assert tab["random"].iloc[0] == pytest.approx(err.mean(), rel=0.1)
+    assert (tab["ideal"] <= tab["introspection"] + 1e-12).all()
+    assert tab["introspection"].iloc[0] < tab["random"].iloc[0]
+    assert tab["introspection"].iloc[-1] == pytest.approx(err.mean())
+    assert feature_ranking.ranking_table(np.zeros(0), np.zeros(0)).empty
+
+
+def test_flat_prediction_ranks_like_random() -> None:
+    err = np.sort(np.random.default_rng(1).exponential(1.0, 2000))  # log order = ideal order
+    tab = feature_ranking.ranking_table(err, np.zeros(2000), shuffles=200)
+    assert tab["introspection"].iloc[0] == pytest.approx(tab["random"].iloc[0], rel=0.2)

@@ -1,0 +1,104 @@
+"""Stereo geometry and motion-only BA against closed forms and known poses."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+
+from ipr_exp.perception.vslam import backend
+
+FX, FY, CX, CY, B = 400.0, 400.0, 160.0, 120.0, 0.5
+
+
+def _scene(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.c_[rng.uniform(-8, 8, n), rng.uniform(-3, 2, n), rng.uniform(5, 30, n)]
+
+
+def _pose(rx: float, ry: float, t: tuple[float, float, float]) -> np.ndarray:
+    return gtsam.Pose3(gtsam.Rot3.Rodrigues(rx, ry, 0.0), gtsam.Point3(*t)).matrix()
+
+
+def test_triangulation_and_projection_match_closed_forms() -> None:
+    pts = _scene(50)
+    obs, z = backend.project_stereo(np.eye(4), pts, FX, FY, CX, CY, B)
+    assert np.allclose(z, pts[:, 2])
+    assert np.allclose(obs[:, 0], FX * pts[:, 0] / pts[:, 2] + CX)
+    assert np.allclose(obs[:, 0] - obs[:, 1], FX * B / pts[:, 2])  # disparity = f b / z
+    back = backend.triangulate_stereo(obs[:, [0, 2]], obs[:, 1], FX, FY, CX, CY, B)
+    assert np.allclose(back, pts)
+    # GTSAM's stereo camera agrees, for a non-identity pose too
+    T = _pose(0.05, -0.1, (0.3, 0.1, 1.0))
+    ours, _ = backend.project_stereo(T, pts, FX, FY, CX, CY, B)
+    cam = gtsam.StereoCamera(gtsam.Pose3(T), backend.calibration(FX, FY, CX, CY, B))
+    theirs = np.array([[sp.uL(), sp.uR(), sp.v()] for sp in
+                       (cam.project(gtsam.Point3(*p)) for p in pts)])
+    assert np.allclose(ours, theirs, atol=1e-9)
+
+
+def test_reprojection_chi2_matches_gtsam_unwhitened_error() -> None:
+    pts = _scene(5)
+    T = _pose(0.02, 0.03, (0.1, 0.0, 0.4))
+    obs, _ = backend.project_stereo(T, pts, FX, FY, CX, CY, B)
+    obs = obs + np.array([0.7, -0.4, 0.3])
+    K = backend.calibration(FX, FY, CX, CY, B)
+    res = backend.motion_only_ba(T, pts, obs, np.ones(5), np.full(5, 1e3), K, rounds=0)
+    assert res.rounds == 0
+    from gtsam.symbol_shorthand import L, X
+    for j in range(5):
+        f = gtsam.GenericStereoFactor3D(gtsam.StereoPoint2(*obs[j]),
+                                        gtsam.noiseModel.Isotropic.Sigma(3, 2.0), X(0), L(0), K)
+        v = gtsam.Values()
+        v.insert(X(0), gtsam.Pose3(T))
+        v.insert(L(0), gtsam.Point3(*pts[j]))
+        e = f.unwhitenedError(v)
+        assert np.sum(e ** 2) / 4.0 == pytest.approx(np.sum(0.7**2 + 0.4**2 + 0.3**2) / 4.0)
+
+
+def test_motion_only_ba_recovers_known_pose_from_noisy_stereo() -> None:
+    pts = _scene(150, seed=1)
+    T_true = _pose(0.03, -0.05, (0.4, -0.1, 1.2))
+    obs, _ = backend.project_stereo(T_true, pts, FX, FY, CX, CY, B)
+    obs += np.random.default_rng(2).normal(0, 0.5, obs.shape)
+    K = backend.calibration(FX, FY, CX, CY, B)
+    T0 = _pose(0.0, 0.0, (0.0, 0.0, 0.8))
+    res = backend.motion_only_ba(T0, pts, obs, np.ones(len(pts)),
+                                 backend.huber_thresholds(None, len(pts)), K)
+    assert res.rounds == 4
+    assert np.linalg.norm(res.T_wc[:3, 3] - T_true[:3, 3]) < 0.05
+    assert res.inliers.mean() > 0.9
+    assert np.median(res.chi2) < 3.0
+
+
+def test_per_feature_huber_threshold_changes_the_solution_with_outliers() -> None:
+    """Outliers with a tiny threshold (high cost) barely pull the pose; with theta_max they do.
+    Gating is disabled (chi2_gate=inf) and the kernel kept in every round to isolate the
+    effect of the per-feature Huber thresholds."""
+    pts = _scene(60, seed=3)
+    T_true = _pose(0.0, 0.02, (0.2, 0.0, 1.0))
+    obs, _ = backend.project_stereo(T_true, pts, FX, FY, CX, CY, B)
+    bad = np.arange(20)
+    obs[bad] += np.array([12.0, 12.0, -8.0])
+    K = backend.calibration(FX, FY, CX, CY, B)
+    cost = np.zeros(len(pts))
+    cost[bad] = 0.95
+    kw = dict(rounds=2, robust_rounds=2, chi2_gate=np.inf)
+    plain = backend.motion_only_ba(T_true, pts, obs, np.ones(len(pts)),
+                                   backend.huber_thresholds(None, len(pts)), K, **kw)
+    intro = backend.motion_only_ba(T_true, pts, obs, np.ones(len(pts)),
+                                   backend.huber_thresholds(cost, len(pts)), K, **kw)
+    err_plain = np.linalg.norm(plain.T_wc[:3, 3] - T_true[:3, 3])
+    err_intro = np.linalg.norm(intro.T_wc[:3, 3] - T_true[:3, 3])
+    assert err_intro < 0.5 * err_plain
+    th = backend.huber_thresholds(np.array([0.0, 0.5, 1.0]), 3)
+    assert th[0] == pytest.approx(np.sqrt(7.815))
+    assert th[1] == pytest.approx(np.sqrt(7.815) / 3)
+    assert th[2] == pytest.approx(backend.MIN_HUBER)
+
+
+def test_motion_only_ba_with_no_features_is_a_no_op() -> None:
+    K = backend.calibration(FX, FY, CX, CY, B)
+    res = backend.motion_only_ba(np.eye(4), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
+                                 np.zeros(0), K)
+    assert res.rounds == 0 and len(res.inliers) == 0
