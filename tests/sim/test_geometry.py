@@ -79,3 +79,25 @@ def test_projection_lands_on_geom_in_both_cameras(clean_sim):
     rel = relative_poses(world_left_poses(sim.cfg, sim.plan))
     assert np.allclose(rel[0], np.eye(4))
     assert np.allclose(rel[:, :3, :3] @ rel[:, :3, :3].transpose(0, 2, 1), np.eye(3), atol=1e-9)
+
+
+def test_calib_on_disk_uses_integer_pixel_centres(clean_sim):
+    """calib.txt's K (OpenCV convention) casts the ray of pixel (u, v) through its centre."""
+    from ipr_exp.sim.rig import opencv_intrinsics
+
+    sim = clean_sim
+    depth = sim.render(2)["depth"]
+    T = sim.T_world_cam("left")
+    K = opencv_intrinsics(sim.K)
+    geomid = np.zeros(1, np.int32)
+    rel = []
+    h, w = depth.shape
+    for v in range(1, h, 4):
+        for u in range(1, w, 4):
+            ray_c = np.array([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], 1.0])
+            dist = mujoco.mj_ray(sim.model, sim.data, T[:3, 3], T[:3, :3] @ ray_c, None, 1, -1,
+                                 geomid)
+            if dist > 0 and np.isfinite(depth[v, u]):
+                rel.append(abs(depth[v, u] - dist) / dist)
+    assert np.median(rel) < 1e-3
+    assert K[0, 2] == w / 2 - 0.5 and K[1, 2] == h / 2 - 0.5

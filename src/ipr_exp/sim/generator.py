@@ -22,7 +22,7 @@ import numpy as np
 from .config import ENVIRONMENTS, SimConfig, enabled_hard_cases
 from .tags import TAG_LEGEND
 
-GENERATOR_VERSION = "ipr-sim-1"
+GENERATOR_VERSION = "ipr-sim-2"  # 2: calib.txt in the integer pixel-centre convention
 STREAMS = ("image_2", "image_3", "depth", "supervisory", "tags")
 _RUNTIME_FIELDS = ("workers", "shard", "num_shards")
 
@@ -91,7 +91,7 @@ def _prepare_session(cfg: SimConfig, root: Path, env: str, index: int, seed: int
         write_times,
     )
 
-    from .rig import T_cam_sup, intrinsics
+    from .rig import T_cam_sup, intrinsics, opencv_intrinsics
     from .session import plan_session, reference_poses, relative_poses, world_left_poses
 
     sdir = root / env / f"s{index:03d}"
@@ -109,9 +109,9 @@ def _prepare_session(cfg: SimConfig, root: Path, env: str, index: int, seed: int
     plan = plan_session(cfg, env, index, seed)
     gt = relative_poses(world_left_poses(cfg, plan))
     sc = cfg.supervisory
-    calib = StereoCalib(K=intrinsics(cfg.width, cfg.height, cfg.fovy_deg),
+    calib = StereoCalib(K=opencv_intrinsics(intrinsics(cfg.width, cfg.height, cfg.fovy_deg)),
                         baseline_m=cfg.baseline_m,
-                        K_sup=intrinsics(sc.width, sc.height, sc.fovy_deg),
+                        K_sup=opencv_intrinsics(intrinsics(sc.width, sc.height, sc.fovy_deg)),
                         T_cam_sup=T_cam_sup(cfg), sup_size=(sc.width, sc.height))
     write_calib(sdir / "calib.txt", calib)
     write_poses(sdir / "poses.txt", gt)

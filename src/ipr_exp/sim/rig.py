@@ -34,6 +34,19 @@ def intrinsics(width: int, height: int, fovy_deg: float) -> np.ndarray:
     return np.array([[fy, 0.0, width / 2.0], [0.0, fy, height / 2.0], [0.0, 0.0, 1.0]])
 
 
+def opencv_intrinsics(K: np.ndarray) -> np.ndarray:
+    """K in the convention of OpenCV and ``ipr_exp.data``: pixel centres at integers.
+
+    MuJoCo's image plane puts pixel (u, v)'s centre at (u + 0.5, v + 0.5) for a principal
+    point at (W/2, H/2); everything written to disk, and every call into ``ipr_exp.data``
+    (registration), uses the integer-centre convention instead.
+    """
+    out = np.array(K, dtype=float, copy=True)
+    out[0, 2] -= 0.5
+    out[1, 2] -= 0.5
+    return out
+
+
 def rpy_matrix(rpy_deg: list[float]) -> np.ndarray:
     """Rotation from roll/pitch/yaw (degrees) about the camera's z, x and y axes (OpenCV)."""
     r, p, y = np.deg2rad(rpy_deg)

@@ -19,6 +19,7 @@ from .rig import (
     T_body_left,
     T_cam_sup,
     intrinsics,
+    opencv_intrinsics,
 )
 from .scene import SceneSpec, build_scene, grid_for
 from .sensors import ground_truth_depth, supervisory_depth
@@ -282,7 +283,8 @@ class SessionSim:
                                     self.reflective, sc, rng)
         from ipr_exp.data import register_depth
 
-        sup = register_depth(sup_raw, self.K_sup, self.T_cam_sup, self.K, out_size=(W, H))
+        sup = register_depth(sup_raw, opencv_intrinsics(self.K_sup), self.T_cam_sup,
+                             opencv_intrinsics(self.K), out_size=(W, H))
 
         T_wl = T_rig @ self.T_body_left
         tags = self.lut[gid + 1].copy()
