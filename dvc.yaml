@@ -12,8 +12,10 @@ stages:
       - seed
       - sim
       - dataset
+      - ivslam.easy
     outs:
       - simdata/${profile.name}
+      - simdata/${profile.name}_easy
       - results/${profile.name}/dataset_summary.md:
           cache: false
     metrics:
@@ -26,12 +28,133 @@ stages:
           y: distance_m
       - results/${profile.name}/dataset_samples.png:
           cache: false
+  ivoa:
+    cmd: .venv/bin/ipr-exp --config-dir . --config-name params experiment.parts=[ivoa]
+      stages=[perceive,label,train,evaluate]
+    deps:
+      - simdata/${profile.name}
+      - src/ipr_exp/experiments/ivoa.py
+      - src/ipr_exp/perception/sgbm.py
+      - src/ipr_exp/perception/obstacles.py
+      - src/ipr_exp/labelers/cross_sensor.py
+      - src/ipr_exp/introspection
+      - src/ipr_exp/evaluation/clustering.py
+      - src/ipr_exp/evaluation/ivoa_figures.py
+    params:
+      - seed
+      - dataset
+      - ivoa
+    outs:
+      - intermediate/${profile.name}/ivoa
+      - results/${profile.name}/ivoa_classification.csv:
+          cache: false
+      - results/${profile.name}/ivoa_classification.md:
+          cache: false
+    metrics:
+      - results/${profile.name}/ivoa_metrics.json:
+          cache: false
+    plots:
+      - results/${profile.name}/ivoa_confusion.png:
+          cache: false
+      - results/${profile.name}/ivoa_qualitative.png:
+          cache: false
+  stereo_uncertainty:
+    cmd: .venv/bin/ipr-exp --config-dir . --config-name params experiment.parts=[stereo_uncertainty]
+      stages=[perceive,label,train,evaluate]
+    deps:
+      - simdata/${profile.name}
+      - src/ipr_exp/experiments/stereo_uncertainty.py
+      - src/ipr_exp/perception/stereo_net.py
+      - src/ipr_exp/baselines
+      - src/ipr_exp/introspection
+      - src/ipr_exp/training
+      - src/ipr_exp/labelers/cross_sensor.py
+      - src/ipr_exp/evaluation/failure_prediction.py
+      - src/ipr_exp/evaluation/compute_cost.py
+    params:
+      - seed
+      - dataset
+      - stereo_uncertainty
+    outs:
+      - intermediate/${profile.name}/stereo_uncertainty
+      - results/${profile.name}/failure_prediction_id.csv:
+          cache: false
+      - results/${profile.name}/failure_prediction_id.md:
+          cache: false
+      - results/${profile.name}/failure_prediction_ood.csv:
+          cache: false
+      - results/${profile.name}/failure_prediction_ood.md:
+          cache: false
+      - results/${profile.name}/compute_cost.csv:
+          cache: false
+      - results/${profile.name}/compute_cost.md:
+          cache: false
+    metrics:
+      - results/${profile.name}/stereo_uncertainty_metrics.json:
+          cache: false
+    plots:
+      - results/${profile.name}/failure_reliability.png:
+          cache: false
+      - results/${profile.name}/failure_qualitative.png:
+          cache: false
+      - results/${profile.name}/compute_cost.png:
+          cache: false
+  ivslam:
+    cmd: .venv/bin/ipr-exp --config-dir . --config-name params experiment.parts=[ivslam]
+      stages=[perceive,label,train,evaluate]
+    deps:
+      - simdata/${profile.name}
+      - simdata/${profile.name}_easy
+      - src/ipr_exp/experiments/ivslam.py
+      - src/ipr_exp/experiments/ivslam_figures.py
+      - src/ipr_exp/perception/vslam
+      - src/ipr_exp/labelers/spatiotemporal.py
+      - src/ipr_exp/labelers/costmap_gp.py
+      - src/ipr_exp/introspection
+      - src/ipr_exp/evaluation/slam_metrics.py
+      - src/ipr_exp/evaluation/feature_ranking.py
+    params:
+      - seed
+      - dataset
+      - ivslam
+    outs:
+      - intermediate/${profile.name}/ivslam
+      - results/${profile.name}/slam_aggregate.csv:
+          cache: false
+      - results/${profile.name}/slam_aggregate.md:
+          cache: false
+      - results/${profile.name}/slam_per_trajectory.csv:
+          cache: false
+      - results/${profile.name}/slam_per_trajectory.md:
+          cache: false
+      - results/${profile.name}/feature_ranking.csv:
+          cache: false
+      - results/${profile.name}/feature_ranking.md:
+          cache: false
+      - results/${profile.name}/trajectories:
+          cache: false
+    metrics:
+      - results/${profile.name}/ivslam_metrics.json:
+          cache: false
+    plots:
+      - results/${profile.name}/slam_per_trajectory.png:
+          cache: false
+      - results/${profile.name}/slam_trajectories.png:
+          cache: false
+      - results/${profile.name}/slam_features.png:
+          cache: false
+      - results/${profile.name}/feature_ranking.png:
+          cache: false
   report:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params stages=[report]
     deps:
       - src/ipr_exp/stages/report.py
       - src/ipr_exp/report
       - results/${profile.name}/dataset_summary.csv
+      - results/${profile.name}/ivoa_classification.csv
+      - results/${profile.name}/failure_prediction_id.csv
+      - results/${profile.name}/compute_cost.csv
+      - results/${profile.name}/slam_aggregate.csv
     outs:
       - results/${profile.name}/REPORT.md:
           cache: false

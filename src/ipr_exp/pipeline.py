@@ -75,6 +75,15 @@ def _update_status(results_dir: Path, stage: str, part: str, state: str, seconds
     path.write_text(json.dumps(status, indent=2, sort_keys=True))
 
 
+def _update_metrics(results_dir: Path, part: str, stage: str,
+                    metrics: dict[str, float]) -> None:
+    """``<part>_metrics.json``: every metric a part's stages logged, for DVC and diffs."""
+    path = results_dir / f"{part}_metrics.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data[stage] = {k: v for k, v in sorted(metrics.items()) if v == v}  # NaN is not JSON
+    path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
 def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]:
     """Run the configured stages in order; return {stage: {part: state}}."""
     results_dir = Path(cfg.paths.results_dir)
@@ -106,5 +115,7 @@ def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]
                 _update_status(results_dir, stage, key, "failed", time.perf_counter() - start)
                 raise
             _update_status(results_dir, stage, key, "done", time.perf_counter() - start)
+            if part is not None:
+                _update_metrics(results_dir, part, stage, tracker.stage_metrics)
             summary.setdefault(stage, {})[key] = "done"
     return summary

@@ -107,6 +107,8 @@ class Tracker:
         self.enabled = bool(cfg.mlflow.enabled)
         self.uri = str(cfg.mlflow.tracking_uri)
         self.job_run_id: str | None = None
+        #: metrics logged by the stage that runs now (also kept when MLflow is off)
+        self.stage_metrics: dict[str, float] = {}
 
     @contextmanager
     def job(self, parent_run_id: str | None = None) -> Iterator[Tracker]:
@@ -138,6 +140,7 @@ class Tracker:
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
         """A nested run for one stage; an exception marks it (and the job) FAILED."""
+        self.stage_metrics = {}
         if not self.enabled:
             yield
             return
@@ -153,8 +156,10 @@ class Tracker:
             MlflowClient(self.uri).set_tag(self.job_run_id, key, value)
 
     def log_metrics(self, metrics: Mapping[str, float]) -> None:
-        if self.enabled and metrics:
-            mlflow.log_metrics({k: float(v) for k, v in metrics.items()})
+        values = {k: float(v) for k, v in metrics.items()}
+        self.stage_metrics.update(values)
+        if self.enabled and values:
+            mlflow.log_metrics(values)
 
     def log_artifact(self, path: Path, artifact_path: str | None = None) -> None:
         if self.enabled and path.exists():

@@ -50,6 +50,9 @@ def test_repro_builds_then_skips(project: Path) -> None:
     results = project / "results" / "fast"
     assert (results / "REPORT.md").exists()
     assert (results / "dataset_metrics.json").exists()
+    for part in ("ivoa", "stereo_uncertainty", "ivslam"):
+        assert (results / f"{part}_metrics.json").exists()
+    assert (results / "slam_aggregate.csv").exists()
     assert len(list((project / "simdata" / "fast").rglob("image_2/*.png"))) == 4 * 12
     again = _sh([DVC, "repro"], project)
     assert "didn't change, skipping" in again

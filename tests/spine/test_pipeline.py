@@ -28,6 +28,7 @@ def test_runs_part_stages_in_order_and_records_status(tmp_path: Path,
 
     def fake_train(ctx: pipeline.StageContext) -> None:
         calls.append(f"{ctx.part}:train")
+        ctx.tracker.log_metrics({"loss": 0.25, "diverged": float("nan")})
         (ctx.part_work_dir() / "model.txt").write_text("trained")
 
     def fake_evaluate(ctx: pipeline.StageContext) -> None:
@@ -46,6 +47,8 @@ def test_runs_part_stages_in_order_and_records_status(tmp_path: Path,
     status = json.loads((tmp_path / "results" / "fast" / "pipeline_status.json").read_text())
     assert status["train"]["ivoa"]["state"] == "done"
     assert status["evaluate"]["ivslam"]["state"] == "not implemented"
+    metrics = json.loads((tmp_path / "results" / "fast" / "ivoa_metrics.json").read_text())
+    assert metrics == {"train": {"loss": 0.25}, "evaluate": {}}
 
 
 def test_failed_stage_is_recorded_and_raised(tmp_path: Path,

@@ -1,7 +1,6 @@
 """IV-SLAM against ORB-SLAM (the paper's first implementation of introspective perception).
 
 perceive  plain ORB-SLAM on the training sessions -> frame logs (per-feature chi2, poses);
-          also renders the easy preset (clear weather, no hard cases) if it is missing
 label     spatio-temporal labels, frame-gated against the reference poses, GP cost maps
 train     the cost-map net (MobileNetV2 + C1 deep supervision), exported for inference
 evaluate  ORB-SLAM and IV-SLAM on the test sessions (challenging) and the easy preset:
@@ -15,7 +14,6 @@ trains on every train + id_test session but that one and tests on it; sweep with
 from __future__ import annotations
 
 import csv
-import dataclasses
 import logging
 import time
 from pathlib import Path
@@ -24,7 +22,7 @@ import cv2
 import numpy as np
 import pandas as pd
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from ipr_exp.data.sequence import Sequence, load_sequence
 from ipr_exp.data.splits import resolve_split, session_dirs
@@ -33,6 +31,7 @@ from ipr_exp.perception.vslam import SlamSettings, StereoSlam
 from ipr_exp.perception.vslam.logio import load_logs, save_logs
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
+from ipr_exp.sim.presets import easy_root
 
 log = logging.getLogger(__name__)
 
@@ -96,35 +95,6 @@ def test_sequences(cfg: DictConfig) -> list[tuple[str, Sequence]]:
     return out
 
 
-def easy_root(cfg: DictConfig) -> Path | None:
-    if not cfg.ivslam.easy.enabled or not cfg.dataset.generate:
-        return None
-    return Path(cfg.paths.sim_dir) / f"{cfg.profile.name}_easy"
-
-
-def ensure_easy_preset(cfg: DictConfig) -> Path | None:
-    """Render the easy preset (KITTI's role): clear weather, no hard cases, no fast turns,
-    City only, its own seed stream; skipped when already complete."""
-    root = easy_root(cfg)
-    if root is None:
-        return None
-    try:
-        from ipr_exp.sim.config import HardCasesConfig, SimConfig
-        from ipr_exp.sim.generator import generate_dataset
-    except ImportError as err:
-        log.warning("easy preset skipped: simulator not importable (%s)", err)
-        return None
-    sim = OmegaConf.to_object(cfg.sim)
-    assert isinstance(sim, SimConfig)
-    fields = {f.name: False for f in dataclasses.fields(HardCasesConfig)}
-    easy = dataclasses.replace(sim, weather=["clear"], fast_turn_every=0,
-                               hard_cases=HardCasesConfig(**fields),
-                               sessions={"city": int(cfg.ivslam.easy.sessions),
-                                         "neighborhood": 0})
-    generate_dataset(easy, root, seed=int(cfg.seed) + 1000)
-    return root
-
-
 def run_slam(seq: Sequence, settings: SlamSettings, cost_fn: object = None) -> tuple[
         StereoSlam, float]:
     slam = StereoSlam(settings, seq.calib, cost_fn)  # type: ignore[arg-type]
@@ -141,7 +111,6 @@ def run_slam(seq: Sequence, settings: SlamSettings, cost_fn: object = None) -> t
 
 def perceive(ctx: StageContext) -> None:
     work, _ = _dirs(ctx)
-    ensure_easy_preset(ctx.cfg)
     settings = _settings(ctx.cfg)
     out = work / "perceive"
     frames = fails = 0
