@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -36,20 +36,13 @@ CostFn = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass
-class SlamSettings:
-    """Every setting of the stereo SLAM (``conf/perception/orb_vslam.yaml``)."""
+class SlamSettings(FrontendConfig):
+    """Every setting of the stereo SLAM (``conf/perception/orb_vslam.yaml``).
 
-    n_features: int = 1000
-    scale_factor: float = 1.2
-    n_levels: int = 8
-    patch_size: int = 31
-    fast_threshold: int = 12
-    cell_px: int = 40
-    max_disparity_px: float = 128.0
-    max_depth_baselines: float = 60.0
-    subpixel_window: int = 5
-    subpixel_search: int = 5
-    introspection_aware: bool = False
+    Extraction and stereo-matching settings are inherited from :class:`FrontendConfig`,
+    so the two cannot drift apart.
+    """
+
     search_radius_px: float = 15.0
     local_search_radius_px: float = 5.0
     min_init_points: int = 100
@@ -70,13 +63,7 @@ class SlamSettings:
     max_local_points: int = 2000
 
     def frontend(self) -> FrontendConfig:
-        return FrontendConfig(
-            n_features=self.n_features, scale_factor=self.scale_factor, n_levels=self.n_levels,
-            patch_size=self.patch_size, fast_threshold=self.fast_threshold,
-            cell_px=self.cell_px, max_disparity_px=self.max_disparity_px,
-            subpixel_window=self.subpixel_window, subpixel_search=self.subpixel_search,
-            max_depth_baselines=self.max_depth_baselines,
-            introspection_aware=self.introspection_aware)
+        return FrontendConfig(**{f.name: getattr(self, f.name) for f in fields(FrontendConfig)})
 
 
 @dataclass
