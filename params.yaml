@@ -75,7 +75,6 @@ sim:
   max_speed_mps: 8.0
   shadow_size: 1024
   msaa_samples: 0
-  png_compression: 1
   workers: 2
   shard: 0
   num_shards: 1

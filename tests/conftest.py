@@ -5,7 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import torchvision  # noqa: F401
 from helpers import run_cli
+
+# torchvision (and the triton it pulls in) must be loaded before a test creates a
+# MuJoCo EGL context in this process: importing triton after one segfaults. The CLI is
+# safe by construction (start-up checks import every component before anything renders).
 
 
 @pytest.fixture(scope="session")

@@ -76,3 +76,27 @@ def test_shards_partition_sessions():
     assert sorted(seen) == sorted([("city", i) for i in range(4)] +
                                   [("neighborhood", i) for i in range(2)])
     assert len(set(seen)) == 6
+
+
+def test_one_worker_renders_outside_the_calling_process(tmp_path):
+    """The caller never holds a GL context, so importing torchvision afterwards is safe
+    (triton segfaults when imported after an EGL context exists in the process)."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "gen_then_torch.py"
+    script.write_text(
+        "from pathlib import Path\n"
+        "from ipr_exp.sim.config import SimConfig\n"
+        "from ipr_exp.sim.generator import generate_dataset\n"
+        "if __name__ == '__main__':\n"
+        "    cfg = SimConfig(width=64, height=48, frames_per_session=2,\n"
+        "                    sessions={'city': 1, 'neighborhood': 0}, workers=1)\n"
+        f"    generate_dataset(cfg, Path({str(tmp_path / 'd')!r}), seed=0, progress=False)\n"
+        "    import torchvision  # noqa: F401\n"
+        "    print('imported')\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "imported" in proc.stdout
+    assert (tmp_path / "d" / "city" / "s000" / "image_2" / "000001.png").exists()

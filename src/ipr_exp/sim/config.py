@@ -91,7 +91,6 @@ class SimConfig:
     max_speed_mps: float = 8.0
     shadow_size: int = 1024  # shadow-map resolution
     msaa_samples: int = 0  # offscreen multisampling; 0 is much faster on llvmpipe
-    png_compression: int = 1  # cv2 PNG level: cheap and still lossless
     workers: int = 2
     shard: int = 0
     num_shards: int = 1

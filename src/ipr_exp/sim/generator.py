@@ -181,11 +181,6 @@ def _report(n: int) -> None:
             _PROGRESS.put(n)
         except Exception:  # pragma: no cover - progress is best effort
             pass
-    elif _LOCAL_BAR is not None:
-        _LOCAL_BAR.update(n)
-
-
-_LOCAL_BAR: Any = None
 
 
 def generate_dataset(cfg: SimConfig, root: Path, seed: int, progress: bool = True) -> list[Path]:
@@ -193,7 +188,6 @@ def generate_dataset(cfg: SimConfig, root: Path, seed: int, progress: bool = Tru
 
     Complete sessions are skipped; inside incomplete ones only frames with missing files are
     rendered. Returns the session folders of this shard, in job order."""
-    global _LOCAL_BAR
     from tqdm import tqdm
 
     cfg = _as_simconfig(cfg)
@@ -217,15 +211,11 @@ def generate_dataset(cfg: SimConfig, root: Path, seed: int, progress: bool = Tru
              for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
     bar = tqdm(total=n * len(pending), unit="frame", disable=not progress,
                desc=f"sim shard {cfg.shard}/{cfg.num_shards}")
+    # Even one worker renders in a spawned process: the caller never holds a GL context
+    # (importing triton, e.g. through torchvision, after an EGL context segfaults).
     try:
-        if workers == 1:
-            _LOCAL_BAR = bar
-            for sdir, env, index, a, b in tasks:
-                render_chunk(cfg, sdir, env, index, seed, a, b)
-        else:
-            _run_pool(cfg, seed, tasks, workers, bar)
+        _run_pool(cfg, seed, tasks, workers, bar)
     finally:
-        _LOCAL_BAR = None
         bar.close()
     for sdir, env, index in pending:
         _finish_session(cfg, sdir, env, index, seed)

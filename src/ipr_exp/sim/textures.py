@@ -55,34 +55,6 @@ def asphalt(rng: np.random.Generator, grain: bool, tone: float) -> np.ndarray:
     return _to_u8(_colorize(v, (lo, lo, lo * 1.02), (hi, hi, hi * 1.02)))
 
 
-def road_with_markings(base: np.ndarray, road_w: float, env: str) -> np.ndarray:
-    """Road cross-section texture: u along the road (one 6 m dash period), v across it."""
-    img = base.copy()
-    h, w = img.shape[:2]  # rows = across road (v), cols = along road (u)
-
-    def row(off_m: float) -> int:
-        return int(round((off_m / road_w + 0.5) * (h - 1)))
-
-    def band(off_m: float, width_m: float, color: tuple[int, int, int], dashed: bool) -> None:
-        half = max(1, int(round(width_m / road_w * h / 2)))
-        r = row(off_m)
-        cols = slice(0, w // 2) if dashed else slice(0, w)
-        img[max(0, r - half):r + half + 1, cols] = color
-
-    white, yellow = (225, 225, 220), (225, 185, 40)
-    edge = road_w / 2 - 0.35
-    band(edge, 0.15, white, False)
-    band(-edge, 0.15, white, False)
-    if env == "city":
-        band(0.12, 0.12, yellow, False)
-        band(-0.12, 0.12, yellow, False)
-        band(3.0, 0.15, white, True)
-        band(-3.0, 0.15, white, True)
-    else:
-        band(0.0, 0.12, yellow, True)
-    return img
-
-
 def tiles(rng: np.random.Generator, color: tuple[float, float, float], n: int) -> np.ndarray:
     """Paving slabs / sidewalk tiles with dark joints."""
     v = 0.8 + 0.2 * _fbm(rng, TEX, (8, 32))
