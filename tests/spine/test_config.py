@@ -101,3 +101,12 @@ def test_cluster_launcher_asks_for_a_gpu_and_egl() -> None:
     launcher = compose_cfg(["hydra/launcher=slurm"], hydra_cfg=True).hydra.launcher
     assert launcher.gpus_per_node == 1
     assert "export MUJOCO_GL=egl" in launcher.setup
+
+
+@pytest.mark.parametrize("dataset,fmt", [("kitti", "kitti"), ("euroc", "euroc"),
+                                         ("middlebury", "middlebury"), ("custom", "sim")])
+def test_real_dataset_presets_compose_and_need_a_root(tmp_path, dataset: str, fmt: str) -> None:
+    cfg = validate(compose_cfg([f"dataset={dataset}", f"dataset.root={tmp_path}",
+                                "profile=fast"]))
+    assert cfg.dataset.format == fmt and not cfg.dataset.generate
+    assert cfg.dataset.root == str(tmp_path)
