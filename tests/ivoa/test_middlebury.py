@@ -86,7 +86,6 @@ def test_disparity_metrics_hand_built() -> None:
 
 def test_stereo_accuracy_cli_on_middlebury(tmp_path: Path) -> None:
     write_pair(tmp_path / "mb" / "Boxes-perfect")
-    # profile=default: the fast and paper profiles set sim split patterns on dataset.*
     run_cli(["experiment=stereo_accuracy", "profile=default", f"paths.root={tmp_path}",
              "dataset=middlebury", f"dataset.root={tmp_path / 'mb'}", "mlflow.enabled=false"],
             cwd=tmp_path)
@@ -96,3 +95,37 @@ def test_stereo_accuracy_cli_on_middlebury(tmp_path: Path) -> None:
     assert df["bad_4"][0] < df["bad_1"][0] < 0.9 and df["valid_frac"][0] > 0.5
     report = (tmp_path / "results" / "default" / "REPORT.md").read_text()
     assert "Stereo accuracy" in report
+
+
+def test_stereo_accuracy_measures_a_trained_stereo_net(tmp_path: Path) -> None:
+    """perception=stereo_net_trained: the learned net behind SGBM's disparity interface."""
+    import torch
+
+    from ipr_exp.perception.stereo_net import StereoNetModule
+
+    torch.manual_seed(0)
+    module = StereoNetModule({"max_disp": 32, "channels": 4, "cost_channels": 2,
+                              "dropout": 0.0})
+    ckpt = tmp_path / "net.ckpt"
+    torch.save({"hyper_parameters": dict(module.hparams), "state_dict": module.state_dict()},
+               ckpt)
+    write_pair(tmp_path / "mb" / "Boxes-perfect")
+    run_cli(["experiment=stereo_accuracy", "profile=fast", f"paths.root={tmp_path}",
+             "dataset=middlebury", f"dataset.root={tmp_path / 'mb'}", "mlflow.enabled=false",
+             "perception@stereo_accuracy.perception=stereo_net_trained",
+             f"stereo_accuracy.perception.checkpoint={ckpt}"], cwd=tmp_path)
+    df = pd.read_csv(tmp_path / "results" / "fast" / "stereo_accuracy.csv")
+    assert len(df) == 1
+    rates = df[["bad_1", "bad_2", "bad_4", "valid_frac"]]
+    assert rates.apply(lambda c: c.between(0, 1)).all().all()
+    assert df["bad_4"][0] <= df["bad_1"][0]
+    # a checkpoint that is not a stereo net is refused with its name
+    bad = tmp_path / "other.ckpt"
+    torch.save({"hyper_parameters": {"architecture": "PixelIntrospectionNet"},
+                "state_dict": {}}, bad)
+    proc = run_cli(["experiment=stereo_accuracy", "profile=fast", f"paths.root={tmp_path}",
+                    "dataset=middlebury", f"dataset.root={tmp_path / 'mb'}",
+                    "mlflow.enabled=false",
+                    "perception@stereo_accuracy.perception=stereo_net_trained",
+                    f"stereo_accuracy.perception.checkpoint={bad}"], cwd=tmp_path, check=False)
+    assert proc.returncode != 0 and "other.ckpt" in proc.stdout + proc.stderr

@@ -338,3 +338,31 @@ class StereoNetModule(L.LightningModule):
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         return torch.optim.Adam(self.parameters(), lr=self.lr)
+
+
+class TrainedStereoNet:
+    """A trained GA-Net-like checkpoint behind SGBM's disparity interface.
+
+    ``experiment=stereo_accuracy`` measures any perception function that offers
+    ``range_for`` and ``disparity``; this lets it measure the learned net (by default the
+    first Ensemble member, which is also the net that IPr introspects).
+    """
+
+    def __init__(self, checkpoint: str, device: str = "cpu") -> None:
+        self.net = load_net_checkpoint(Path(checkpoint), GANetLike).to(device).eval()
+        self.device = torch.device(device)
+
+    def range_for(self, calib: StereoCalib, width: int) -> int:
+        """The net's disparity range is fixed by its architecture."""
+        return int(self.net.max_disp)
+
+    @torch.no_grad()
+    def disparity(self, left: np.ndarray, right: np.ndarray,
+                  num_disparities: int | None = None) -> np.ndarray:
+        """Disparity in pixels, NaN where the net's estimate is below its minimum."""
+        if np.shape(left) != np.shape(right):
+            raise StereoInputError(f"stereo pair sizes differ: left {np.shape(left)} vs "
+                                   f"right {np.shape(right)}")
+        disp = self.net(images_to_tensor(left).to(self.device),
+                        images_to_tensor(right).to(self.device))[0].cpu().numpy()
+        return np.where(disp > self.net.min_disparity, disp, np.nan).astype(np.float32)
