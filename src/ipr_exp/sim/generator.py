@@ -224,6 +224,10 @@ def generate_dataset(cfg: SimConfig, root: Path, seed: int, progress: bool = Tru
 
 def _run_pool(cfg: SimConfig, seed: int, tasks: list[tuple[Path, str, int, int, int]],
               workers: int, bar: Any) -> None:
+    if mp.get_start_method(allow_none=True) not in (None, "fork", "spawn", "forkserver"):
+        # Inside a joblib/loky worker (hydra/launcher=joblib) the process-wide start method
+        # is 'loky', which spawned children cannot restore: use plain spawn here.
+        mp.set_start_method("spawn", force=True)
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     env_backup = {k: os.environ.get(k) for k in ("MUJOCO_GL", "LP_NUM_THREADS")}
