@@ -129,22 +129,23 @@ def _ckpt_dir(ctx: StageContext, kind: str, member: int) -> Path:
     return ctx.part_work_dir() / kind / f"member{member}"
 
 
-def _stereo_ckpts(ctx: StageContext, members: int) -> list[Path]:
-    paths = [_ckpt_dir(ctx, "stereo_net", m) / LAST for m in range(members)]
+def _member_ckpts(ctx: StageContext, kind: str, members: int, stage: str) -> list[Path]:
+    """The last checkpoint of every member of ``kind``; missing ones name the stage to run."""
+    paths = [_ckpt_dir(ctx, kind, m) / LAST for m in range(members)]
     missing = [p for p in paths if not p.exists()]
     if missing:
-        raise FileNotFoundError(f"stereo_uncertainty: missing stereo net checkpoints "
-                                f"{[str(p) for p in missing]}; run the perceive stage first")
+        what = kind.replace("_", " ")
+        raise FileNotFoundError(f"stereo_uncertainty: missing {what} checkpoints "
+                                f"{[str(p) for p in missing]}; run the {stage} stage first")
     return paths
+
+
+def _stereo_ckpts(ctx: StageContext, members: int) -> list[Path]:
+    return _member_ckpts(ctx, "stereo_net", members, "perceive")
 
 
 def _pixel_ckpts(ctx: StageContext, members: int) -> list[Path]:
-    paths = [_ckpt_dir(ctx, "pixel_net", m) / LAST for m in range(members)]
-    missing = [p for p in paths if not p.exists()]
-    if missing:
-        raise FileNotFoundError(f"stereo_uncertainty: missing pixel net checkpoints "
-                                f"{[str(p) for p in missing]}; run the train stage first")
-    return paths
+    return _member_ckpts(ctx, "pixel_net", members, "train")
 
 
 def _load(path: Path, stage: str) -> dict[str, np.ndarray]:
