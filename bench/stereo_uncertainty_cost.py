@@ -44,6 +44,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--device", default="auto")
+    ap.add_argument("--sequential", dest="parallel", action="store_false",
+                    help="run the baselines' samples / members one after another")
     ap.add_argument("--out", type=Path, default=Path("bench_results/stereo_uncertainty"))
     args = ap.parse_args()
     cfg = compose_cfg(["experiment=stereo_uncertainty", f"profile={args.profile}"])
@@ -64,11 +66,12 @@ def main() -> None:
                                     Path(tmp) / f"s{m}.ckpt"))
             pixel = _save(PixelNetModule(_kwargs(part.introspection)), Path(tmp) / "p.ckpt")
         cost = ComputeCost(runs=args.runs, threads=args.threads, device=args.device)
-        rows = cost.measure(stereo, pixel, int(part.mc_dropout.samples), h, w, fxb)
+        rows = cost.measure(stereo, pixel, int(part.mc_dropout.samples), h, w, fxb,
+                            args.parallel, args.parallel)
     df = pd.DataFrame(rows)[COLUMNS]
     write_table(df, args.out, "compute_cost")
     cost_figure(rows, str(args.out / "compute_cost.png"))
-    print(f"profile={args.profile} image={w}x{h}")
+    print(f"profile={args.profile} image={w}x{h} parallel={args.parallel}")
     print(to_markdown(df, ".2f"))
 
 

@@ -3,3 +3,6 @@
 _target_: ipr_exp.baselines.ensemble.Ensemble
 members: 3
 uncalibrated_sigma_m: 0.1
+# true: the members run as one vectorised pass (torch.func), as on a GPU; time and memory
+# grow linearly with `members`. false: one after another (memory of one pass).
+parallel: true

@@ -4,3 +4,6 @@ _target_: ipr_exp.baselines.mc_dropout.MCDropout
 samples: 3
 uncalibrated_sigma_m: 0.1
 seed: null
+# true: the samples are one batch of `samples` copies of the input, as on a GPU; time and
+# memory grow linearly with `samples`. false: one pass after another (memory of one pass).
+parallel: true

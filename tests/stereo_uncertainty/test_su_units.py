@@ -136,6 +136,27 @@ def test_lga_matches_a_naive_sum() -> None:
     assert float(out[0, d, y, x]) == pytest.approx(acc, abs=1e-5)
 
 
+def test_lga_gradient_matches_autograd_of_the_plain_sum() -> None:
+    """The hand-written backward against torch's numerical and autograd gradients."""
+    from ipr_exp.perception.stereo_net import _LGASum, _lga_shifts
+
+    g = torch.Generator().manual_seed(2)
+    cost = torch.randn(2, 3, 4, 5, generator=g, dtype=torch.float64, requires_grad=True)
+    wts = torch.randn(2, 27, 4, 5, generator=g, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda c, w: _LGASum.apply(c, w, 3), (cost, wts))
+
+    def plain(c: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        padded = torch.nn.functional.pad(c, (1, 1, 1, 1, 1, 1))
+        return sum(w[:, i:i + 1] * padded[:, dd:dd + 3, dy:dy + 4, dx:dx + 5]
+                   for i, (dd, dy, dx) in enumerate(_lga_shifts(3)))
+
+    up = torch.randn(2, 3, 4, 5, generator=g, dtype=torch.float64)
+    ours = torch.autograd.grad((_LGASum.apply(cost, wts, 3) * up).sum(), (cost, wts))
+    ref = torch.autograd.grad((plain(cost, wts) * up).sum(), (cost, wts))
+    for a, b in zip(ours, ref, strict=True):
+        torch.testing.assert_close(a, b)
+
+
 def _pair(h: int = 16, w: int = 24) -> tuple[torch.Tensor, torch.Tensor]:
     g = torch.Generator().manual_seed(3)
     left = torch.rand(1, 3, h, w, generator=g) - 0.5
@@ -151,11 +172,12 @@ def test_net_output_shape_and_range() -> None:
     assert float(d.min()) >= 0 and float(d.max()) <= TINY["max_disp"] - 1
 
 
-def test_mc_dropout_samples_differ() -> None:
+@pytest.mark.parametrize("parallel", [True, False])
+def test_mc_dropout_samples_differ(parallel: bool) -> None:
     torch.manual_seed(0)
     net = GANetLike(**TINY)
     left, right = _pair()
-    mc = MCDropout(net, samples=3)
+    mc = MCDropout(net, samples=3, parallel=parallel)
     s = mc.disparity_samples(left, right)
     assert s.shape == (3, 1, 16, 24)
     assert not torch.allclose(s[0], s[1]) and not torch.allclose(s[1], s[2])
@@ -166,7 +188,29 @@ def test_mc_dropout_samples_differ() -> None:
         MCDropout(GANetLike(**{**TINY, "dropout": 0.0}))
 
 
-def test_ensemble_members_are_independent_and_deterministic() -> None:
+def test_parallel_mc_dropout_keeps_frames_apart_and_is_seeded() -> None:
+    """A batch of 2 frames x 3 samples: each sample of frame k is a pass over frame k."""
+    torch.manual_seed(0)
+    net = GANetLike(**TINY)
+    l0, r0 = _pair()
+    l1, r1 = torch.flip(l0, dims=[-1]), torch.flip(r0, dims=[-1])
+    left, right = torch.cat([l0, l1]), torch.cat([r0, r1])
+    mc = MCDropout(net, samples=3, parallel=True, seed=5)
+    s = mc.disparity_samples(left, right)
+    assert s.shape == (3, 2, 16, 24)
+    net.eval()
+    with torch.no_grad():
+        plain = net(left, right)  # dropout off
+    # the samples scatter around their own frame's dropout-free output, not the other's
+    for k in (0, 1):
+        own = (s[:, k] - plain[k]).abs().mean()
+        other = (s[:, k] - plain[1 - k]).abs().mean()
+        assert own < other
+    torch.testing.assert_close(mc.disparity_samples(left, right), s)  # seeded: repeatable
+
+
+@pytest.mark.parametrize("parallel", [True, False])
+def test_ensemble_members_are_independent_and_deterministic(parallel: bool) -> None:
     nets = []
     for seed in (0, 1000, 2000):
         torch.manual_seed(seed)
@@ -175,18 +219,59 @@ def test_ensemble_members_are_independent_and_deterministic() -> None:
     assert not torch.allclose(p0, p1)  # different initialisation, no shared weights
     assert all(a is not b for a, b in zip(nets[0].parameters(), nets[1].parameters(),
                                           strict=True))
-    ens = Ensemble(nets, members=3)
+    ens = Ensemble(nets, members=3, parallel=parallel)
     left, right = _pair()
     s1, s2 = ens.disparity_samples(left, right), ens.disparity_samples(left, right)
     torch.testing.assert_close(s1, s2)  # dropout off: repeatable
     assert not torch.allclose(s1[0], s1[1])
     with torch.no_grad():
+        for k, net in enumerate(nets):  # each member is its own net's plain pass
+            torch.testing.assert_close(s1[k], net.eval()(left, right), atol=1e-5, rtol=1e-4)
         nets[1].features[0].weight.add_(1.0)  # changing one member leaves the others alone
+    ens.attach(nets)  # parallel members are a snapshot of the weights: re-attach
     s3 = ens.disparity_samples(left, right)
-    torch.testing.assert_close(s3[0], s1[0])
-    torch.testing.assert_close(s3[2], s1[2])
+    torch.testing.assert_close(s3[0], s1[0], atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(s3[2], s1[2], atol=1e-5, rtol=1e-4)
+    assert not torch.allclose(s3[1], s1[1])
     with pytest.raises(ValueError, match="distinct"):
         Ensemble([nets[0], nets[0], nets[1]], members=3)
+
+
+def test_parallel_ensemble_needs_one_architecture() -> None:
+    nets = [GANetLike(**TINY), GANetLike(**{**TINY, "channels": 6})]
+    with pytest.raises(ValueError, match="one architecture"):
+        Ensemble(nets, members=2, parallel=True)
+    Ensemble(nets, members=2, parallel=False)  # one after another is fine
+
+
+def test_parallel_sampling_memory_grows_with_the_samples() -> None:
+    """The paper's point, on tensors: batched samples cost S times one pass."""
+    from ipr_exp.evaluation.compute_cost import tensor_peak_mb
+
+    torch.manual_seed(0)
+    net = GANetLike(**{**TINY, "max_disp": 16})
+    left, right = _pair(64, 96)
+    peaks = {}
+    for parallel in (True, False):
+        for samples in (2, 4):
+            mc = MCDropout(net, samples=samples, parallel=parallel)
+            peaks[parallel, samples] = tensor_peak_mb(lambda m=mc: m.moments(left, right, 1.0))
+    assert 1.6 < peaks[True, 4] / peaks[True, 2] < 2.4
+    assert peaks[False, 4] / peaks[False, 2] < 1.3
+    assert peaks[True, 4] > 2.5 * peaks[False, 4]
+
+
+def test_tensor_peak_counts_live_tensors() -> None:
+    from ipr_exp.evaluation.compute_cost import tensor_peak_mb
+
+    def two_live() -> None:
+        a = torch.ones(1_000_000)  # 4 MB
+        b = a * 2  # 8 MB live
+        del a
+        c = b + 1  # still 8 MB live
+        del b, c
+
+    assert tensor_peak_mb(two_live) == pytest.approx(8e6 / 2 ** 20, rel=0.02)
 
 
 def test_calibration_is_required_and_uncalibrated_uses_the_default() -> None:

@@ -3,26 +3,38 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import copy
+import warnings
+from collections.abc import Callable, Sequence
 
 import torch
 from torch import nn
+from torch.func import functional_call, stack_module_state, vmap
 
 from ipr_exp.baselines.sampling import SamplingBaseline
 
 
 class Ensemble(SamplingBaseline):
-    """N independently trained copies of one architecture; one deterministic pass each."""
+    """N independently trained copies of one architecture; one deterministic pass each.
+
+    ``parallel`` (default) runs the N members as one vectorised pass (torch.func's
+    model-ensembling recipe: the members' weights stacked, ``vmap`` over them), as one
+    would on a GPU; time and memory grow linearly with N. ``parallel=False`` runs the
+    members one after another (peak memory of one pass). Both give the same numbers.
+    The stacked weights are a snapshot taken when the models are attached: re-attach
+    after changing a member's weights.
+    """
 
     name = "Ensemble"
 
     def __init__(self, models: Sequence[nn.Module] | None = None, members: int = 3,
-                 uncalibrated_sigma_m: float = 0.1) -> None:
+                 uncalibrated_sigma_m: float = 0.1, parallel: bool = True) -> None:
         super().__init__(uncalibrated_sigma_m)
         if members < 2:
             raise ValueError(f"ensemble.members must be >= 2, got {members}")
-        self.members = int(members)
+        self.members, self.parallel = int(members), bool(parallel)
         self.models: list[nn.Module] = []
+        self._vectorised: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None
         if models is not None:
             self.attach(models)
 
@@ -34,7 +46,34 @@ class Ensemble(SamplingBaseline):
         if len({id(m) for m in models}) != len(models):
             raise ValueError("Ensemble: members must be distinct models")
         self.models = [m.eval() for m in models]
+        self._vectorised = self._stack(self.models) if self.parallel else None
         return self
+
+    @staticmethod
+    def _stack(models: list[nn.Module]) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
+        kinds = {(type(m), tuple(sorted(getattr(m, "hparams_dict", {}).items())))
+                 for m in models}
+        if len(kinds) != 1:
+            raise ValueError("Ensemble: parallel members must share one architecture "
+                             "(same class and constructor arguments); set "
+                             "ensemble.parallel=false to run different ones")
+        with torch.no_grad():
+            params, buffers = stack_module_state(models)
+        params = {k: v.detach() for k, v in params.items()}
+        base = copy.deepcopy(models[0]).to("meta")
+
+        def one(p: dict, b: dict, left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
+            return functional_call(base, (p, b), (left, right))
+
+        batched = vmap(one, in_dims=(0, 0, None, None))
+
+        def run(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
+            with warnings.catch_warnings():
+                # in-place ops without a vmap batching rule (LGA's addcmul_) run member by
+                # member: same numbers and memory, torch just says it is not fused
+                warnings.filterwarnings("ignore", message=".*performance drop.*")
+                return batched(params, buffers, left, right)
+        return run
 
     def min_disparity(self) -> float:
         return float(getattr(self.models[0], "min_disparity", 0.25))
@@ -43,4 +82,6 @@ class Ensemble(SamplingBaseline):
         if not self.models:
             raise RuntimeError("Ensemble: no models attached")
         with torch.no_grad():
+            if self._vectorised is not None:
+                return self._vectorised(left, right)
             return torch.stack([m.eval()(left, right) for m in self.models])

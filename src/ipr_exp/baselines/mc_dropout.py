@@ -13,17 +13,23 @@ class MCDropout(SamplingBaseline):
 
     Only the dropout modules are switched to training mode; everything else stays in
     eval mode. ``seed`` (optional) makes the dropout masks reproducible per call.
+    ``parallel`` (default) draws the S samples as one batch of S copies of the input,
+    as one would on a GPU: dropout draws an independent mask per batch element, so the
+    samples are the same in distribution as S passes, and time and memory both grow
+    linearly with S (the paper's point). ``parallel=False`` runs the S passes one after
+    another: peak memory stays that of one pass.
     """
 
     name = "MCDropout"
 
     def __init__(self, model: nn.Module | None = None, samples: int = 3,
-                 uncalibrated_sigma_m: float = 0.1, seed: int | None = None) -> None:
+                 uncalibrated_sigma_m: float = 0.1, seed: int | None = None,
+                 parallel: bool = True) -> None:
         super().__init__(uncalibrated_sigma_m)
         if samples < 2:
             raise ValueError(f"mc_dropout.samples must be >= 2 (a variance needs two), got "
                              f"{samples}")
-        self.samples, self.seed = int(samples), seed
+        self.samples, self.seed, self.parallel = int(samples), seed, bool(parallel)
         self.model = model
         if model is not None:
             self.attach(model)
@@ -48,8 +54,12 @@ class MCDropout(SamplingBaseline):
                 m.train()
         if self.seed is not None:
             torch.manual_seed(self.seed)
+        s, b = self.samples, left.shape[0]
         try:
             with torch.no_grad():
-                return torch.stack([model(left, right) for _ in range(self.samples)])
+                if self.parallel:
+                    out = model(left.repeat(s, 1, 1, 1), right.repeat(s, 1, 1, 1))
+                    return out.view(s, b, *out.shape[1:])
+                return torch.stack([model(left, right) for _ in range(s)])
         finally:
             model.eval()

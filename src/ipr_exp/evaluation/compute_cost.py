@@ -14,12 +14,18 @@ on the CPU with ``time.perf_counter`` (monotonic) and torch's intra-op threads f
 ``threads``.
 
 Memory: measured in a fresh subprocess per method and mode so that nothing earlier in the
-process (other models, allocator caches) is counted. On a GPU: ``max_memory_allocated``
-after building the method's networks and running it once, minus what was allocated
-before (the input tensors). On the CPU: the growth of the process's peak resident set
-over the same span (VmHWM, reset through ``/proc/self/clear_refs`` after the imports;
-``ru_maxrss`` where that is unavailable); tracemalloc would miss torch's allocations. Both
-count the method's weights plus its peak activations.
+process (other models, allocator caches) is counted, over building the method's networks
+(weights) and running it once (peak activations); the input tensors are not counted. On
+a GPU: ``max_memory_allocated`` minus what was allocated before. On the CPU the same
+quantity, the peak of live tensor bytes, from torch's profiler (``profile_memory``: every
+allocation and free, in time order, summed; a transient allocated and freed inside one
+kernel call is netted out). That is ``memory_mb``. ``memory_rss_mb`` is, on the CPU, the
+growth of the process's peak resident set over the same span (VmHWM, reset through
+``/proc/self/clear_refs``; ``ru_maxrss`` where unavailable): it adds what the runtime
+and allocator keep around (oneDNN kernels, glibc heap), so it is larger and noisier.
+
+Sampling baselines run ``parallel`` (their ``conf/baseline`` setting): S samples / N
+members in one batched / vectorised pass, so their memory grows linearly with S / N.
 """
 
 from __future__ import annotations
@@ -56,6 +62,8 @@ class CostSpec:
     pixel_ckpt: str
     mc_samples: int
     fx_baseline: float = 50.0
+    mc_parallel: bool = True
+    ensemble_parallel: bool = True
 
 
 def resolve_device(device: str) -> str:
@@ -101,11 +109,11 @@ def build_runner(spec: CostSpec) -> Callable[[], Any]:
         return run_total
     if spec.method == "Ensemble":
         nets = [load_net_checkpoint(Path(p), GANetLike).to(dev) for p in spec.stereo_ckpts]
-        ens = Ensemble(nets, members=len(nets))
+        ens = Ensemble(nets, members=len(nets), parallel=spec.ensemble_parallel)
         return lambda: ens.moments(left, right, fxb)
     if spec.method == "MCDropout":
         net = load_net_checkpoint(Path(spec.stereo_ckpts[0]), GANetLike).to(dev)
-        mc = MCDropout(net, samples=spec.mc_samples)
+        mc = MCDropout(net, samples=spec.mc_samples, parallel=spec.mc_parallel)
         return lambda: mc.moments(left, right, fxb)
     raise ValueError(f"compute_cost: unknown method {spec.method!r}; expected {METHODS}")
 
@@ -171,7 +179,23 @@ def _warm_runtime() -> None:
         torch.softmax(v, dim=2)
 
 
-def measure_memory_here(spec: CostSpec) -> float:
+def tensor_peak_mb(fn: Callable[[], Any]) -> float:
+    """Peak of live tensor bytes (MB) while ``fn`` runs, from torch's CPU profiler: the
+    CPU analogue of ``max_memory_allocated`` (counts tensors, not allocator caches)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU], profile_memory=True) as prof:
+        fn()
+    events = sorted((e for e in prof.events() if e.self_cpu_memory_usage),
+                    key=lambda e: e.time_range.start)
+    live = peak = 0
+    for e in events:
+        live += e.self_cpu_memory_usage
+        peak = max(peak, live)
+    return peak / 2 ** 20
+
+
+def measure_memory_here(spec: CostSpec) -> dict[str, float]:
     """Peak memory (MB) the method allocates; meant to run in a fresh process."""
     torch.set_num_threads(max(1, spec.threads))
     if spec.device.startswith("cuda"):
@@ -182,7 +206,8 @@ def measure_memory_here(spec: CostSpec) -> float:
         with torch.no_grad():
             run()
         torch.cuda.synchronize()
-        return (torch.cuda.max_memory_allocated() - before) / 2 ** 20
+        return {"memory_mb": (torch.cuda.max_memory_allocated() - before) / 2 ** 20,
+                "memory_rss_mb": float("nan")}
     _inputs(spec)  # the inputs are not the method's cost
     import lightning  # noqa: F401  (checkpoints unpickle Lightning types: import them first)
 
@@ -197,10 +222,17 @@ def measure_memory_here(spec: CostSpec) -> float:
     run = build_runner(spec)
     with torch.no_grad():
         run()
-    return _peak_rss_mb() - before
+    rss = _peak_rss_mb() - before
+
+    def build_and_run() -> None:
+        again = build_runner(spec)
+        with torch.no_grad():
+            again()
+
+    return {"memory_mb": tensor_peak_mb(build_and_run), "memory_rss_mb": rss}
 
 
-def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> float:
+def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]:
     """Run :func:`measure_memory_here` in a fresh interpreter and return its result."""
     # a fixed mmap threshold: glibc then maps every large buffer and unmaps it on free, so
     # the resident set follows the live tensors instead of glibc's retained heap
@@ -211,7 +243,7 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> float:
         capture_output=True, text=True, timeout=timeout_s, env=env)
     if proc.returncode != 0:
         raise RuntimeError(f"memory measurement of {spec.method} failed:\n{proc.stderr[-2000:]}")
-    return float(json.loads(proc.stdout.strip().splitlines()[-1])["memory_mb"])
+    return {k: float(v) for k, v in json.loads(proc.stdout.strip().splitlines()[-1]).items()}
 
 
 class ComputeCost:
@@ -225,7 +257,8 @@ class ComputeCost:
             int(threads), device
 
     def measure(self, stereo_ckpts: list[str], pixel_ckpt: str, mc_samples: int,
-                height: int, width: int, fx_baseline: float) -> list[dict[str, Any]]:
+                height: int, width: int, fx_baseline: float, mc_parallel: bool = True,
+                ensemble_parallel: bool = True) -> list[dict[str, Any]]:
         device = resolve_device(self.device)
         if device == "cpu":
             torch.set_num_threads(max(1, self.threads))
@@ -238,7 +271,8 @@ class ComputeCost:
                 if method != "IPr" and mode == "total":
                     continue
                 spec = CostSpec(method, mode, height, width, device, self.threads,
-                                list(stereo_ckpts), pixel_ckpt, mc_samples, fx_baseline)
+                                list(stereo_ckpts), pixel_ckpt, mc_samples, fx_baseline,
+                                bool(mc_parallel), bool(ensemble_parallel))
                 times = time_runner(build_runner(spec), device, self.runs, self.warmup)
                 mem = measure_memory(spec)
                 p10, p90 = np.percentile(times, [10, 90])
@@ -246,10 +280,11 @@ class ComputeCost:
                 row.update({f"{key}time_ms": float(np.median(times)),
                             f"{key}time_ms_std": float(statistics.pstdev(times)),
                             f"{key}time_ms_p10": float(p10), f"{key}time_ms_p90": float(p90),
-                            f"{key}memory_mb": float(mem)})
+                            f"{key}memory_mb": mem["memory_mb"],
+                            f"{key}memory_rss_mb": mem["memory_rss_mb"]})
             if method != "IPr":  # the estimate is the mean: same run
                 for k in ("time_ms", "time_ms_std", "time_ms_p10", "time_ms_p90",
-                          "memory_mb"):
+                          "memory_mb", "memory_rss_mb"):
                     row[f"total_{k}"] = row[k]
             row["runs"] = self.runs
             rows.append(row)
@@ -257,13 +292,16 @@ class ComputeCost:
         for row in rows:
             row["time_ratio_vs_ipr"] = row["time_ms"] / ipr["time_ms"]
             row["memory_ratio_vs_ipr"] = row["memory_mb"] / max(ipr["memory_mb"], 1e-6)
+            row["memory_rss_ratio_vs_ipr"] = row["memory_rss_mb"] / max(ipr["memory_rss_mb"],
+                                                                        1e-6)
             row["total_time_ratio_vs_ipr"] = row["total_time_ms"] / ipr["total_time_ms"]
         return rows
 
 
 COLUMNS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
            "memory_ratio_vs_ipr", "total_time_ms", "total_time_ms_std", "total_memory_mb",
-           "total_time_ratio_vs_ipr", "time_ms_p10", "time_ms_p90", "runs"]
+           "total_time_ratio_vs_ipr", "time_ms_p10", "time_ms_p90", "memory_rss_mb",
+           "memory_rss_ratio_vs_ipr", "runs"]
 
 
 def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
@@ -298,4 +336,4 @@ def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
 
 if __name__ == "__main__":
     spec = CostSpec(**json.loads(sys.argv[1]))
-    print(json.dumps({"memory_mb": measure_memory_here(spec)}))
+    print(json.dumps(measure_memory_here(spec)))

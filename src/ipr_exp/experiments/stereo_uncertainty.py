@@ -189,10 +189,9 @@ def train_stereo_members(ctx: StageContext, frames: dict) -> list[GANetLike]:
 
 
 @torch.no_grad()
-def run_methods(nets: list[GANetLike], mc: MCDropout, frames: dict,
+def run_methods(nets: list[GANetLike], mc: MCDropout, ens: Ensemble, frames: dict,
                 batch: int = 2) -> dict[str, np.ndarray]:
     """F's disparity/depth, MC-Dropout and Ensemble depth moments for every frame."""
-    ens = Ensemble(nets, members=len(nets))
     out: dict[str, list] = {k: [] for k in ("f_disp", "f_depth", "mc_mean", "mc_var",
                                             "ens_mean", "ens_var")}
     for sl in _batches(len(frames["left"]), batch):
@@ -218,13 +217,14 @@ def perceive(ctx: StageContext) -> None:
                         int(sched.train_frames_per_session), need_supervisory=True)
     nets = train_stereo_members(ctx, train)
     mc = instantiate(cfg.mc_dropout, model=nets[0])
+    ens = instantiate(cfg.ensemble, models=nets)
     metrics: dict[str, float] = {}
     for split in SPLITS:
         frames = train if split == "train" else load_frames(
             resolve_split(ctx.cfg.dataset, split), int(sched.eval_frames_per_session),
             need_supervisory=False)
         torch.manual_seed(int(ctx.cfg.seed))  # reproducible dropout masks
-        res = run_methods(nets, mc, frames)
+        res = run_methods(nets, mc, ens, frames)
         np.savez(out_dir / f"{split}.npz", **{k: v for k, v in frames.items() if k != "right"},
                  **res)
         gt = frames["depth"]
@@ -411,7 +411,8 @@ def evaluate(ctx: StageContext) -> None:
     h, w = data["left"].shape[1:3]
     rows_cost = costs.measure([str(p) for p in stereo], str(pixel_paths[0]),
                               int(cfg.mc_dropout.samples), int(h), int(w),
-                              float(data["fxb"][0]))
+                              float(data["fxb"][0]), bool(cfg.mc_dropout.parallel),
+                              bool(cfg.ensemble.parallel))
     cost_df = pd.DataFrame(rows_cost)[COLUMNS]
     path = write_table(cost_df, ctx.results_dir, "compute_cost")
     cost_figure(rows_cost, str(ctx.results_dir / "compute_cost.png"))
@@ -419,7 +420,8 @@ def evaluate(ctx: StageContext) -> None:
     ctx.tracker.log_artifact(ctx.results_dir / "compute_cost.png", "figures")
     for r in rows_cost:
         metrics.update({f"cost/{r['method']}/{k}": float(r[k]) for k in
-                        ("time_ms", "memory_mb", "time_ratio_vs_ipr", "memory_ratio_vs_ipr")})
+                        ("time_ms", "memory_mb", "time_ratio_vs_ipr", "memory_ratio_vs_ipr",
+                         "memory_rss_mb")})
     ctx.tracker.log_metrics({k.replace("-", "_"): v for k, v in metrics.items()})
 
 

@@ -49,15 +49,22 @@ class PixelIntrospectionNet(nn.Module):
             nn.Conv2d(c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
             nn.Conv2d(2 * c, 2 * c, 3, 2, 1), nn.ReLU(inplace=True),
             nn.Conv2d(2 * c, 2 * c, 3, 1, 2, dilation=2), nn.ReLU(inplace=True))
-        self.head = nn.Sequential(nn.Conv2d(3 * c, c, 3, 1, 1), nn.ReLU(inplace=True),
-                                  nn.Conv2d(c, 1, 1))
+        # the head's first layer, split: a conv on the full-resolution stem plus a 1x1 on
+        # the context branch *before* upsampling (c channels cross full resolution, not
+        # 2c, and no 3c concatenation is built: half the peak memory of a plain U-Net head)
+        self.head_full = nn.Conv2d(c, c, 3, 1, 1)
+        self.head_context = nn.Conv2d(2 * c, c, 1)
+        self.head = nn.Sequential(nn.ReLU(inplace=True), nn.Conv2d(c, 1, 1))
 
     def log_sigma_disp(self, left: torch.Tensor, disparity: torch.Tensor) -> torch.Tensor:
         x = torch.cat([left, (disparity / self.max_disp)[:, None]], dim=1)
         s = self.stem(x)
-        d = F.interpolate(self.down(s), size=s.shape[-2:], mode="bilinear",
-                          align_corners=False)
-        out = self.head(torch.cat([s, d], dim=1))[:, 0]
+        del x
+        ctx = F.interpolate(self.head_context(self.down(s)), size=s.shape[-2:],
+                            mode="bilinear", align_corners=False)
+        h = self.head_full(s).add_(ctx)
+        del s, ctx
+        out = self.head(h)[:, 0]
         return out.clamp(-self.max_log_sigma, self.max_log_sigma)
 
     def forward(self, left: torch.Tensor, disparity: torch.Tensor,

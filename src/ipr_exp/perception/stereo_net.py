@@ -82,28 +82,67 @@ def sga(cost: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
     return torch.maximum(torch.maximum(lr, rl), torch.maximum(tb, bt))
 
 
+def _lga_shifts(kernel: int) -> list[tuple[int, int, int]]:
+    """(disparity, row, column) offsets into the padded volume, in weight-channel order."""
+    return [(dd, dy, dx) for dd in range(3) for dy in range(kernel) for dx in range(kernel)]
+
+
+class _LGASum(torch.autograd.Function):
+    """sum_i w_i * shift_i(cost) with a hand-written backward.
+
+    Why not plain autograd: each of the 3 k^2 shifted views is a slice of the padded
+    volume, and autograd's backward of a slice allocates and zero-fills a tensor of the
+    whole padded volume per slice (75 full-resolution volumes per step at k = 5, most of
+    a training step's time). Here the backward accumulates into one buffer in place.
+    ``generate_vmap_rule`` lets the Ensemble's vectorised (torch.func) pass use it.
+    """
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(cost: torch.Tensor, wts: torch.Tensor, kernel: int) -> torch.Tensor:
+        d, h, w = cost.shape[-3:]
+        p = kernel // 2
+        padded = F.pad(cost, (p, p, p, p, 1, 1))  # (B, D+2, H+2p, W+2p)
+        out = torch.zeros_like(cost)
+        for i, (dd, dy, dx) in enumerate(_lga_shifts(kernel)):
+            out.addcmul_(wts[:, i:i + 1], padded[:, dd:dd + d, dy:dy + h, dx:dx + w])
+        return out
+
+    @staticmethod
+    def setup_context(ctx: Any, inputs: tuple, output: torch.Tensor) -> None:
+        cost, wts, kernel = inputs
+        ctx.save_for_backward(cost, wts)
+        ctx.kernel = kernel
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple:
+        cost, wts = ctx.saved_tensors
+        kernel = ctx.kernel
+        d, h, w = cost.shape[-3:]
+        p = kernel // 2
+        padded = F.pad(cost, (p, p, p, p, 1, 1))
+        g_pad = torch.zeros_like(padded)
+        g_w = torch.empty_like(wts)
+        for i, (dd, dy, dx) in enumerate(_lga_shifts(kernel)):
+            window = (slice(None), slice(dd, dd + d), slice(dy, dy + h), slice(dx, dx + w))
+            g_w[:, i] = (grad * padded[window]).sum(dim=1)
+            g_pad[window].addcmul_(wts[:, i:i + 1], grad)
+        return g_pad[:, 1:1 + d, p:p + h, p:p + w], g_w, None
+
+
 def lga(cost: torch.Tensor, raw: torch.Tensor, kernel: int = 5) -> torch.Tensor:
     """Local guided aggregation over a kernel x kernel x 3 (disparity) neighbourhood.
 
     ``cost`` (B, D, H, W), ``raw`` (B, 3 k^2, H, W) guidance weights, L1-normalised per
     pixel here. A sum over shifted views, so no (B, D, 3k^2, H, W) tensor is built.
     """
-    b, d, h, w = cost.shape
     k2 = kernel * kernel
     if raw.shape[1] != 3 * k2:
         raise ValueError(f"lga: expected {3 * k2} weight channels, got {raw.shape[1]}")
     wts = raw / (raw.abs().sum(dim=1, keepdim=True) + 1e-6)
-    p = kernel // 2
-    padded = F.pad(cost, (p, p, p, p, 1, 1))  # (B, D+2, H+2p, W+2p)
-    out = torch.zeros_like(cost)
-    i = 0
-    for dd in range(3):
-        for dy in range(kernel):
-            for dx in range(kernel):
-                window = padded[:, dd:dd + d, dy:dy + h, dx:dx + w]
-                out = torch.addcmul(out, wts[:, i:i + 1], window)
-                i += 1
-    return out
+    return _LGASum.apply(cost, wts, int(kernel))
 
 
 # ----------------------------------------------------------------------------- the network
