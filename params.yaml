@@ -189,10 +189,12 @@ stereo_uncertainty:
     samples: 3
     uncalibrated_sigma_m: 0.1
     seed: null
+    parallel: true
   ensemble:
     _target_: ipr_exp.baselines.ensemble.Ensemble
     members: 3
     uncalibrated_sigma_m: 0.1
+    parallel: true
   trainer:
     _target_: ipr_exp.training.trainer.TrainerSettings
     accelerator: cpu

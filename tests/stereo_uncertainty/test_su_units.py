@@ -138,7 +138,7 @@ def test_lga_matches_a_naive_sum() -> None:
 
 def test_lga_gradient_matches_autograd_of_the_plain_sum() -> None:
     """The hand-written backward against torch's numerical and autograd gradients."""
-    from ipr_exp.perception.stereo_net import _LGASum, _lga_shifts
+    from ipr_exp.perception.stereo_net import _lga_shifts, _LGASum
 
     g = torch.Generator().manual_seed(2)
     cost = torch.randn(2, 3, 4, 5, generator=g, dtype=torch.float64, requires_grad=True)
