@@ -231,6 +231,7 @@ stereo_uncertainty:
     introspection_epochs: 20
     introspection_lr: 0.004
     introspection_batch_size: 8
+    calibration_frames: 30
 ivslam:
   perception:
     _target_: ipr_exp.perception.vslam.tracker.SlamSettings

@@ -30,9 +30,12 @@ ivslam:
   introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 30, batch_size: 8,
                   input_width: 160}
 # Learned stereo (IPr vs MC-Dropout / Ensemble): 320x240, f*b ~ 104 px m -> 64 px reach 1.6 m.
+# calibration_frames: evenly spaced training frames on which the baselines' sigma_h is
+# NLL-fitted (0: all); they are the costliest frames to run (3 + 3 passes each).
 stereo_uncertainty:
   perception: {max_disp: 64, channels: 16, cost_channels: 8}
   schedule: {train_frames_per_session: 30, eval_frames_per_session: 20, crop_height: 96,
              crop_width: 160, stereo_epochs: 4, stereo_lr: 0.002, stereo_batch_size: 4,
              introspection_members: 3, introspection_epochs: 20, introspection_lr: 0.004,
-             introspection_batch_size: 8}
+             introspection_batch_size: 8,
+             calibration_frames: 30}

@@ -37,4 +37,5 @@ stereo_uncertainty:
   schedule: {train_frames_per_session: 6, eval_frames_per_session: 4, crop_height: 48,
              crop_width: 96, stereo_epochs: 2, stereo_lr: 0.002, stereo_batch_size: 4,
              introspection_members: 3, introspection_epochs: 3, introspection_lr: 0.004,
-             introspection_batch_size: 4}
+             introspection_batch_size: 4,
+             calibration_frames: 0}

@@ -28,4 +28,5 @@ stereo_uncertainty:
   schedule: {train_frames_per_session: 0, eval_frames_per_session: 100, crop_height: 256,
              crop_width: 512, stereo_epochs: 20, stereo_lr: 0.001, stereo_batch_size: 4,
              introspection_members: 3, introspection_epochs: 30, introspection_lr: 0.002,
-             introspection_batch_size: 8}
+             introspection_batch_size: 8,
+             calibration_frames: 0}

@@ -29,6 +29,11 @@ def check_results(results: Path) -> None:
     assert list(cost["method"]) == ["IPr", "Ensemble", "MCDropout"]
     assert cost.loc[0, "time_ratio_vs_ipr"] == 1.0
     assert (cost["time_ms"] > 0).all() and (cost["runs"] >= 30).all()
+    # tensor peaks are exact and deterministic: 3 batched passes of the stereo net
+    # allocate more than one pass of the small introspection net
+    assert (cost["memory_mb"] > 0).all()
+    assert (cost.loc[1:, "memory_ratio_vs_ipr"] > 1.0).all(), cost
+    assert np.isfinite(cost["memory_rss_mb"]).all()  # CPU: the resident-set figure too
     for png in ("failure_reliability.png", "failure_qualitative.png", "compute_cost.png"):
         assert (results / png).stat().st_size > 1000, png
     report = (results / "REPORT.md").read_text()

@@ -5,8 +5,10 @@ Stages (each reads only what earlier stages wrote under ``ctx.part_work_dir()``)
 - ``perceive``: train the perception function F (a GA-Net-like net) N times from
   different seeds on the City training sessions against ground-truth disparity; member 0
   is F (the net IPr introspects and MC-Dropout samples), all N form the Ensemble. Then
-  run F, MC-Dropout and the Ensemble over the train / ID / OOD frames and store their
-  depth estimates (and the variance of the sample means) in ``perceive/<split>.npz``.
+  run F over the train / ID / OOD frames, MC-Dropout and the Ensemble over the ID / OOD
+  frames and a calibration subset of the training frames, and store their depth
+  estimates (and the variance of the sample means) in ``perceive/<split>.npz`` and
+  ``perceive/calibration.npz``.
 - ``label``: autonomous supervision across sensors: per-pixel error of F's depth against
   the *supervisory* sensor on the training frames (``label/train_errors.npz``).
 - ``train``: the introspection function I_F (pixel net; several seeds for IPr-Ensemble)
@@ -28,6 +30,7 @@ import pandas as pd
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
 
 from ipr_exp.baselines.calibration import fit_sigma_h
 from ipr_exp.baselines.ensemble import Ensemble
@@ -188,19 +191,35 @@ def train_stereo_members(ctx: StageContext, frames: dict) -> list[GANetLike]:
     return nets
 
 
+def _tensors(frames: dict, sl: slice | list[int]) -> tuple[torch.Tensor, ...]:
+    left = images_to_tensor(frames["left"][sl])
+    right = images_to_tensor(frames["right"][sl])
+    fxb = torch.as_tensor(frames["fxb"][sl], dtype=torch.float32)[:, None, None]
+    return left, right, fxb
+
+
 @torch.no_grad()
-def run_methods(nets: list[GANetLike], mc: MCDropout, ens: Ensemble, frames: dict,
-                batch: int = 2) -> dict[str, np.ndarray]:
-    """F's disparity/depth, MC-Dropout and Ensemble depth moments for every frame."""
-    out: dict[str, list] = {k: [] for k in ("f_disp", "f_depth", "mc_mean", "mc_var",
-                                            "ens_mean", "ens_var")}
-    for sl in _batches(len(frames["left"]), batch):
-        left = images_to_tensor(frames["left"][sl])
-        right = images_to_tensor(frames["right"][sl])
-        fxb = torch.as_tensor(frames["fxb"][sl], dtype=torch.float32)[:, None, None]
-        disp = nets[0].eval()(left, right)
+def run_perception(net: GANetLike, frames: dict, batch: int = 2,
+                   desc: str = "F") -> dict[str, np.ndarray]:
+    """F's disparity and depth for every frame."""
+    out: dict[str, list] = {"f_disp": [], "f_depth": []}
+    for sl in tqdm(_batches(len(frames["left"]), batch), desc=desc, unit="batch",
+                   mininterval=5.0):
+        left, right, fxb = _tensors(frames, sl)
+        disp = net.eval()(left, right)
         out["f_disp"].append(disp)
-        out["f_depth"].append(disparity_to_depth(disp, 1.0, nets[0].min_disparity) * fxb)
+        out["f_depth"].append(disparity_to_depth(disp, 1.0, net.min_disparity) * fxb)
+    return {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
+
+
+@torch.no_grad()
+def run_baselines(mc: MCDropout, ens: Ensemble, frames: dict, batch: int = 2,
+                  desc: str = "baselines") -> dict[str, np.ndarray]:
+    """MC-Dropout and Ensemble depth moments (mean, variance of the means) per frame."""
+    out: dict[str, list] = {k: [] for k in ("mc_mean", "mc_var", "ens_mean", "ens_var")}
+    for sl in tqdm(_batches(len(frames["left"]), batch), desc=desc, unit="batch",
+                   mininterval=5.0):
+        left, right, fxb = _tensors(frames, sl)
         for key, method in (("mc", mc), ("ens", ens)):
             mu, var = method.moments(left, right, 1.0)
             out[f"{key}_mean"].append(mu * fxb)
@@ -208,7 +227,14 @@ def run_methods(nets: list[GANetLike], mc: MCDropout, ens: Ensemble, frames: dic
     return {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
 
 
+def _subset(frames: dict, idx: list[int]) -> dict:
+    return {k: v[idx] for k, v in frames.items()}
+
+
 def perceive(ctx: StageContext) -> None:
+    """Train F's members; run F on every split, the baselines on the test splits and on
+    ``schedule.calibration_frames`` evenly spaced training frames (0: all), which is
+    what their sigma_h calibration needs (``perceive/calibration.npz``)."""
     cfg = _part_cfg(ctx)
     sched = cfg.schedule
     out_dir = ctx.part_work_dir() / "perceive"
@@ -223,10 +249,19 @@ def perceive(ctx: StageContext) -> None:
         frames = train if split == "train" else load_frames(
             resolve_split(ctx.cfg.dataset, split), int(sched.eval_frames_per_session),
             need_supervisory=False)
+        res = run_perception(nets[0], frames, desc=f"F {split}")
         torch.manual_seed(int(ctx.cfg.seed))  # reproducible dropout masks
-        res = run_methods(nets, mc, ens, frames)
-        np.savez(out_dir / f"{split}.npz", **{k: v for k, v in frames.items() if k != "right"},
-                 **res)
+        kept = {k: v for k, v in frames.items() if k != "right"}
+        if split == "train":
+            idx = frame_indices(len(frames["left"]), int(sched.get("calibration_frames", 0)))
+            calib = _subset(frames, idx)
+            base = run_baselines(mc, ens, calib, desc="baselines calibration")
+            np.savez(out_dir / "calibration.npz", depth=calib["depth"], name=calib["name"],
+                     **base)
+            metrics["train/calibration_frames"] = float(len(idx))
+        else:
+            res.update(run_baselines(mc, ens, frames, desc=f"baselines {split}"))
+        np.savez(out_dir / f"{split}.npz", **kept, **res)
         gt = frames["depth"]
         ok = np.isfinite(gt) & (gt > 0) & (gt <= float(cfg.evaluation.max_depth_m))
         err = np.abs(res["f_depth"] - gt)[ok]
@@ -292,7 +327,8 @@ def train_pixel_nets(ctx: StageContext, data: dict, errors: np.ndarray) -> list[
 
 
 def calibrate(cfg: DictConfig, data: dict) -> dict[str, float]:
-    """sigma_h of MC-Dropout and Ensemble by NLL on the training frames (ground truth)."""
+    """sigma_h of MC-Dropout and Ensemble by NLL on (a subset of) the training frames,
+    against ground truth: the paper calibrates on its training data."""
     ev: FailurePrediction = instantiate(cfg.evaluation)
     out = {}
     for name, key in (("MCDropout", "mc"), ("Ensemble", "ens")):
@@ -310,7 +346,8 @@ def train(ctx: StageContext) -> None:
         raise DataError("stereo_uncertainty: no pixel has a supervisory depth; cannot "
                         "train the introspection function")
     train_pixel_nets(ctx, data, errors)
-    sigma = calibrate(cfg, data)
+    sigma = calibrate(cfg, _load(ctx.part_work_dir() / "perceive" / "calibration.npz",
+                                 "perceive"))
     out_dir = ctx.part_work_dir() / "train"
     out_dir.mkdir(parents=True, exist_ok=True)
     calib = {"sigma_h_calibrated": sigma,

@@ -94,10 +94,10 @@ class _LGASum(torch.autograd.Function):
     volume, and autograd's backward of a slice allocates and zero-fills a tensor of the
     whole padded volume per slice (75 full-resolution volumes per step at k = 5, most of
     a training step's time). Here the backward accumulates into one buffer in place.
-    ``generate_vmap_rule`` lets the Ensemble's vectorised (torch.func) pass use it.
+    Its ``vmap`` rule folds the vmapped dimension (the Ensemble's members, in its
+    torch.func pass) into the batch: torch has no batching rule for the in-place
+    ``addcmul_`` and would otherwise fall back to a slow per-member loop.
     """
-
-    generate_vmap_rule = True
 
     @staticmethod
     def forward(cost: torch.Tensor, wts: torch.Tensor, kernel: int) -> torch.Tensor:
@@ -108,6 +108,17 @@ class _LGASum(torch.autograd.Function):
         for i, (dd, dy, dx) in enumerate(_lga_shifts(kernel)):
             out.addcmul_(wts[:, i:i + 1], padded[:, dd:dd + d, dy:dy + h, dx:dx + w])
         return out
+
+    @staticmethod
+    def vmap(info: Any, in_dims: tuple, cost: torch.Tensor, wts: torch.Tensor,
+             kernel: int) -> tuple[torch.Tensor, int]:
+        n = info.batch_size
+        cost_dim, wts_dim, _ = in_dims
+        cost = cost.movedim(cost_dim, 0) if cost_dim is not None else \
+            cost.expand(n, *cost.shape)
+        wts = wts.movedim(wts_dim, 0) if wts_dim is not None else wts.expand(n, *wts.shape)
+        out = _LGASum.apply(cost.flatten(0, 1), wts.flatten(0, 1), kernel)
+        return out.unflatten(0, (n, -1)), 0
 
     @staticmethod
     def setup_context(ctx: Any, inputs: tuple, output: torch.Tensor) -> None:
