@@ -75,9 +75,14 @@ def resolve_device(device: str) -> str:
 
 
 def _inputs(spec: CostSpec) -> tuple[torch.Tensor, torch.Tensor]:
-    g = torch.Generator().manual_seed(0)
-    left = torch.rand(1, 3, spec.height, spec.width, generator=g) - 0.5
-    right = torch.roll(left, shifts=-4, dims=-1)
+    """A textured pair made the way the pipeline makes its tensors (uint8 HWC images
+    through ``images_to_tensor``), so the timed path is the one real frames take."""
+    from ipr_exp.perception.stereo_net import images_to_tensor
+
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, size=(spec.height, spec.width + 4, 3), dtype=np.uint8)
+    left = images_to_tensor(img[:, 4:])
+    right = images_to_tensor(img[:, :-4])
     return left.to(spec.device), right.to(spec.device)
 
 

@@ -152,8 +152,8 @@ def lga(cost: torch.Tensor, raw: torch.Tensor, kernel: int = 5) -> torch.Tensor:
     k2 = kernel * kernel
     if raw.shape[1] != 3 * k2:
         raise ValueError(f"lga: expected {3 * k2} weight channels, got {raw.shape[1]}")
-    wts = raw / (raw.abs().sum(dim=1, keepdim=True) + 1e-6)
-    return _LGASum.apply(cost, wts, int(kernel))
+    wts = (raw / (raw.abs().sum(dim=1, keepdim=True) + 1e-6)).contiguous()
+    return _LGASum.apply(cost.contiguous(), wts, int(kernel))
 
 
 # ----------------------------------------------------------------------------- the network
@@ -219,6 +219,10 @@ class GANetLike(nn.Module):
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
         """(B,3,H,W) float images in [-0.5, 0.5] -> (B,H,W) disparity in pixels."""
         check_pair_tensors(left, right)
+        # standard NCHW layout: images permuted from HWC arrays arrive channels-last, the
+        # convolutions keep that layout, and LGA's per-channel weight slices are then
+        # strided: a whole pass ran ~6x slower on such input
+        left, right = left.contiguous(), right.contiguous()
         h, w = left.shape[-2:]
         m = self.downsample
         ph, pw = (-h) % m, (-w) % m
@@ -266,7 +270,7 @@ def images_to_tensor(img: np.ndarray) -> torch.Tensor:
         a = a[None]
     if a.ndim != 4 or a.shape[-1] != 3:
         raise StereoInputError(f"expected RGB images (H, W, 3), got shape {np.shape(img)}")
-    t = torch.from_numpy(np.ascontiguousarray(a)).permute(0, 3, 1, 2).float()
+    t = torch.from_numpy(np.ascontiguousarray(a)).permute(0, 3, 1, 2).contiguous().float()
     return t / 255.0 - 0.5
 
 
