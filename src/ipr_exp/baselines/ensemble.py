@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import copy
-import warnings
 from collections.abc import Callable, Sequence
 
 import torch
@@ -66,14 +65,7 @@ class Ensemble(SamplingBaseline):
             return functional_call(base, (p, b), (left, right))
 
         batched = vmap(one, in_dims=(0, 0, None, None))
-
-        def run(left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
-            with warnings.catch_warnings():
-                # in-place ops without a vmap batching rule (LGA's addcmul_) run member by
-                # member: same numbers and memory, torch just says it is not fused
-                warnings.filterwarnings("ignore", message=".*performance drop.*")
-                return batched(params, buffers, left, right)
-        return run
+        return lambda left, right: batched(params, buffers, left, right)
 
     def min_disparity(self) -> float:
         return float(getattr(self.models[0], "min_disparity", 0.25))

@@ -229,6 +229,8 @@ def measure_memory_here(spec: CostSpec) -> dict[str, float]:
         run()
     rss = _peak_rss_mb() - before
 
+    # a second build and run for the tensor peak: the profiler's own bookkeeping would
+    # inflate the resident set measured above
     def build_and_run() -> None:
         again = build_runner(spec)
         with torch.no_grad():

@@ -270,7 +270,7 @@ def images_to_tensor(img: np.ndarray) -> torch.Tensor:
         a = a[None]
     if a.ndim != 4 or a.shape[-1] != 3:
         raise StereoInputError(f"expected RGB images (H, W, 3), got shape {np.shape(img)}")
-    t = torch.from_numpy(np.ascontiguousarray(a)).permute(0, 3, 1, 2).contiguous().float()
+    t = torch.from_numpy(np.ascontiguousarray(a)).permute(0, 3, 1, 2).float()
     return t / 255.0 - 0.5
 
 

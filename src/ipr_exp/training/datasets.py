@@ -42,7 +42,7 @@ class CropDataset(Dataset):
             win = np.ascontiguousarray(a[i, y:y + ch, x:x + cw])
             t = torch.from_numpy(win)
             if a.dtype == np.uint8 and a.ndim == 4:
-                t = t.permute(2, 0, 1).contiguous().float() / 255.0 - 0.5
+                t = t.permute(2, 0, 1).float() / 255.0 - 0.5
             else:
                 t = t.float()
             out[k] = t
