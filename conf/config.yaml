@@ -3,9 +3,9 @@
 defaults:
   - schema
   - dataset: sim
-  - sim: default
   - experiment: paper
   - profile: default
+  - sim: default  # after the profile, so a sim preset (sim=kitti_like) wins over it
   - _self_
 
 seed: 0

@@ -5,6 +5,7 @@ defaults:
   - /perception@ivoa.obstacles: obstacles
   - /labeler@ivoa.labeler: cross_sensor
   - /introspection@ivoa.introspection: patch_classifier
+  - /evaluation@ivoa.hard_case_effects: hard_case_effects
 
 experiment:
   name: ivoa

@@ -5,6 +5,7 @@ defaults:
   - /labeler@ivslam.labeler: spatiotemporal
   - /introspection@ivslam.introspection: costmap_net
   - /ivslam_eval@ivslam: default
+  - /evaluation@ivslam.hard_case_effects: hard_case_effects
 
 experiment:
   name: ivslam

@@ -9,6 +9,7 @@ defaults:
   - /trainer@stereo_uncertainty.trainer: cpu
   - /evaluation@stereo_uncertainty.evaluation: failure_prediction
   - /evaluation@stereo_uncertainty.compute_cost: compute_cost
+  - /evaluation@stereo_uncertainty.hard_case_effects: hard_case_effects
 
 experiment:
   name: stereo_uncertainty

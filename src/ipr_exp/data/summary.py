@@ -16,15 +16,19 @@ def _sampled(seq: Sequence) -> list[int]:
 
 
 def trajectory_stats(poses: np.ndarray, times: np.ndarray) -> dict[str, float]:
-    """Distance travelled, duration and the fastest yaw rate (fast turns lose SLAM)."""
+    """Distance, duration, speed and yaw-rate statistics (fast turns lose SLAM)."""
     steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
     dt = np.diff(times)
     rel = np.einsum("nji,njk->nik", poses[:-1, :3, :3], poses[1:, :3, :3])
     angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
     rate = np.degrees(angle / np.maximum(dt, 1e-9)) if len(dt) else np.zeros(1)
+    speed = steps / np.maximum(dt, 1e-9) if len(dt) else np.zeros(1)
     return {
         "distance_m": float(steps.sum()),
         "duration_s": float(times[-1] - times[0]) if len(times) > 1 else 0.0,
+        "mean_speed_mps": float(speed.mean()) if speed.size else 0.0,
+        "max_speed_mps": float(speed.max()) if speed.size else 0.0,
+        "p95_turn_deg_s": float(np.percentile(rate, 95)) if rate.size else 0.0,
         "max_turn_deg_s": float(rate.max()) if rate.size else 0.0,
     }
 
@@ -36,6 +40,7 @@ def session_summary(seq: Sequence, split: str) -> dict[str, object]:
         "environment": seq.environment,
         "session": seq.name,
         "weather": seq.meta.get("weather", ""),
+        "fast_turns": bool(seq.meta.get("fast_turns", False)),
         "frames": len(seq),
     }
     if seq.poses is not None and seq.times is not None and len(seq) > 1:

@@ -18,10 +18,12 @@ TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
 
 
 def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
-                           K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(ground-truth reprojection error px, predicted cost) of features tracked between
-    consecutive frames of the same map. ``depth_of(i)`` returns frame i's GT depth map."""
-    errs, costs = [], []
+                           K: np.ndarray, tags_of: object = None,
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(ground-truth reprojection error px, predicted cost, hard-case tag bits under the
+    keypoint) of features tracked between consecutive frames of the same map.
+    ``depth_of(i)`` / ``tags_of(i)`` return frame i's GT depth / tag map (tags 0 without)."""
+    errs, costs, tags = [], [], []
     by_index = {fl.index: fl for fl in logs}
     Kinv = np.linalg.inv(K)
     for fl in logs:
@@ -47,9 +49,12 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         e = np.linalg.norm(proj - prev.uv[ib], axis=1)
         errs.append(e[ok])
         costs.append(fl.cost[ia][ok])
+        tmap = tags_of(fl.index) if tags_of is not None else None  # type: ignore[operator]
+        tags.append(tmap[v, u][ok].astype(np.int64) if tmap is not None else
+                    np.zeros(int(ok.sum()), np.int64))
     if not errs:
-        return np.zeros(0), np.zeros(0)
-    return np.concatenate(errs), np.concatenate(costs)
+        return np.zeros(0), np.zeros(0), np.zeros(0, np.int64)
+    return np.concatenate(errs), np.concatenate(costs), np.concatenate(tags)
 
 
 def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,

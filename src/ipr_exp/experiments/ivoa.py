@@ -389,9 +389,48 @@ def evaluate(ctx: StageContext) -> None:
                 np.average(result.table["purity"], weights=result.table["size"]))
     else:
         log.warning("ivoa evaluate: no patch predicted FP or FN; no error clusters")
+    paths += _hard_case_effects(ctx, splits, metrics)
     ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
     for p in paths:
         ctx.tracker.log_artifact(p, "ivoa")
+
+
+def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
+                       metrics: dict[str, float]) -> list[Path]:
+    """SGBM's failure rate and bad-2 inside each hard-case tag vs untagged pixels, on the
+    frames F ran on (every split). Needs ground-truth depth and tags (the simulator)."""
+    from ipr_exp.evaluation.hard_case_effects import (
+        UNTAGGED_TEXTURED,
+        PixelEffects,
+        tag_names,
+        textured_mask,
+        write_effects,
+    )
+
+    sgbm = instantiate(ctx.cfg.ivoa.perception)
+    hc = ctx.cfg.ivoa.hard_case_effects
+    tables = []
+    for split, seqs in splits.items():
+        seqs = [s for s in seqs if s.has_depth and s.has_tags]
+        if not seqs:
+            continue
+        eff = PixelEffects(tag_names(seqs[0].meta), float(hc.failure_threshold_m),
+                           float(hc.bad_px), min_depth_m=float(sgbm.min_depth_m),
+                           max_depth_m=float(hc.max_depth_m))
+        for seq in seqs:
+            per = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
+            fb = seq.calib.fx * seq.calib.baseline_m
+            for j, i in enumerate(per["frames"]):
+                frame = seq[int(i)]
+                eff.add(per["depth"][j], frame.depth, frame.tags, fb, textured_mask(frame.left),
+                        border_px=sgbm.range_for(seq.calib, frame.left.shape[1]))
+        tables.append(eff.table("SGBM", split))
+    if not tables:
+        return []
+    df = pd.concat(tables, ignore_index=True)
+    for r in df[df["tag"] == UNTAGGED_TEXTURED].itertuples():
+        metrics[f"sgbm_{r.split}_untagged_textured_{r.metric}"] = float(r.error_in_tag)
+    return write_effects(ctx.results_dir, df, ["SGBM"])
 
 
 STAGES = {"perceive": perceive, "label": label, "train": train, "evaluate": evaluate}

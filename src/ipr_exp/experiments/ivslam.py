@@ -231,6 +231,7 @@ def evaluate(ctx: StageContext) -> None:
     rows: list[dict] = []
     runs: dict[tuple[str, str, str], StereoSlam] = {}
     errs, costs = [], []
+    effects: list[tuple[str, Sequence, StereoSlam]] = []
     timing = {m: 0.0 for m in METHODS}
     n_frames = 0
     tests = test_sequences(cfg)
@@ -254,10 +255,12 @@ def evaluate(ctx: StageContext) -> None:
             m = slam_metrics.trajectory_metrics(subs, len(slam.failures), delta)
             rows.append({"method": method, "dataset": dataset, "trajectory": traj, **m})
             if method == "IV-SLAM" and seq.has_depth:
-                e, c = feature_ranking.gt_reprojection_errors(
+                e, c, _ = feature_ranking.gt_reprojection_errors(
                     slam.logs, gt, lambda i, s=seq: s[i].depth, seq.calib.K)
                 errs.append(e)
                 costs.append(c)
+            if method == "ORB-SLAM" and seq.has_depth and seq.has_tags:
+                effects.append((dataset, seq, slam))
     per = pd.DataFrame(rows)
     cols = ["method", "dataset", "trajectory", "delta_m", "trans_err_pct",
             "rot_err_deg_per_m", "failures", "distance_m", "evaluated_m", "subtrajectories"]
@@ -284,6 +287,8 @@ def evaluate(ctx: StageContext) -> None:
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         "ivslam_mean_feature_cost": float(c.mean()) if len(c) else float("nan"),
         "ivslam_frac_cost_over_0.1": float((c > 0.1).mean()) if len(c) else float("nan")})
+    if effects:
+        _hard_case_effects(ctx, effects, results)
     figs.per_trajectory_bars(per, results / "slam_per_trajectory.png")
     by_key = {(d, _tag(s)): s for d, s in tests}
     figs.trajectories(per, runs, by_key, results / "slam_trajectories.png")
@@ -291,6 +296,55 @@ def evaluate(ctx: StageContext) -> None:
     figs.ranking_curve(rank, results / "feature_ranking.png")
     for p in sorted(results.glob("slam_*")) + sorted(results.glob("feature_ranking*")):
         ctx.tracker.log_artifact(p, "ivslam")
+
+
+def _hard_case_effects(ctx: StageContext, runs: list[tuple[str, Sequence, StereoSlam]],
+                       results: Path) -> None:
+    """ORB-SLAM's feature reprojection error (vs ground-truth points and poses) inside each
+    hard-case tag vs untagged features, and which tag dominated the frames before each
+    tracking loss; per dataset (challenging test sessions, easy preset)."""
+    from ipr_exp.evaluation import hard_case_effects as hce
+
+    cfg = ctx.cfg.ivslam.hard_case_effects
+    tables = []
+    by_dataset: dict[str, list[tuple[Sequence, StereoSlam]]] = {}
+    for dataset, seq, slam in runs:
+        by_dataset.setdefault(dataset, []).append((seq, slam))
+    for dataset, items in by_dataset.items():
+        names = hce.tag_names(items[0][0].meta)
+        errs, tags, shares = [], [], []
+        for seq, slam in items:
+            e, _, t = feature_ranking.gt_reprojection_errors(
+                slam.logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
+                lambda i, s=seq: s[i].tags)
+            errs.append(e)
+            tags.append(t)
+            w = int(cfg.loss_window_frames)
+            need = sorted({i for f in slam.failures for i in range(max(0, f - w), f)})
+            fr = np.zeros((len(seq), len(names)))
+            for i in need:
+                fr[i] = _tag_shares(seq[i].tags, len(names))
+            shares.append(hce.precursor_shares(slam.failures, fr, w))
+        if not names:
+            continue
+        tables.append(hce.feature_effects(np.concatenate(errs), np.concatenate(tags), names,
+                                          "ORB-SLAM", dataset))
+        sh = np.concatenate(shares)
+        if len(sh):
+            tables.append(hce.loss_precursors(sh, names, "ORB-SLAM", dataset,
+                                              float(cfg.dominant_share)))
+    if tables:
+        for p in hce.write_effects(ctx.results_dir, pd.concat(tables, ignore_index=True),
+                                   ["ORB-SLAM"]):
+            ctx.tracker.log_artifact(p, "ivslam")
+
+
+def _tag_shares(tags: np.ndarray | None, n: int) -> np.ndarray:
+    """Share of a frame's pixels under each of `n` tag bits."""
+    if tags is None or n == 0:
+        return np.zeros(n)
+    t = tags.astype(np.int64)
+    return np.array([((t >> b) & 1).mean() for b in range(n)])
 
 
 STAGES = {"perceive": perceive, "label": label, "train": train, "evaluate": evaluate}

@@ -65,6 +65,9 @@ from ipr_exp.tracking import lightning_logger
 from ipr_exp.training.datasets import CropDataset, seeded_loader
 from ipr_exp.training.trainer import LAST, TrainerSettings, fit_resumable
 
+#: name of the learned perception function in shared tables (hard_case_effects.csv)
+F_NAME = "GA-Net-like"
+
 log = logging.getLogger(__name__)
 
 SPLITS = ("train", "id_test", "ood_test")
@@ -102,7 +105,7 @@ def frame_indices(n: int, max_frames: int) -> list[int]:
 def load_frames(seqs: list[Sequence], max_frames: int, need_supervisory: bool) -> dict:
     """Stack the chosen frames of ``seqs``: images, ground truth, supervisory depth."""
     out: dict[str, list] = {k: [] for k in ("left", "right", "depth", "supervisory", "fxb",
-                                            "name")}
+                                            "name", "tags")}
     for seq in seqs:
         if not seq.has_depth:
             raise DataError(f"{seq.path}: no ground-truth depth/ folder; the learned stereo "
@@ -118,6 +121,9 @@ def load_frames(seqs: list[Sequence], max_frames: int, need_supervisory: bool) -
             sup = f.supervisory if f.supervisory is not None else np.full_like(f.depth, np.nan)
             out["supervisory"].append(sup.astype(np.float32))
             out["fxb"].append(seq.calib.fx * seq.calib.baseline_m)
+            # hard-case tags (simulator only; 0 = untagged, also where a dataset has none)
+            out["tags"].append(f.tags if f.tags is not None else
+                               np.zeros(f.depth.shape, np.uint16))
             out["name"].append(f"{seq.environment}/{seq.name}/{i:06d}")
     if not out["left"]:
         raise DataError("stereo_uncertainty: the split has no frames")
@@ -387,6 +393,33 @@ def method_maps(data: dict, sig: np.ndarray, calib: dict) -> dict[str, tuple]:
     return maps
 
 
+def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
+    """F's failure rate and bad-2 inside each hard-case tag vs untagged pixels (test splits)."""
+    from ipr_exp.evaluation.hard_case_effects import (
+        PixelEffects,
+        tag_names,
+        textured_mask,
+        write_effects,
+    )
+
+    hc = cfg.hard_case_effects
+    tables = []
+    for split in ("id_test", "ood_test"):
+        seqs = resolve_split(ctx.cfg.dataset, split)
+        data = _load(work / "perceive" / f"{split}.npz", "perceive")
+        if not seqs or not any(s.has_tags for s in seqs) or "tags" not in data:
+            continue
+        eff = PixelEffects(tag_names(seqs[0].meta), float(hc.failure_threshold_m),
+                           float(hc.bad_px), max_depth_m=float(hc.max_depth_m))
+        for j in range(len(data["depth"])):
+            eff.add(data["f_depth"][j], data["depth"][j], data["tags"][j],
+                    float(data["fxb"][j]), textured_mask(data["left"][j]))
+        tables.append(eff.table(F_NAME, split))
+    if tables:
+        for p in write_effects(ctx.results_dir, pd.concat(tables, ignore_index=True), [F_NAME]):
+            ctx.tracker.log_artifact(p, "tables")
+
+
 def evaluate(ctx: StageContext) -> None:
     cfg = _part_cfg(ctx)
     ev: FailurePrediction = instantiate(cfg.evaluation)
@@ -434,6 +467,7 @@ def evaluate(ctx: StageContext) -> None:
         df = df[METRIC_COLUMNS + [c for c in df.columns if c not in METRIC_COLUMNS]]
         path = write_table(df, ctx.results_dir, stem)
         ctx.tracker.log_artifact(path, "tables")
+    _hard_case_effects(ctx, cfg, work)
     # qualitative figure: common rows (IPr-Ensemble only exists for OOD)
     for panel in panels:
         panel["rows"] = {r: panel["rows"].get(r, np.zeros_like(panel["in_range"]))

@@ -21,7 +21,7 @@ class HardCasesConfig:
     moving_shadows: bool = True  # shadows of moving occluders (banners, cars, people)
     glare: bool = True  # sun / lamp glare and image-space lens flare
     textureless_walls: bool = True
-    repetitive_textures: bool = True  # high-frequency asphalt and vegetation
+    repetitive_textures: bool = True  # periodic louvred facades and zebra crossings
     dynamic_objects: bool = True  # moving cars and pedestrians
     low_light: bool = True  # dark, headlight-only sessions (every `low_light_every`-th)
 
@@ -87,8 +87,15 @@ class SimConfig:
     hard_cases: HardCasesConfig = field(default_factory=HardCasesConfig)
     supervisory: SupervisoryConfig = field(default_factory=SupervisoryConfig)
     reference: ReferenceConfig = field(default_factory=ReferenceConfig)
-    min_speed_mps: float = 3.0
-    max_speed_mps: float = 8.0
+    min_speed_mps: float = 3.0  # cruise speeds are drawn in [min, max]; turns are slower
+    max_speed_mps: float = 10.0
+    # ordinary turns stay under this yaw rate (a car or Jackal-like robot: ~30 deg/s);
+    # only fast-turn stress sessions exceed it
+    max_yaw_rate_deg_s: float = 28.0
+    straight_weight: float = 0.45  # chance of going straight at a junction (rest: turns)
+    stop_probability: float = 0.3  # chance of a full stop before a turn
+    texel_px_per_m: float = 0.0  # surface texture density; 0: follow the render resolution
+    max_texture_px: int = 4096  # cap on the side of one texture (GPU/llvmpipe memory)
     shadow_size: int = 1024  # shadow-map resolution
     msaa_samples: int = 0  # offscreen multisampling; 0 is much faster on llvmpipe
     workers: int = 2

@@ -22,7 +22,9 @@ import numpy as np
 from .config import ENVIRONMENTS, SimConfig, enabled_hard_cases
 from .tags import TAG_LEGEND
 
-GENERATOR_VERSION = "ipr-sim-2"  # 2: calib.txt in the integer pixel-centre convention
+# 2: calib.txt in the integer pixel-centre convention; 3: surface detail that follows the
+# render resolution, periodic repetitive textures, car-like turns
+GENERATOR_VERSION = "ipr-sim-3"
 STREAMS = ("image_2", "image_3", "depth", "supervisory", "tags")
 _RUNTIME_FIELDS = ("workers", "shard", "num_shards")
 

@@ -7,6 +7,7 @@ patches, puddles, moving actors, banners, lights and the rig depend on the sessi
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -106,10 +107,13 @@ class _Builder:
         self.k = 0
 
     def texture(self, name: str, img: np.ndarray) -> None:
-        self.assets[f"{name}.png"] = tx.encode_png(img)
+        self.texture_png(name, tx.encode_png(img), float(img.mean() / 255.0))
+
+    def texture_png(self, name: str, png: bytes, mean: float) -> None:
+        self.assets[f"{name}.png"] = png
         self.tex.append(f'<texture name="{name}" type="2d" file="{name}.png"/>')
         self._tex_mean = getattr(self, "_tex_mean", {})
-        self._tex_mean[name] = float(img.mean() / 255.0)
+        self._tex_mean[name] = mean
 
     def material(self, name: str, *, texture: str | None = None, rgba=(1, 1, 1, 1),
                  repeat: tuple[float, float] | None = None, uniform: bool = False,
@@ -160,12 +164,36 @@ class _Builder:
         return name
 
 
-def _ground_tile(rng: np.random.Generator, st: EnvStyle, grain: bool, env: str,
-                 px: int = 1024) -> np.ndarray:
-    """One grid cell of asphalt centred on an intersection, with both roads' markings."""
+#: distance (m) at which one texel should be no larger than one image pixel
+NEAR_TEXEL_M = 4.0
+
+
+def texel_density(cfg: SimConfig) -> float:
+    """Texels per metre: a texel covers at most one image pixel at NEAR_TEXEL_M, so surface
+    detail follows the render resolution instead of a fixed 256 px texture."""
+    if cfg.texel_px_per_m > 0:
+        return float(cfg.texel_px_per_m)
+    footprint = NEAR_TEXEL_M * 2 * np.tan(np.radians(cfg.fovy_deg) / 2) / cfg.height
+    return float(1.0 / footprint)
+
+
+@functools.lru_cache(maxsize=2)
+def _ground_png(key: int, env: str, px_per_m: float, max_px: int) -> tuple[bytes, float]:
+    img = _ground_tile(key, env, px_per_m, max_px)
+    return tx.encode_png(img), float(img.mean() / 255.0)
+
+
+def _ground_tile(key: int, env: str, px_per_m: float, max_px: int) -> np.ndarray:
+    """One grid cell of asphalt centred on an intersection, with both roads' markings.
+
+    Cached per process as PNG (keyed by a draw from the map stream): every session of an
+    environment drives on the same ground, and this is the costliest texture to make.
+    """
+    rng = np.random.default_rng(key)
+    st = STYLES[env]
     pitch = st.block + st.road_w
-    base = tx.asphalt(rng, grain, st.asphalt_tone)
-    img = cv2_resize_tile(base, px)
+    px = tx.texture_px(pitch, px_per_m, hi=max_px)
+    img = tx.asphalt(rng, px, px / pitch, st.asphalt_tone)
     m_per_px = pitch / px
     c = px / 2
 
@@ -203,12 +231,6 @@ def _ground_tile(rng: np.random.Generator, st: EnvStyle, grain: bool, env: str,
     return img
 
 
-def cv2_resize_tile(img: np.ndarray, px: int) -> np.ndarray:
-    """Tile a small texture to px x px (keeps grain frequency instead of blurring it)."""
-    reps = int(np.ceil(px / img.shape[0]))
-    return np.tile(img, (reps, reps, 1))[:px, :px].copy()
-
-
 def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                 weather: str, low_light: bool, rngs: dict[str, np.random.Generator]) -> SceneSpec:
     """Build the MJCF of one session. `rngs['map']` must depend on (seed, env) only."""
@@ -220,44 +242,44 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
     rm, rs = rngs["map"], rngs["session"]
     b = _Builder()
     rep_bit = BIT["repetitive_textures"] if hc.repetitive_textures else 0
-    hf = bool(hc.repetitive_textures)
+    ppm = texel_density(cfg)
 
     # ---------------- textures and materials ----------------
     wet = weather == "wet"
-    b.texture("ground", _ground_tile(rm, st, hf, env))
+    b.texture_png("ground", *_ground_png(int(rm.integers(2**62)), env, ppm, cfg.max_texture_px))
     n_cells = st.n + 2  # tile centres land on intersections for this plane size
     road_refl = 0.18 if (wet and hc.puddles) else 0.0
-    ground_tags = rep_bit | (BIT["puddles"] if (wet and hc.puddles) else 0)
+    ground_tags = BIT["puddles"] if (wet and hc.puddles) else 0
     b.material("ground", texture="ground", repeat=(n_cells, n_cells),
                rgba=(0.75, 0.75, 0.8, 1) if wet else (1, 1, 1, 1),
                reflectance=road_refl, tags=ground_tags, specular=0.4 if wet else 0.1)
     plain_bit = BIT["textureless_walls"] if hc.textureless_walls else 0
     if env == "city":
-        b.texture("walk", tx.tiles(rm, (0.62, 0.62, 0.60), 8))
-        b.material("walk", texture="walk", repeat=(0.5, 0.5), uniform=True)
+        b.texture("walk", tx.tiles(rm, (0.62, 0.62, 0.60), ppm, slab_m=0.5))
+        b.material("walk", texture="walk", repeat=(0.25, 0.25), uniform=True)
         facades = []
         for k, (wall, glass) in enumerate([((0.62, 0.62, 0.64), (0.25, 0.32, 0.42)),
                                            ((0.55, 0.52, 0.48), (0.20, 0.26, 0.33)),
                                            ((0.72, 0.72, 0.74), (0.30, 0.38, 0.50))]):
-            b.texture(f"fac{k}", tx.window_facade(rm, wall, glass, 0.55, 0.5))
-            facades.append(b.material(f"fac{k}", texture=f"fac{k}", repeat=(1 / 3.5, 1 / 3.5),
+            b.texture(f"fac{k}", tx.window_facade(rm, wall, glass, ppm))
+            facades.append(b.material(f"fac{k}", texture=f"fac{k}", repeat=(1 / 14, 1 / 14),
                                       uniform=True))
-        b.texture("glass", tx.glass_curtain(rm, (0.45, 0.58, 0.70)))
-        facades.append(b.material("glass", texture="glass", repeat=(1 / 3.0, 1 / 3.0),
+        b.texture("glass", tx.glass_curtain(rm, (0.45, 0.58, 0.70), ppm))
+        facades.append(b.material("glass", texture="glass", repeat=(1 / 9, 1 / 9),
                                   uniform=True, specular=0.8, shininess=0.8))
         plain_cols = [(0.70, 0.70, 0.70), (0.58, 0.60, 0.63)]
         veg = ((0.10, 0.22, 0.08), (0.25, 0.45, 0.15))
     else:
-        b.texture("walk", tx.tiles(rm, (0.72, 0.68, 0.60), 4))
-        b.material("walk", texture="walk", repeat=(0.6, 0.6), uniform=True)
+        b.texture("walk", tx.tiles(rm, (0.72, 0.68, 0.60), ppm, slab_m=0.8))
+        b.material("walk", texture="walk", repeat=(0.25, 0.25), uniform=True)
         facades = []
         for k, col in enumerate([(0.62, 0.28, 0.18), (0.55, 0.30, 0.20)]):
-            b.texture(f"brick{k}", tx.brick(rm, col))
-            facades.append(b.material(f"brick{k}", texture=f"brick{k}", repeat=(0.5, 0.5),
+            b.texture(f"brick{k}", tx.brick(rm, col, ppm))
+            facades.append(b.material(f"brick{k}", texture=f"brick{k}", repeat=(1 / 3, 1 / 3),
                                       uniform=True))
         for k, col in enumerate([(0.85, 0.78, 0.60), (0.70, 0.80, 0.75), (0.90, 0.88, 0.82)]):
-            b.texture(f"siding{k}", tx.siding(rm, col))
-            facades.append(b.material(f"siding{k}", texture=f"siding{k}", repeat=(0.4, 0.4),
+            b.texture(f"siding{k}", tx.siding(rm, col, ppm))
+            facades.append(b.material(f"siding{k}", texture=f"siding{k}", repeat=(1 / 3, 1 / 3),
                                       uniform=True))
         plain_cols = [(0.93, 0.86, 0.70), (0.86, 0.74, 0.62)]
         veg = ((0.12, 0.30, 0.06), (0.35, 0.58, 0.16))
@@ -265,11 +287,27 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
         b.texture(f"plain{k}", tx.plain(col, rm))
         b.material(f"plain{k}", texture=f"plain{k}", repeat=(0.05, 0.05), uniform=True,
                    tags=plain_bit)
-    b.texture("lawn", tx.vegetation(rm, veg[0], veg[1], hf))
-    b.material("lawn", texture="lawn", repeat=(0.5, 0.5), uniform=True, tags=rep_bit)
+    b.texture("lawn", tx.vegetation(rm, veg[0], veg[1], ppm))
+    b.material("lawn", texture="lawn", repeat=(0.5, 0.5), uniform=True)
     b.texture("leafy", tx.vegetation(rm, (veg[0][0] * 0.8, veg[0][1] * 0.9, veg[0][2]),
-                                    (veg[1][0] * 0.9, veg[1][1], veg[1][2] * 0.8), hf))
-    b.material("leafy", texture="leafy", repeat=(0.7, 0.7), uniform=True, tags=rep_bit)
+                                    (veg[1][0] * 0.9, veg[1][1], veg[1][2] * 0.8), ppm))
+    b.material("leafy", texture="leafy", repeat=(0.5, 0.5), uniform=True)
+    # Repetitive textures as they hurt stereo in the world: strictly periodic louvred
+    # facades and zebra crossings (one period shift matches as well as the true one).
+    repetitive: list[str] = []
+    if hc.repetitive_textures:
+        for k, col in enumerate([(0.70, 0.70, 0.72), (0.55, 0.45, 0.35)]):
+            period = 0.5 + 0.2 * k
+            b.texture(f"louvre{k}", tx.louvres(rm, col, ppm, period_m=period))
+            side = 1.0 / (period * round(4.8 / period))
+            repetitive.append(b.material(f"louvre{k}", texture=f"louvre{k}",
+                                         repeat=(side, side), uniform=True, tags=rep_bit))
+        b.texture("zebra", tx.zebra(ppm, st.road_w - 0.6, 3.0))
+        b.material("zebra", texture="zebra", repeat=(1, 1), tags=rep_bit)
+    signs = []
+    for k in range(4):
+        b.texture(f"sign{k}", tx.sign(rm, ppm))
+        signs.append(b.material(f"sign{k}", texture=f"sign{k}", repeat=(1, 1)))
     b.material("roof", rgba=(0.30, 0.22, 0.20, 1) if env == "neighborhood" else (0.4, 0.4, 0.42, 1))
     b.material("trunk", rgba=(0.30, 0.22, 0.14, 1))
     b.material("pole", rgba=(0.35, 0.36, 0.38, 1) if env == "city" else (0.40, 0.30, 0.20, 1))
@@ -297,7 +335,9 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                 (0.5, 0.5, 0.55), (0.2, 0.4, 0.3)]
     for bi in range(-1, st.n):
         for bj in range(-1, st.n):
-            sides = [k for k in range(4) if _faces_road(bi, bj, k, st.n)]
+            # every side is built up, also where the walk never drives: a street seen to
+            # its end must show a town, not the edge of the world
+            sides = list(range(4))
             if not sides:
                 continue
             cx, cy = (bi + 0.5) * pitch, (bj + 0.5) * pitch
@@ -325,8 +365,13 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                     mid = pos_along + w / 2
                     c = np.array([cx, cy]) + fwd * (inner - setback - depth / 2) + tan * mid
                     plain = hc.textureless_walls and rm.random() < 0.3
-                    mat = f"plain{int(rm.integers(0, len(plain_cols)))}" if plain else \
-                        facades[int(rm.integers(0, len(facades)))]
+                    louvred = bool(repetitive) and not plain and rm.random() < 0.25
+                    if plain:
+                        mat = f"plain{int(rm.integers(0, len(plain_cols)))}"
+                    elif louvred:
+                        mat = repetitive[int(rm.integers(0, len(repetitive)))]
+                    else:
+                        mat = facades[int(rm.integers(0, len(facades)))]
                     hx, hy = (depth / 2, w / 2 - 0.3) if side % 2 == 0 else (w / 2 - 0.3, depth / 2)
                     b.geom("bld", "box", (c[0], c[1], h / 2), (hx, hy, h / 2), mat=mat)
                     if env == "neighborhood":
@@ -352,6 +397,13 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                     if low_light:  # lamp heads matter only at night (glow, glare)
                         b.geom("lamp", "box", (arm[0], arm[1], ph), (0.35, 0.35, 0.08),
                                mat="lamp")
+                # a sign post facing the traffic of this side
+                a = float(rm.uniform(-inner + 3, inner - 3))
+                p = np.array([cx, cy]) + fwd * (kerb - 0.2) + tan * a
+                b.geom("spost", "cylinder", (p[0], p[1], 1.25), (0.04, 1.25), mat="pole")
+                face = np.arctan2(tan[1], tan[0])
+                b.geom("sign", "box", (p[0], p[1], 2.6), (0.03, 0.35, 0.35),
+                       mat=signs[int(rm.integers(0, len(signs)))], euler=(0, 0, face))
                 n_trees = int(rm.integers(0, 2)) if env == "city" else int(rm.integers(1, 3))
                 for _ in range(n_trees):
                     a = float(rm.uniform(-inner + 2, inner - 2))
@@ -367,6 +419,28 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                     p = np.array([cx, cy]) + fwd * (hb + 1.1) + tan * a
                     col = car_cols[int(rm.integers(0, len(car_cols)))]
                     _car(b, "pcar", p, ang + np.pi / 2, col)
+
+    if repetitive:  # zebra crossings on the approaches of every junction
+        for ni in range(st.n):
+            for nj in range(st.n):
+                node = g.node_xy(ni, nj)
+                for k in range(4):
+                    ang = k * np.pi / 2
+                    d = np.array([np.cos(ang), np.sin(ang)])
+                    c = node + d * (st.road_w / 2 + 2.0)
+                    b.geom("zebra", "box", (c[0], c[1], 0.003),
+                           (st.road_w / 2 - 0.3, 1.5, 0.003), mat="zebra",
+                           euler=(0, 0, ang + np.pi / 2))
+
+    # skyline backdrop around the town, beyond the ground's edge, closing every view
+    edge = half + 6.0
+    sky_mat = facades[0]
+    for k in range(4):
+        ang = k * np.pi / 2
+        d = np.array([np.cos(ang), np.sin(ang)])
+        c = np.array([centre, centre]) + d * edge
+        hx, hy = (3.0, edge) if k % 2 == 0 else (edge, 3.0)
+        b.geom("skyline", "box", (c[0], c[1], 20.0), (hx, hy, 20.0), mat=sky_mat)
 
     # ---------------- per-session dressing along the route ----------------
     spec_actors: list[Actor] = []
@@ -440,8 +514,12 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
 
     # ---------------- lights, sky, fog ----------------
     yaw0 = float(route.yaw[0])
-    sun_az = yaw0 + float(rs.uniform(-0.08, 0.08))  # low sun down the first street: glare
-    sun_el = float(rs.uniform(0.40, 0.50))
+    if hc.glare:  # low sun down the first street: glare
+        sun_az = yaw0 + float(rs.uniform(-0.08, 0.08))
+        sun_el = float(rs.uniform(0.40, 0.50))
+    else:  # no glare wanted: a high sun from any side
+        sun_az = float(rs.uniform(0, 2 * np.pi))
+        sun_el = float(rs.uniform(0.8, 1.1))
     to_sun = np.array([np.cos(sun_el) * np.cos(sun_az), np.cos(sun_el) * np.sin(sun_az),
                        np.sin(sun_el)])
     sun_dir = -to_sun
@@ -454,8 +532,8 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
         head = '<headlight ambient="0.02 0.02 0.02" diffuse="0.05 0.05 0.05" specular="0 0 0"/>'
     else:
         sun_light = (f'<light name="sun" directional="true" castshadow="true" pos="{_v(sun_pos)}" '
-                     f'dir="{_v(sun_dir)}" diffuse="0.85 0.82 0.75" specular="0.3 0.3 0.3" '
-                     f'ambient="0.35 0.35 0.38"/>')
+                     f'dir="{_v(sun_dir)}" diffuse="0.75 0.72 0.66" specular="0.3 0.3 0.3" '
+                     f'ambient="0.45 0.45 0.48"/>')
         sky = (("0.55 0.57 0.60", "0.80 0.80 0.82") if weather in ("wet", "fog", "snow") else
                (("0.35 0.55 0.85", "0.85 0.90 0.95") if env == "city" else
                 ("0.45 0.62 0.90", "0.95 0.90 0.80")))

@@ -62,7 +62,8 @@ def plan_session(cfg: SimConfig, env: str, index: int, seed: int) -> SessionPlan
     fast = is_fast_turn_session(cfg, index)
     duration = cfg.frames_per_session / cfg.fps
     route = plan_route(grid_for(env), rng_for(seed, env, index, -1, _ROUTE), duration, fast,
-                       cfg.min_speed_mps, cfg.max_speed_mps)
+                       cfg.min_speed_mps, cfg.max_speed_mps, cfg.max_yaw_rate_deg_s,
+                       cfg.straight_weight, cfg.stop_probability)
     return SessionPlan(env, index, session_weather(cfg, index), fast,
                        is_low_light_session(cfg, index), route, cfg.frames_per_session, cfg.fps)
 
@@ -311,8 +312,9 @@ class SessionSim:
         if self.plan.low_light:
             left = effects.low_light_noise(left, rng)
             right = effects.low_light_noise(right, rng)
-            lum = left.astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
-            tags[lum < 50] |= BIT["low_light"]
+            # the whole frame is dark (headlights and lamps only), so every pixel carries
+            # the tag; its untagged reference is the day sessions' untagged pixels
+            tags |= BIT["low_light"]
         return {"left": left, "right": right, "depth": depth, "supervisory": sup,
                 "tags": tags, "gid": gid}
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-TEX = 256  # texture side in pixels
+TEX = 256  # side of the small fixed-size textures (weather patches, plain walls)
 
 
 def _noise(rng: np.random.Generator, size: int, cells: int) -> np.ndarray:
@@ -42,90 +42,221 @@ def _colorize(v: np.ndarray, lo: tuple[float, ...], hi: tuple[float, ...]) -> np
     return lo_a + v[..., None] * (hi_a - lo_a)
 
 
-def asphalt(rng: np.random.Generator, grain: bool, tone: float) -> np.ndarray:
-    """Grey asphalt; `grain` gives the high-frequency, repetitive aggregate texture."""
-    base = _fbm(rng, TEX, (4, 16))
-    if grain:
-        fine = rng.random((TEX, TEX)).astype(np.float32)
-        v = 0.45 * base + 0.55 * fine
-        lo, hi = tone * 0.45, tone * 1.55
-    else:
-        v = base
-        lo, hi = tone * 0.85, tone * 1.15
-    return _to_u8(_colorize(v, (lo, lo, lo * 1.02), (hi, hi, hi * 1.02)))
+def detail(rng: np.random.Generator, h: int, w: int, px_per_m: float,
+           wavelengths_m: tuple[float, ...] = (0.02, 0.05, 0.12, 0.3, 0.8),
+           ) -> np.ndarray:
+    """Zero-mean, roughly pink multi-scale noise in about [-1, 1], never tiled.
+
+    Real surfaces carry detail at every scale: the fine octaves give a stereo matcher
+    something to lock onto up close, the coarse ones survive mipmapping far away.
+    Octaves finer than one texel are skipped.
+    """
+    acc = np.zeros((h, w), np.float32)
+    tot = 0.0
+    for lam in wavelengths_m:
+        cells = lam * px_per_m
+        if cells < 1.0:
+            continue
+        gh, gw = max(2, int(round(h / cells))), max(2, int(round(w / cells)))
+        grid = rng.standard_normal((gh, gw)).astype(np.float32)
+        if cells < 1.5:
+            layer = cv2.resize(grid, (w, h), interpolation=cv2.INTER_NEAREST)
+        else:
+            layer = cv2.resize(grid, (w, h), interpolation=cv2.INTER_CUBIC)
+        amp = lam ** 0.35
+        acc += amp * layer
+        tot += amp * amp
+    if tot == 0.0:
+        return acc
+    return np.clip(acc / (2.0 * np.sqrt(tot)), -1.0, 1.0)
 
 
-def tiles(rng: np.random.Generator, color: tuple[float, float, float], n: int) -> np.ndarray:
-    """Paving slabs / sidewalk tiles with dark joints."""
-    v = 0.8 + 0.2 * _fbm(rng, TEX, (8, 32))
-    img = _colorize(v, (0, 0, 0), color)
-    step = TEX // n
-    img[::step, :, :] *= 0.55
-    img[:, ::step, :] *= 0.55
+def texture_px(extent_m: float, px_per_m: float, lo: int = 64, hi: int = 4096) -> int:
+    """Texture side for a surface of `extent_m` metres at `px_per_m` texels per metre."""
+    return int(np.clip(round(extent_m * px_per_m / 16) * 16, lo, hi))
+
+
+def asphalt(rng: np.random.Generator, px: int, px_per_m: float, tone: float) -> np.ndarray:
+    """Grey asphalt: aggregate speckle, wear and patches; one untiled sheet."""
+    g = detail(rng, px, px, px_per_m)
+    g *= 0.28
+    speckle = rng.random((px, px), dtype=np.float32)
+    g[speckle > 0.93] += 0.5  # light stones
+    g[speckle < 0.05] -= 0.45  # dark pits
+    g += 0.15 * detail(rng, px, px, px_per_m, (2.0, 6.0))
+    g += 1.0
+    g *= tone * 255.0
+    grey = np.clip(g, 0, 255).astype(np.uint8)
+    blue = np.clip(g * 1.02, 0, 255).astype(np.uint8)
+    return cv2.merge([grey, grey, blue])
+
+
+def plaster(rng: np.random.Generator, h: int, w: int, px_per_m: float,
+            color: tuple[float, ...], strength: float = 0.18) -> np.ndarray:
+    """Rendered wall surface: grain, stains and streaks (what makes a wall matchable)."""
+    v = detail(rng, h, w, px_per_m)
+    streak = cv2.resize(rng.standard_normal((2, max(2, w // 6))).astype(np.float32), (w, h),
+                        interpolation=cv2.INTER_CUBIC)
+    shade = 1.0 + strength * v + 0.03 * np.clip(streak, -2, 2)
+    return np.asarray(color, np.float32) * shade[..., None]
+
+
+def tiles(rng: np.random.Generator, color: tuple[float, float, float], px_per_m: float,
+          slab_m: float = 0.5, extent_m: float = 4.0) -> np.ndarray:
+    """Paving slabs / sidewalk tiles with dark joints and per-slab shade."""
+    px = texture_px(extent_m, px_per_m)
+    img = plaster(rng, px, px, px_per_m, color, 0.22)
+    n = max(1, int(round(extent_m / slab_m)))
+    step = px / n
+    shade = rng.uniform(0.8, 1.15, (n, n)).astype(np.float32)
+    idx = (np.arange(px) / step).astype(int).clip(0, n - 1)
+    img *= shade[idx][:, idx][..., None]
+    joint = max(1, int(round(0.015 * px_per_m)))
+    for k in range(n):
+        a = int(k * step)
+        img[a:a + joint, :, :] *= 0.5
+        img[:, a:a + joint, :] *= 0.5
     return _to_u8(img)
 
 
 def vegetation(rng: np.random.Generator, lo: tuple[float, ...], hi: tuple[float, ...],
-               high_freq: bool) -> np.ndarray:
-    """Grass, hedge or canopy; high-frequency speckle when `high_freq`."""
-    if high_freq:
-        v = 0.35 * _fbm(rng, TEX, (4, 8)) + 0.65 * rng.random((TEX, TEX)).astype(np.float32)
-    else:
-        v = _fbm(rng, TEX, (3, 6))
+               px_per_m: float, extent_m: float = 2.0) -> np.ndarray:
+    """Grass, hedge or canopy: leaf-sized clumps with dark gaps, at every scale."""
+    px = texture_px(extent_m, px_per_m)
+    v = 0.5 + 0.5 * detail(rng, px, px, px_per_m, (0.03, 0.08, 0.2, 0.5))
+    leaves = rng.random((px, px)).astype(np.float32)
+    v = np.clip(0.7 * v + 0.3 * leaves, 0, 1) ** 1.3
     return _to_u8(_colorize(v, lo, hi))
 
 
 def window_facade(rng: np.random.Generator, wall: tuple[float, ...], glass: tuple[float, ...],
-                  frac_w: float, frac_h: float) -> np.ndarray:
-    """One storey x one bay of a facade: a window in a wall (tiled by MuJoCo)."""
-    v = 0.85 + 0.15 * _fbm(rng, TEX, (4, 16))
-    img = _colorize(v, (0, 0, 0), wall)
-    x0, x1 = int(TEX * (0.5 - frac_w / 2)), int(TEX * (0.5 + frac_w / 2))
-    y0, y1 = int(TEX * (0.5 - frac_h / 2)), int(TEX * (0.5 + frac_h / 2))
-    gy = np.linspace(1.0, 0.6, y1 - y0, dtype=np.float32)[:, None, None]
-    img[y0:y1, x0:x1] = np.asarray(glass, np.float32) * gy
-    img[y0:y1, TEX // 2 - 2:TEX // 2 + 2] = np.asarray(wall, np.float32) * 0.7  # mullion
+                  px_per_m: float, bay_m: float = 3.5, bays: int = 4) -> np.ndarray:
+    """`bays` x `bays` storeys of a facade, every window its own (blinds, lights, frames),
+    so the pattern repeats only every bays * bay_m metres."""
+    px = texture_px(bays * bay_m, px_per_m, lo=128)
+    img = plaster(rng, px, px, px_per_m, wall)
+    cell = px / bays
+    for r in range(bays):
+        for c in range(bays):
+            fw, fh = rng.uniform(0.45, 0.6), rng.uniform(0.42, 0.55)
+            x0, x1 = int(c * cell + cell * (0.5 - fw / 2)), int(c * cell + cell * (0.5 + fw / 2))
+            y0, y1 = int(r * cell + cell * (0.5 - fh / 2)), int(r * cell + cell * (0.5 + fh / 2))
+            gy = np.linspace(1.0, 0.6, y1 - y0, dtype=np.float32)[:, None, None]
+            pane = np.asarray(glass, np.float32) * gy * rng.uniform(0.7, 1.3)
+            pane = pane * (1.0 + 0.25 * detail(rng, y1 - y0, x1 - x0, px_per_m,
+                                                (0.1, 0.3)))[..., None]
+            blind = rng.uniform(0.0, 0.8)  # a lowered blind covers the top of the pane
+            yb = y0 + int(blind * (y1 - y0))
+            pane[: yb - y0] = np.asarray(rng.uniform(0.5, 0.9, 3), np.float32)
+            img[y0:y1, x0:x1] = pane
+            frame = max(1, int(0.06 * px_per_m))
+            img[y0:y1, (x0 + x1) // 2 - frame // 2:(x0 + x1) // 2 + frame // 2 + 1] *= 0.55
+            img[y1:y1 + 2 * frame, x0 - frame:x1 + frame] *= 0.8  # sill shadow
     return _to_u8(img)
 
 
-def glass_curtain(rng: np.random.Generator, tint: tuple[float, ...]) -> np.ndarray:
-    """Glass curtain wall: panes with thin frames and sky-like vertical gradient."""
-    grad = np.linspace(1.0, 0.55, TEX, dtype=np.float32)[:, None]
-    v = grad * (0.85 + 0.15 * _fbm(rng, TEX, (2, 4)))
-    img = _colorize(v, (0, 0, 0), tint)
-    img[:: TEX // 2, :, :] = 0.25
-    img[:, :: TEX // 2, :] = 0.25
+def glass_curtain(rng: np.random.Generator, tint: tuple[float, ...], px_per_m: float,
+                  pane_m: float = 1.5, panes: int = 6) -> np.ndarray:
+    """Glass curtain wall: panes of varying tint and reflection, with thin frames."""
+    px = texture_px(panes * pane_m, px_per_m, lo=128)
+    img = np.empty((px, px, 3), np.float32)
+    cell = px / panes
+    grad = np.linspace(1.0, 0.55, int(np.ceil(cell)) + 1, dtype=np.float32)
+    for r in range(panes):
+        for c in range(panes):
+            y0, y1, x0, x1 = int(r * cell), int((r + 1) * cell), int(c * cell), int((c + 1) * cell)
+            tone = np.asarray(tint, np.float32) * rng.uniform(0.75, 1.2)
+            img[y0:y1, x0:x1] = tone * grad[: y1 - y0, None, None]
+    img *= (1.0 + 0.12 * detail(rng, px, px, px_per_m, (0.3, 1.0, 3.0)))[..., None]
+    frame = max(1, int(0.05 * px_per_m))
+    for k in range(panes):
+        a = int(k * cell)
+        img[a:a + frame, :, :] = 0.25
+        img[:, a:a + frame, :] = 0.25
     return _to_u8(img)
 
 
-def brick(rng: np.random.Generator, color: tuple[float, ...]) -> np.ndarray:
-    """Running-bond brick with mortar joints and per-brick colour variation."""
-    rows, cols = 16, 8
-    bh, bw = TEX // rows, TEX // cols
-    img = np.empty((TEX, TEX, 3), np.float32)
+def brick(rng: np.random.Generator, color: tuple[float, ...], px_per_m: float,
+          extent_m: float = 3.0) -> np.ndarray:
+    """Running-bond brick (6.5 x 21.5 cm + joints) with per-brick colour and grain."""
+    px = texture_px(extent_m, px_per_m)
+    rows, cols = int(round(extent_m / 0.075)), int(round(extent_m / 0.225))
+    bh, bw = px / rows, px / cols
+    img = np.empty((px, px, 3), np.float32)
     img[:] = (0.75, 0.72, 0.66)
-    var = rng.uniform(0.75, 1.15, (rows, cols + 1)).astype(np.float32)
+    var = rng.uniform(0.7, 1.2, (rows, cols + 1)).astype(np.float32)
+    jt = max(1, int(round(0.01 * px_per_m)))
     for r in range(rows):
-        off = (bw // 2) * (r % 2)
+        off = (bw / 2) * (r % 2)
+        y0, y1 = int(r * bh) + jt, int((r + 1) * bh)
         for c in range(-1, cols):
-            x0 = c * bw + off + 1
-            x1 = min(TEX, x0 + bw - 2)
+            x0, x1 = int(c * bw + off) + jt, min(px, int((c + 1) * bw + off))
             x0 = max(0, x0)
-            if x1 > x0:
-                img[r * bh + 1:(r + 1) * bh - 1, x0:x1] = np.asarray(color) * var[r, c + 1]
-    img *= (0.9 + 0.1 * _fbm(rng, TEX, (8, 32)))[..., None]
+            if x1 > x0 and y1 > y0:
+                img[y0:y1, x0:x1] = np.asarray(color) * var[r, c + 1]
+    img *= (1.0 + 0.15 * detail(rng, px, px, px_per_m))[..., None]
     return _to_u8(img)
 
 
-def siding(rng: np.random.Generator, color: tuple[float, ...]) -> np.ndarray:
-    """Horizontal wood siding boards with wood grain and shadow lines."""
-    boards = 12
-    y = np.arange(TEX, dtype=np.float32)[:, None]
-    phase = (y % (TEX / boards)) / (TEX / boards)
+def siding(rng: np.random.Generator, color: tuple[float, ...], px_per_m: float,
+           extent_m: float = 3.0) -> np.ndarray:
+    """Horizontal wood siding boards (15 cm) with butt joints, knots and weathering."""
+    px = texture_px(extent_m, px_per_m)
+    boards = int(round(extent_m / 0.15))
+    bh = px / boards
+    y = np.arange(px, dtype=np.float32)[:, None]
+    phase = (y % bh) / bh
     shade = 0.75 + 0.25 * phase
-    grain = 0.9 + 0.1 * cv2.resize(rng.random((TEX // 2, 8)).astype(np.float32), (TEX, TEX))
-    img = np.asarray(color, np.float32) * (shade * grain)[..., None]
+    img = plaster(rng, px, px, px_per_m, color, 0.2) * shade[..., None]
+    jw = max(1, int(round(0.01 * px_per_m)))
+    for r in range(boards):
+        y0, y1 = int(r * bh), int((r + 1) * bh)
+        for _ in range(int(rng.integers(1, 3))):  # butt joints at random positions
+            x = int(rng.integers(0, px))
+            img[y0:y1, x:x + jw] *= 0.55
     return _to_u8(img)
+
+
+def louvres(rng: np.random.Generator, color: tuple[float, ...], px_per_m: float,
+            period_m: float = 0.6, extent_m: float = 4.8) -> np.ndarray:
+    """Louvred / slatted cladding: one slat (with its own grain) repeated exactly.
+
+    The repetitive-texture hard case: every shift by one period matches as well as the
+    true disparity, so only the surface's borders can tell a matcher which one is right.
+    """
+    period = max(4, int(round(period_m * px_per_m)))
+    n = max(1, int(round(extent_m / period_m)))
+    h = period * n
+    x = np.arange(period, dtype=np.float32)
+    prof = 0.6 + 0.4 * np.cos(2 * np.pi * x / period)
+    slat = plaster(rng, h, period, px_per_m, color, 0.25) * prof[None, :, None]
+    return _to_u8(np.tile(slat, (1, n, 1)))
+
+
+def zebra(px_per_m: float, length_m: float, width_m: float) -> np.ndarray:
+    """A zebra crossing: 0.5 m white bars with 0.5 m gaps across the road (periodic)."""
+    h = texture_px(width_m, px_per_m, lo=16, hi=1024)
+    w = texture_px(length_m, px_per_m, lo=32, hi=4096)
+    x = np.arange(w) / w * length_m
+    bars = (np.mod(x, 1.0) < 0.5).astype(np.float32)
+    v = 0.22 + 0.66 * bars
+    return _to_u8(np.repeat(np.repeat(v[None, :, None], h, axis=0), 3, axis=2))
+
+
+def sign(rng: np.random.Generator, px_per_m: float, size_m: float = 0.7) -> np.ndarray:
+    """A street sign: coloured plate with a border and random glyph strokes."""
+    px = texture_px(size_m, px_per_m, lo=32, hi=512)
+    pal = [(0.1, 0.35, 0.7), (0.8, 0.1, 0.1), (0.1, 0.5, 0.2), (0.95, 0.75, 0.1)]
+    base = np.asarray(pal[int(rng.integers(0, len(pal)))], np.float32)
+    img = np.ones((px, px, 3), np.float32) * base
+    out = _to_u8(img)
+    b = max(1, px // 14)
+    cv2.rectangle(out, (b, b), (px - 1 - b, px - 1 - b), (240, 240, 240), max(1, b // 2 + 1))
+    for _ in range(int(rng.integers(3, 7))):
+        p0 = tuple(int(c) for c in rng.integers(2 * b, px - 2 * b, 2))
+        p1 = tuple(int(c) for c in rng.integers(2 * b, px - 2 * b, 2))
+        cv2.line(out, p0, p1, (245, 245, 245), max(1, px // 18))
+    return out
 
 
 def plain(color: tuple[float, ...], rng: np.random.Generator | None = None) -> np.ndarray:

@@ -84,7 +84,7 @@ _DIRS = [(1, 0), (0, 1), (-1, 0), (0, -1)]
 
 
 def _random_walk(grid: GridSpec, rng: np.random.Generator, n_edges: int,
-                 force_turn_by: int) -> list[tuple[int, int]]:
+                 force_turn_by: int, straight_weight: float = 0.45) -> list[tuple[int, int]]:
     """Node sequence of a walk without U-turns; a turn is forced within `force_turn_by` edges."""
     n = grid.n
     i, j = int(rng.integers(1, n - 1)), int(rng.integers(1, n - 1))
@@ -100,7 +100,8 @@ def _random_walk(grid: GridSpec, rng: np.random.Generator, n_edges: int,
         if not opts:  # dead end cannot happen on a full grid with n >= 2, but be safe
             k = (d + 2) % 4
             opts = [(k, "uturn")]
-        weights = np.array([0.45 if nm == "straight" else 0.275 for _, nm in opts])
+        turn_w = (1.0 - straight_weight) / 2
+        weights = np.array([straight_weight if nm == "straight" else turn_w for _, nm in opts])
         if since_turn >= force_turn_by and len(opts) > 1:
             weights = np.array([0.0 if nm == "straight" else 1.0 for _, nm in opts])
         k, name = opts[int(rng.choice(len(opts), p=weights / weights.sum()))]
@@ -111,12 +112,52 @@ def _random_walk(grid: GridSpec, rng: np.random.Generator, n_edges: int,
     return nodes
 
 
+#: a car's comfortable lateral acceleration in a turn (m/s^2)
+LAT_ACC = 2.0
+#: kerb clearance kept by a right turn's arc at the inner corner (m)
+KERB_MARGIN = 1.5
+#: Gaussian smoothing of the lane-centre path (m): curvature ramps in and out of a turn
+#: (a clothoid-like transition) instead of stepping, so the yaw rate is smooth
+SMOOTH_SIGMA_M = 2.0
+
+
+def turn_radius(grid: GridSpec, left: bool) -> float:
+    """Radius of an ordinary 90-degree turn that stays on the road.
+
+    A right turn's arc passes the inner kerb corner at r - sqrt(2)(r + off - w/2); keeping
+    KERB_MARGIN there bounds r. A left turn sweeps across the junction, so it can be wider.
+    """
+    hw, off = grid.road_w / 2, grid.lane_offset
+    if left:
+        return hw + off + 2.0
+    r_max = (np.sqrt(2.0) * (hw - off) - KERB_MARGIN) / (np.sqrt(2.0) - 1.0)
+    return float(np.clip(r_max, 3.0, 10.0))
+
+
+def _smooth_path(xy: np.ndarray, sigma_m: float) -> np.ndarray:
+    """Gaussian-smooth a densely sampled path, endpoints held (edge padding)."""
+    k = int(np.ceil(3 * sigma_m / DS))
+    if k < 1 or len(xy) < 3:
+        return xy
+    w = np.exp(-0.5 * (np.arange(-k, k + 1) * DS / sigma_m) ** 2)
+    w /= w.sum()
+    pad = np.pad(xy, ((k, k), (0, 0)), mode="edge")
+    return np.stack([np.convolve(pad[:, c], w, mode="valid") for c in range(2)], axis=1)
+
+
 def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast_turns: bool,
-               min_speed: float = 3.0, max_speed: float = 8.0) -> Route:
-    """Plan a route long enough for `duration_s` seconds of driving."""
+               min_speed: float = 3.0, max_speed: float = 8.0,
+               max_yaw_rate_deg_s: float = 28.0, straight_weight: float = 0.45,
+               stop_probability: float = 0.3) -> Route:
+    """Plan a route long enough for `duration_s` seconds of driving.
+
+    Ordinary turns obey a car's limits (lateral acceleration LAT_ACC, yaw rate at most
+    `max_yaw_rate_deg_s`); only a fast-turn stress session takes tight turns at speed.
+    """
     need = duration_s * max_speed + 2 * grid.pitch
     n_edges = int(np.ceil(need / grid.pitch)) + 2
-    nodes = _random_walk(grid, rng, n_edges, force_turn_by=1 if fast_turns else 2)
+    force = 1 if fast_turns else (2 if straight_weight < 0.6 else 2 * grid.n)
+    nodes = _random_walk(grid, rng, n_edges, force, straight_weight)
     pts = [grid.node_xy(*nd) for nd in nodes]
     dirs = [(pts[k + 1] - pts[k]) / np.linalg.norm(pts[k + 1] - pts[k])
             for k in range(len(pts) - 1)]
@@ -128,6 +169,7 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
     start = pts[0] + 0.5 * (pts[1] - pts[0]) + off * right(dirs[0])  # mid-block start
     xs: list[np.ndarray] = []
     vmax: list[np.ndarray] = []
+    fast_mask: list[np.ndarray] = []
     stops: list[tuple[int, float]] = []  # (sample index, dwell seconds)
     turn_spans: list[tuple[float, float, bool]] = []
     cur = start
@@ -141,6 +183,7 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
         tt = np.linspace(0, 1, m, endpoint=False)
         xs.append(a + tt[:, None] * (b - a))
         vmax.append(np.full(m, v))
+        fast_mask.append(np.zeros(m, bool))
         s_len += seg
 
     first_fast = True
@@ -158,14 +201,13 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
         left = cross > 0
         fast = fast_turns and (first_fast or rng.random() < 0.6)
         first_fast = first_fast and not fast
-        if left:
-            radius = 3.0 if fast else grid.road_w / 2 + off + 1.0
+        if fast:
+            radius = 3.0 if left else 2.5
         else:
-            radius = 2.5 if fast else 4.0
-        radius = min(radius, grid.road_w / 2 + off + 2.0)
+            radius = turn_radius(grid, left)
         t1, t2 = corner - radius * d1, corner + radius * d2
         add_line(cur, t1, cruise)
-        if not fast and rng.random() < 0.3:
+        if not fast and rng.random() < stop_probability:
             stops.append((sum(len(x) for x in xs) - int(6.0 / DS), float(rng.uniform(1.0, 3.0))))
         normal = np.array([-d1[1], d1[0]]) * (1 if left else -1)
         centre = t1 + radius * normal
@@ -174,8 +216,9 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
         m = max(2, int(np.ceil(arc_len / DS)))
         ang = a0 + (1 if left else -1) * np.linspace(0, np.pi / 2, m, endpoint=False)
         xs.append(centre + radius * np.stack([np.cos(ang), np.sin(ang)], axis=-1))
-        v_turn = min(max_speed, 7.0) if fast else min(cruise, np.sqrt(2.5 * radius))
+        v_turn = min(max_speed, 7.0) if fast else min(cruise, np.sqrt(LAT_ACC * radius))
         vmax.append(np.full(m, v_turn))
+        fast_mask.append(np.full(m, fast))
         turn_spans.append((s_len, s_len + arc_len, fast))
         s_len += arc_len
         cur = t2
@@ -184,10 +227,19 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
 
     xy = np.concatenate(xs)
     v = np.concatenate(vmax)
+    fast_pts = np.concatenate(fast_mask)
+    xy = _smooth_path(xy, SMOOTH_SIGMA_M)
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     tang = np.gradient(xy, axis=0)
     yaw = np.unwrap(np.arctan2(tang[:, 1], tang[:, 0]))
+    # Curvature limits on the (smoothed) path: lateral acceleration and yaw rate.
+    ds = np.maximum(np.gradient(s), 1e-6)
+    kappa = np.abs(np.gradient(yaw) / ds)
+    omega = np.radians(max_yaw_rate_deg_s)
+    with np.errstate(divide="ignore"):
+        v_curve = np.minimum(np.sqrt(LAT_ACC / kappa), omega / kappa)
+    v = np.where(fast_pts, v, np.minimum(v, v_curve))
 
     # Acceleration-limited speed profile with full stops.
     for idx, _ in stops:

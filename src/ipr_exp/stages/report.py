@@ -14,6 +14,7 @@ from ipr_exp.report.tables import to_markdown
 #: Result tables in the order the report shows them (ARCHITECTURE.md 4.2), with titles.
 SECTIONS: list[tuple[str, str]] = [
     ("dataset_summary", "Dataset"),
+    ("hard_case_effects", "Hard cases: how much each one hurts each perception function"),
     ("ivoa_classification", "Introspective stereo depth (IVOA): patch classification"),
     ("error_clusters", "Introspective stereo depth: clusters of predicted failures"),
     ("stereo_accuracy", "Stereo accuracy"),
@@ -36,6 +37,23 @@ def _status_section(results_dir: Path) -> list[str]:
     return ["## Pipeline status", "", to_markdown(pd.DataFrame(rows), ".1f"), ""]
 
 
+def _hard_case_verdicts(df: pd.DataFrame) -> list[str]:
+    from ipr_exp.evaluation.hard_case_effects import HURT_RATIO, UNTAGGED_TEXTURED, verdicts
+
+    v = verdicts(df)
+    lines = [f"A hard case *hurts* a perception function when it raises the error at least "
+             f"{HURT_RATIO:g}x over untagged pixels (features) in some split; otherwise it "
+             "is *cosmetic* for that function. Largest ratio per pair:", "",
+             to_markdown(v, ".2f"), ""]
+    ref = df[(df["tag"] == UNTAGGED_TEXTURED) & (df["metric"] == "bad_2")]
+    if len(ref):
+        worst = ref.loc[ref["error_in_tag"].idxmax()]
+        lines += [f"Untagged, textured, in-range pixels, worst split: {worst['perception']} "
+                  f"bad-2 = {worst['error_in_tag']:.3f} on `{worst['split']}` (target <= 0.10: "
+                  "the perception function works where nothing hard is in view).", ""]
+    return lines
+
+
 def _figures_for(stem: str, results_dir: Path) -> list[Path]:
     prefix = stem.split("_")[0]
     return sorted(p for p in results_dir.glob(f"{prefix}*.png"))
@@ -56,6 +74,8 @@ def build_report(results_dir: Path, profile: str) -> str:
             continue
         lines += [f"## {title}", "", f"Ours (`{csv.name}`):", "",
                   to_markdown(pd.read_csv(csv)), ""]
+        if stem == "hard_case_effects":
+            lines += _hard_case_verdicts(pd.read_csv(csv))
         if stem in PAPER_TABLES:
             lines += ["Paper:", "", to_markdown(PAPER_TABLES[stem]), "",
                       f"_{PAPER_NOTES[stem]}_", ""]

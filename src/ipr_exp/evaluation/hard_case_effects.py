@@ -1,0 +1,228 @@
+"""How much each hard case hurts each perception function, measured on our own runs.
+
+The paper's premise is that perception fails *because of* identifiable things in the
+input. This module turns that into numbers: a perception function's error inside the
+pixels (or features) carrying one hard-case tag, against pixels carrying no tag at all,
+on the same frames. Rows of ``hard_case_effects.csv`` (long format):
+
+``tag, perception, split, metric, error_in_tag, error_untagged, ratio, support_in_tag,
+support_untagged``
+
+Metrics: ``failure_rate`` (|depth error| > 1 m, a missing estimate counts as a failure),
+``bad_2`` (disparity error > 2 px, missing counted as bad, as Middlebury does),
+``reproj_err_px`` (a SLAM feature's reprojection error against ground-truth 3D points and
+poses) and ``loss_share`` (share of tracking losses whose preceding frames the tag
+dominates; "untagged" there is the share dominated by no tag).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+UNTAGGED = "untagged"
+#: untagged pixels with visible texture: where a matcher is expected to work
+UNTAGGED_TEXTURED = "untagged_textured"
+COLUMNS = ["tag", "perception", "split", "metric", "error_in_tag", "error_untagged", "ratio",
+           "support_in_tag", "support_untagged"]
+
+
+def textured_mask(left: np.ndarray, window: int = 7, min_std: float = 4.0) -> np.ndarray:
+    """Pixels whose grey-level standard deviation in a window reaches `min_std` (0-255)."""
+    grey = left if left.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(left),
+                                                    cv2.COLOR_RGB2GRAY)
+    g = grey.astype(np.float32)
+    mean = cv2.blur(g, (window, window))
+    sq = cv2.blur(g * g, (window, window))
+    return np.sqrt(np.maximum(sq - mean * mean, 0.0)) >= min_std
+
+
+@dataclass
+class PixelEffects:
+    """Accumulates per-tag pixel counts of failures and bad-2 pixels over frames."""
+
+    names: list[str]  # tag name of bit i
+    failure_threshold_m: float = 1.0
+    bad_px: float = 2.0
+    min_depth_m: float = 0.0
+    max_depth_m: float = float("inf")
+    n: np.ndarray = field(init=False)
+    fail: np.ndarray = field(init=False)
+    bad: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        k = len(self.names) + 2  # every tag, untagged, untagged & textured
+        self.n = np.zeros(k, np.int64)
+        self.fail = np.zeros(k, np.int64)
+        self.bad = np.zeros(k, np.int64)
+
+    def add(self, est_depth: np.ndarray, gt_depth: np.ndarray, tags: np.ndarray,
+            fx_baseline: float, textured: np.ndarray | None = None, border_px: int = 0) -> None:
+        """One frame: estimated and ground-truth depth (m, NaN/inf/<=0 = none), tag bits.
+
+        Pixels whose true match lies outside the right image, and the `border_px` leftmost
+        columns a matcher cannot search by construction (SGBM's disparity range), are
+        not evaluated: no tag and no texture could change them.
+        """
+        if est_depth.shape != gt_depth.shape or tags.shape != gt_depth.shape:
+            raise ValueError(f"shape mismatch: estimate {est_depth.shape}, ground truth "
+                             f"{gt_depth.shape}, tags {tags.shape}")
+        gt_ok = np.isfinite(gt_depth) & (gt_depth > 0)
+        in_range = gt_ok & (gt_depth >= self.min_depth_m) & (gt_depth <= self.max_depth_m)
+        cols = np.arange(gt_depth.shape[1], dtype=np.float32)[None, :]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            in_view = cols - fx_baseline / np.where(gt_ok, gt_depth, np.inf) >= 0
+        in_range &= in_view & (cols >= border_px)
+        est_ok = np.isfinite(est_depth) & (est_depth > 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            derr = np.abs(est_depth - gt_depth)
+            disp_err = np.abs(fx_baseline / est_depth - fx_baseline / gt_depth)
+        failed = ~est_ok | (derr > self.failure_threshold_m)
+        bad = ~est_ok | (disp_err > self.bad_px)
+        tags = tags.astype(np.int64)
+        masks = [((tags >> b) & 1).astype(bool) for b in range(len(self.names))]
+        masks.append(tags == 0)
+        masks.append((tags == 0) & (textured if textured is not None else True))
+        for i, m in enumerate(masks):
+            sel = m & in_range
+            self.n[i] += int(sel.sum())
+            self.fail[i] += int((failed & sel).sum())
+            self.bad[i] += int((bad & sel).sum())
+
+    def table(self, perception: str, split: str) -> pd.DataFrame:
+        """Rows for every tag seen (failure_rate and bad_2), plus the untagged references."""
+        rate_f = np.where(self.n > 0, self.fail / np.maximum(self.n, 1), np.nan)
+        rate_b = np.where(self.n > 0, self.bad / np.maximum(self.n, 1), np.nan)
+        u = len(self.names)
+        rows = []
+        labels = [*self.names, UNTAGGED_TEXTURED]
+        idx = [*range(u), u + 1]
+        for name, i in zip(labels, idx, strict=True):
+            if self.n[i] == 0:
+                continue
+            for metric, rate in (("failure_rate", rate_f), ("bad_2", rate_b)):
+                rows.append(_row(name, perception, split, metric, rate[i], rate[u],
+                                 int(self.n[i]), int(self.n[u])))
+        return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def _row(tag: str, perception: str, split: str, metric: str, inside: float, untagged: float,
+         n_in: int, n_un: int) -> dict[str, object]:
+    ratio = inside / untagged if untagged and np.isfinite(untagged) and untagged > 0 else np.nan
+    return {"tag": tag, "perception": perception, "split": split, "metric": metric,
+            "error_in_tag": float(inside), "error_untagged": float(untagged),
+            "ratio": float(ratio), "support_in_tag": n_in, "support_untagged": n_un}
+
+
+def feature_effects(errors: np.ndarray, tags: np.ndarray, names: list[str], perception: str,
+                    split: str) -> pd.DataFrame:
+    """Mean reprojection error of features inside each tag vs untagged features.
+
+    `errors` (N,) in pixels, `tags` (N,) the tag bits under each feature's keypoint.
+    """
+    errors = np.asarray(errors, float)
+    tags = np.asarray(tags).astype(np.int64)
+    ok = np.isfinite(errors)
+    errors, tags = errors[ok], tags[ok]
+    un = tags == 0
+    e_un = float(errors[un].mean()) if un.any() else np.nan
+    rows = []
+    for b, name in enumerate(names):
+        m = ((tags >> b) & 1).astype(bool)
+        if m.any():
+            rows.append(_row(name, perception, split, "reproj_err_px", float(errors[m].mean()),
+                             e_un, int(m.sum()), int(un.sum())))
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def dominant_tag(tag_fractions: np.ndarray, names: list[str], min_share: float = 0.2) -> str:
+    """The tag covering the largest share of a frame, or UNTAGGED below `min_share`."""
+    if not len(names) or not np.size(tag_fractions):
+        return UNTAGGED
+    k = int(np.argmax(tag_fractions))
+    return names[k] if tag_fractions[k] >= min_share else UNTAGGED
+
+
+def precursor_shares(loss_frames: list[int], frame_tag_fractions: np.ndarray,
+                     window: int = 3) -> np.ndarray:
+    """(losses, tags): mean tag shares over the `window` frames before each loss.
+
+    `frame_tag_fractions` (frames, tags): share of each frame's pixels under each tag.
+    """
+    out = []
+    for f in loss_frames:
+        lo = max(0, int(f) - window)
+        fr = frame_tag_fractions[lo:max(lo + 1, int(f))]
+        out.append(fr.mean(axis=0) if len(fr) else np.zeros(frame_tag_fractions.shape[1]))
+    return np.asarray(out, float).reshape(len(loss_frames), frame_tag_fractions.shape[1])
+
+
+def loss_precursors(shares: np.ndarray, names: list[str], perception: str, split: str,
+                    min_share: float = 0.2) -> pd.DataFrame:
+    """Share of tracking losses whose preceding frames a tag dominates.
+
+    `shares` (losses, tags) from `precursor_shares`. The untagged column is the share of
+    losses dominated by no tag.
+    """
+    n = len(shares)
+    dom = [dominant_tag(sh, names, min_share) for sh in shares]
+    share_un = dom.count(UNTAGGED) / n if n else np.nan
+    rows = []
+    for name in names:
+        c = dom.count(name)
+        if c:
+            rows.append(_row(name, perception, split, "loss_share", c / n, share_un, c,
+                             dom.count(UNTAGGED)))
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def merge_into(results_dir: Path, df: pd.DataFrame, perceptions: list[str]) -> pd.DataFrame:
+    """Replace the rows of `perceptions` in results_dir/hard_case_effects.csv by `df`.
+
+    Each experiment measures its own perception functions; the table gathers all of them.
+    """
+    path = Path(results_dir) / "hard_case_effects.csv"
+    old = pd.read_csv(path) if path.is_file() else pd.DataFrame(columns=COLUMNS)
+    old = old[~old["perception"].isin(perceptions)]
+    parts = [d for d in (old, df) if len(d)]
+    out = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=COLUMNS)
+    return out.sort_values(["perception", "split", "metric", "tag"], kind="stable",
+                           ignore_index=True)
+
+
+def tag_names(meta: dict) -> list[str]:
+    """Tag names by bit index from a session's meta.json legend ([] without tags)."""
+    legend = {int(k): str(v) for k, v in (meta.get("tag_legend") or {}).items()}
+    return [legend.get(b, f"tag{b}") for b in range(max(legend) + 1)] if legend else []
+
+
+def write_effects(results_dir: Path, df: pd.DataFrame, perceptions: list[str]) -> list[Path]:
+    """Merge `df` into hard_case_effects.csv / .md and return the written paths."""
+    from ipr_exp.report.tables import write_table
+
+    merged = merge_into(results_dir, df, perceptions)
+    path = write_table(merged, Path(results_dir), "hard_case_effects", floatfmt=".4f")
+    return [path, path.with_suffix(".md")]
+
+
+#: a hard case "hurts" when it at least doubles a perception function's error
+HURT_RATIO = 2.0
+_PRIMARY = {"failure_rate", "bad_2", "reproj_err_px"}
+
+
+def verdicts(df: pd.DataFrame) -> pd.DataFrame:
+    """Per (perception, tag): the largest error ratio over splits and primary metrics, and
+    whether the hard case hurts (ratio >= HURT_RATIO) or is cosmetic for that function."""
+    d = df[df["metric"].isin(_PRIMARY) & (df["tag"] != UNTAGGED_TEXTURED)]
+    if not len(d):
+        return pd.DataFrame(columns=["perception", "tag", "max_ratio", "metric", "verdict"])
+    d = d.assign(r=d["ratio"].fillna(-1.0))
+    best = d.loc[d.groupby(["perception", "tag"], sort=True)["r"].idxmax()]
+    out = best[["perception", "tag", "ratio", "metric", "split"]].rename(
+        columns={"ratio": "max_ratio"})
+    out["verdict"] = np.where(out["max_ratio"] >= HURT_RATIO, "hurts", "cosmetic")
+    return out.reset_index(drop=True)
