@@ -34,6 +34,7 @@ stages:
     deps:
       - simdata/${profile.name}
       - src/ipr_exp/experiments/ivoa.py
+      - src/ipr_exp/evaluation/hard_case_effects.py
       - src/ipr_exp/perception/sgbm.py
       - src/ipr_exp/perception/obstacles.py
       - src/ipr_exp/labelers/cross_sensor.py
@@ -64,6 +65,7 @@ stages:
     deps:
       - simdata/${profile.name}
       - src/ipr_exp/experiments/stereo_uncertainty.py
+      - src/ipr_exp/evaluation/hard_case_effects.py
       - src/ipr_exp/perception/stereo_net.py
       - src/ipr_exp/baselines
       - src/ipr_exp/introspection
@@ -106,6 +108,7 @@ stages:
       - simdata/${profile.name}
       - simdata/${profile.name}_easy
       - src/ipr_exp/experiments/ivslam.py
+      - src/ipr_exp/evaluation/hard_case_effects.py
       - src/ipr_exp/experiments/ivslam_figures.py
       - src/ipr_exp/perception/vslam
       - src/ipr_exp/labelers/spatiotemporal.py

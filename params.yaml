@@ -72,7 +72,15 @@ sim:
     noise_trans_m: 0.02
     noise_rot_rad: 0.002
   min_speed_mps: 3.0
-  max_speed_mps: 8.0
+  max_speed_mps: 10.0
+  max_yaw_rate_deg_s: 28.0
+  straight_weight: 0.45
+  stop_probability: 0.3
+  texel_px_per_m: 0.0
+  max_texture_px: 4096
+  auto_exposure: true
+  exposure_target: 95.0
+  max_gain: 1.5
   shadow_size: 1024
   msaa_samples: 0
   workers: 2
@@ -156,6 +164,12 @@ ivoa:
     r_max_m: 10.0
     infer_batch_size: 1024
     num_threads: 1
+  hard_case_effects:
+    failure_threshold_m: 1.0
+    bad_px: 2.0
+    max_depth_m: 20.0
+    loss_window_frames: 3
+    dominant_share: 0.2
   max_frames_per_session: 50
   val_fraction: 0.1
   clustering:
@@ -219,6 +233,12 @@ stereo_uncertainty:
     warmup: 3
     threads: 1
     device: auto
+  hard_case_effects:
+    failure_threshold_m: 1.0
+    bad_px: 2.0
+    max_depth_m: 20.0
+    loss_window_frames: 3
+    dominant_share: 0.2
   schedule:
     train_frames_per_session: 30
     eval_frames_per_session: 20
@@ -306,4 +326,10 @@ ivslam:
   easy:
     enabled: true
     sessions: 2
+  hard_case_effects:
+    failure_threshold_m: 1.0
+    bad_px: 2.0
+    max_depth_m: 20.0
+    loss_window_frames: 3
+    dominant_share: 0.2
 stereo_accuracy: {}

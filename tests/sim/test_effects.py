@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from ipr_exp.sim.config import HARD_CASE_NAMES
@@ -67,8 +68,12 @@ def test_environments_look_different():
             imgs = [sim.render(i)["left"] for i in (0, 5)]
         finally:
             sim.close()
-        px = np.concatenate([im.reshape(-1, 3) for im in imgs]).astype(np.float32)
-        hist, _ = np.histogramdd(px // 32, bins=(8, 8, 8), range=((0, 8),) * 3)
+        # hue x saturation: the palette, not the exposure (auto-exposure and the sun's
+        # position change brightness from session to session, as in the world)
+        hsv = np.concatenate([cv2.cvtColor(im, cv2.COLOR_RGB2HSV).reshape(-1, 3)
+                              for im in imgs]).astype(np.float32)
+        hist, _ = np.histogramdd(np.stack([hsv[:, 0] // 15, hsv[:, 1] // 32], 1),
+                                 bins=(12, 8), range=((0, 12), (0, 8)))
         return hist.ravel() / hist.sum()
 
     c0, c2 = stats("city", 0), stats("city", 2)

@@ -96,6 +96,11 @@ class SimConfig:
     stop_probability: float = 0.3  # chance of a full stop before a turn
     texel_px_per_m: float = 0.0  # surface texture density; 0: follow the render resolution
     max_texture_px: int = 4096  # cap on the side of one texture (GPU/llvmpipe memory)
+    # day sessions: the cameras' auto-exposure lifts dark (shaded) street scenes to a
+    # median luminance of exposure_target (gain 1..max_gain); night sessions stay dark
+    auto_exposure: bool = True
+    exposure_target: float = 95.0
+    max_gain: float = 1.5
     shadow_size: int = 1024  # shadow-map resolution
     msaa_samples: int = 0  # offscreen multisampling; 0 is much faster on llvmpipe
     workers: int = 2

@@ -98,3 +98,23 @@ def low_light_noise(img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     sigma = 2.5 + 0.08 * f
     f += rng.standard_normal(f.shape, dtype=np.float32) * sigma
     return np.clip(f, 0, 255).astype(np.uint8)
+
+
+def exposure_gain(left: np.ndarray, scene_mask: np.ndarray, target: float,
+                  max_gain: float) -> float:
+    """A camera's auto-exposure: the gain bringing the median luminance of the metered
+    pixels (`scene_mask`; the renderer meters the whole frame, sky included, so a bright
+    sky is not blown out) to `target` (0-255), never darkening and at most `max_gain`."""
+    lum = left.astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
+    vals = lum[scene_mask]
+    if vals.size == 0:
+        return 1.0
+    med = float(np.median(vals))
+    return float(np.clip(target / max(med, 1.0), 1.0, max_gain))
+
+
+def apply_gain(img: np.ndarray, gain: float) -> np.ndarray:
+    """Scale a uint8 image by `gain`, saturating at 255 like a sensor."""
+    if gain == 1.0:
+        return img
+    return np.clip(img.astype(np.float32) * gain + 0.5, 0, 255).astype(np.uint8)

@@ -36,7 +36,7 @@ class EnvStyle:
 STYLES = {
     "city": EnvStyle(n=4, block=44.0, road_w=12.0, lane_offset=1.5, sidewalk=4.0,
                      asphalt_tone=0.30),
-    "neighborhood": EnvStyle(n=4, block=38.0, road_w=9.0, lane_offset=1.8, sidewalk=2.0,
+    "neighborhood": EnvStyle(n=4, block=38.0, road_w=9.0, lane_offset=1.5, sidewalk=2.0,
                              asphalt_tone=0.36),
 }
 
@@ -304,6 +304,8 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                                          repeat=(side, side), uniform=True, tags=rep_bit))
         b.texture("zebra", tx.zebra(ppm, st.road_w - 0.6, 3.0))
         b.material("zebra", texture="zebra", repeat=(1, 1), tags=rep_bit)
+    b.texture("carbody", tx.car_body(rm, ppm))
+    b.material("carbody", texture="carbody", repeat=(1, 1), specular=0.6, shininess=0.6)
     signs = []
     for k in range(4):
         b.texture(f"sign{k}", tx.sign(rm, ppm))
@@ -440,7 +442,8 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
         d = np.array([np.cos(ang), np.sin(ang)])
         c = np.array([centre, centre]) + d * edge
         hx, hy = (3.0, edge) if k % 2 == 0 else (edge, 3.0)
-        b.geom("skyline", "box", (c[0], c[1], 20.0), (hx, hy, 20.0), mat=sky_mat)
+        sky_h = 20.0 if env == "city" else 5.0
+        b.geom("skyline", "box", (c[0], c[1], sky_h), (hx, hy, sky_h), mat=sky_mat)
 
     # ---------------- per-session dressing along the route ----------------
     spec_actors: list[Actor] = []
@@ -517,9 +520,9 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
     if hc.glare:  # low sun down the first street: glare
         sun_az = yaw0 + float(rs.uniform(-0.08, 0.08))
         sun_el = float(rs.uniform(0.40, 0.50))
-    else:  # no glare wanted: a high sun from any side
-        sun_az = float(rs.uniform(0, 2 * np.pi))
-        sun_el = float(rs.uniform(0.8, 1.1))
+    else:  # no glare wanted: a high sun, the same for every session of the town
+        sun_az = float(rm.uniform(0, 2 * np.pi))
+        sun_el = float(rm.uniform(1.15, 1.35))
     to_sun = np.array([np.cos(sun_el) * np.cos(sun_az), np.cos(sun_el) * np.sin(sun_az),
                        np.sin(sun_el)])
     sun_dir = -to_sun
@@ -603,8 +606,9 @@ def _car(b: _Builder, prefix: str, p: np.ndarray, yaw: float, col, *,
          target: list[str] | None = None, tags: int = 0) -> None:
     """A car as body + cabin boxes (local x forward)."""
     c, s = np.cos(yaw), np.sin(yaw)
-    b.geom(prefix, "box", (p[0], p[1], 0.55), (2.2, 0.9, 0.4), rgba=(*col, 1),
-           euler=(0, 0, yaw), tags=tags, target=target)
+    b.geom(prefix, "box", (p[0], p[1], 0.55), (2.2, 0.9, 0.4), mat="carbody",
+           rgba=(*(min(1.0, 1.2 * v) for v in col), 1), euler=(0, 0, yaw), tags=tags,
+           target=target)
     off = np.array([-0.3 * c, -0.3 * s])
     b.geom(prefix, "box", (p[0] + off[0], p[1] + off[1], 1.2), (1.2, 0.8, 0.3),
            rgba=(0.15, 0.18, 0.22, 1), euler=(0, 0, yaw), tags=tags, target=target)

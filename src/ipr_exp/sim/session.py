@@ -290,6 +290,10 @@ class SessionSim:
         T_wl = T_rig @ self.T_body_left
         tags = self.lut[gid + 1].copy()
         day = not self.plan.low_light
+        if cfg.auto_exposure and day:  # one gain for both cameras, as a synced rig does
+            gain = effects.exposure_gain(left, np.ones(gid.shape, bool), cfg.exposure_target,
+                                         cfg.max_gain)
+            left, right = effects.apply_gain(left, gain), effects.apply_gain(right, gain)
         to_sun = -self.spec.sun_dir
         if hc.own_shadow or hc.moving_shadows:
             own_rear, own_sun, mov = self._shadow_masks(depth, gid, T_rig, T_wl, day, to_sun)

@@ -129,15 +129,35 @@ def vegetation(rng: np.random.Generator, lo: tuple[float, ...], hi: tuple[float,
     return _to_u8(_colorize(v, lo, hi))
 
 
+def _poster(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
+    """An advert / shop sign: a bright panel with blocks and strokes (high-contrast corners)."""
+    out = np.empty((h, w, 3), np.float32)
+    out[:] = rng.uniform(0.1, 0.95, 3)
+    for _ in range(int(rng.integers(3, 8))):
+        y0, x0 = int(rng.integers(0, max(1, h - 2))), int(rng.integers(0, max(1, w - 2)))
+        y1 = min(h, y0 + int(rng.integers(2, max(3, h // 2))))
+        x1 = min(w, x0 + int(rng.integers(2, max(3, w // 2))))
+        out[y0:y1, x0:x1] = rng.uniform(0.0, 1.0, 3)
+    return out
+
+
+#: window-frame colours of an office facade: black, dark grey, white, anodised bronze
+_FRAMES = ((0.08, 0.08, 0.09), (0.3, 0.31, 0.33), (0.92, 0.92, 0.9), (0.42, 0.33, 0.24))
+
+
 def window_facade(rng: np.random.Generator, wall: tuple[float, ...], glass: tuple[float, ...],
                   px_per_m: float, bay_m: float = 3.5, bays: int = 4) -> np.ndarray:
-    """`bays` x `bays` storeys of a facade, every window its own (blinds, lights, frames),
-    so the pattern repeats only every bays * bay_m metres."""
+    """`bays` x `bays` storeys of a facade, every bay its own (panel tint, blinds, frames,
+    ledges, adverts), so the pattern repeats only every bays * bay_m metres and a matcher
+    or a corner detector finds structure at every distance."""
     px = texture_px(bays * bay_m, px_per_m, lo=128)
-    img = plaster(rng, px, px, px_per_m, wall)
+    img = plaster(rng, px, px, px_per_m, wall, 0.3)
     cell = px / bays
     for r in range(bays):
         for c in range(bays):
+            ys, xs = int(r * cell), int(c * cell)
+            ye, xe = int((r + 1) * cell), int((c + 1) * cell)
+            img[ys:ye, xs:xe] *= rng.uniform(0.8, 1.2)  # panel-to-panel tint
             fw, fh = rng.uniform(0.45, 0.6), rng.uniform(0.42, 0.55)
             x0, x1 = int(c * cell + cell * (0.5 - fw / 2)), int(c * cell + cell * (0.5 + fw / 2))
             y0, y1 = int(r * cell + cell * (0.5 - fh / 2)), int(r * cell + cell * (0.5 + fh / 2))
@@ -147,11 +167,21 @@ def window_facade(rng: np.random.Generator, wall: tuple[float, ...], glass: tupl
                                                 (0.1, 0.3)))[..., None]
             blind = rng.uniform(0.0, 0.8)  # a lowered blind covers the top of the pane
             yb = y0 + int(blind * (y1 - y0))
-            pane[: yb - y0] = np.asarray(rng.uniform(0.5, 0.9, 3), np.float32)
+            pane[: yb - y0] = np.asarray(wall, np.float32) * rng.uniform(0.8, 1.35)
+            frame = max(1, int(0.08 * px_per_m))
+            img[y0 - frame:y1 + frame, x0 - frame:x1 + frame] = \
+                np.asarray(_FRAMES[int(rng.integers(0, len(_FRAMES)))], np.float32)
             img[y0:y1, x0:x1] = pane
-            frame = max(1, int(0.06 * px_per_m))
-            img[y0:y1, (x0 + x1) // 2 - frame // 2:(x0 + x1) // 2 + frame // 2 + 1] *= 0.55
-            img[y1:y1 + 2 * frame, x0 - frame:x1 + frame] *= 0.8  # sill shadow
+            img[y0:y1, (x0 + x1) // 2 - frame // 2:(x0 + x1) // 2 + frame // 2 + 1] *= 0.5
+            img[y1 + frame:y1 + 3 * frame, x0 - 2 * frame:x1 + 2 * frame] *= 0.6  # sill
+            if r == bays - 1 and rng.random() < 0.6:  # one storey in four: an advert
+                ah, aw = int(0.25 * cell), int(0.18 * cell)
+                ay, ax = int(r * cell + 0.55 * cell), int(c * cell + 0.04 * cell)
+                img[ay:ay + ah, ax:ax + aw] = _poster(rng, ah, aw)
+        ledge = max(1, int(0.12 * px_per_m))  # storey ledge with its shadow
+        y = int((r + 1) * cell) - ledge
+        img[y:y + ledge] *= 1.25
+        img[y + ledge:y + 2 * ledge] *= 0.7
     return _to_u8(img)
 
 
@@ -229,7 +259,7 @@ def louvres(rng: np.random.Generator, color: tuple[float, ...], px_per_m: float,
     h = period * n
     x = np.arange(period, dtype=np.float32)
     prof = 0.6 + 0.4 * np.cos(2 * np.pi * x / period)
-    slat = plaster(rng, h, period, px_per_m, color, 0.25) * prof[None, :, None]
+    slat = plaster(rng, h, period, px_per_m, color, 0.15) * prof[None, :, None]
     return _to_u8(np.tile(slat, (1, n, 1)))
 
 
@@ -257,6 +287,25 @@ def sign(rng: np.random.Generator, px_per_m: float, size_m: float = 0.7) -> np.n
         p1 = tuple(int(c) for c in rng.integers(2 * b, px - 2 * b, 2))
         cv2.line(out, p0, p1, (245, 245, 245), max(1, px // 18))
     return out
+
+
+def car_body(rng: np.random.Generator, px_per_m: float, length_m: float = 4.4) -> np.ndarray:
+    """Neutral car-side texture (tinted per car by the geom colour): paint with dirt and
+    reflections, door seams, a trim strip, dark wheel arches and lights."""
+    w = texture_px(length_m, px_per_m, lo=64, hi=1024)
+    h = max(16, w // 4)
+    img = 0.8 * (1.0 + 0.18 * detail(rng, h, w, px_per_m, (0.05, 0.2, 0.6)))[..., None] * \
+        np.ones(3, np.float32)
+    img = img.astype(np.float32)
+    for x in (0.33, 0.55):  # door seams
+        c = int(x * w)
+        img[: int(0.8 * h), c:c + max(1, w // 200)] *= 0.35
+    img[int(0.45 * h):int(0.5 * h)] = 0.95  # trim strip
+    for x in (0.18, 0.8):  # wheel arches with tyres
+        cv2.circle(img, (int(x * w), h), int(0.35 * h), (0.08, 0.08, 0.08), -1)
+    img[int(0.2 * h):int(0.35 * h), : max(2, w // 30)] = (0.9, 0.2, 0.1)  # lights
+    img[int(0.2 * h):int(0.35 * h), -max(2, w // 30):] = (1.0, 0.95, 0.8)
+    return _to_u8(img)
 
 
 def plain(color: tuple[float, ...], rng: np.random.Generator | None = None) -> np.ndarray:
