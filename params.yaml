@@ -78,6 +78,7 @@ sim:
   stop_probability: 0.3
   texel_px_per_m: 0.0
   max_texture_px: 4096
+  lens_blur_px: 0.7
   auto_exposure: true
   exposure_target: 95.0
   max_gain: 1.5

@@ -95,3 +95,17 @@ def test_louvres_repeat_exactly_and_plain_walls_stay_flat():
     assert img[:, :p].std() > 10
     flat = tx.plain((0.7, 0.7, 0.7), rng).astype(np.float32)
     assert flat.std() < 3
+
+
+def test_auto_exposure_lifts_dark_frames_only_within_limits():
+    from ipr_exp.sim import effects
+
+    dark = np.full((10, 10, 3), 40, np.uint8)
+    mask = np.ones((10, 10), bool)
+    g = effects.exposure_gain(dark, mask, target=95.0, max_gain=1.5)
+    assert g == pytest.approx(1.5)  # capped
+    assert effects.exposure_gain(dark, mask, 60.0, 3.0) == pytest.approx(1.5)
+    bright = np.full((10, 10, 3), 200, np.uint8)
+    assert effects.exposure_gain(bright, mask, 95.0, 1.5) == 1.0  # never darkens
+    out = effects.apply_gain(np.array([[[100, 200, 250]]], np.uint8), 1.5)
+    assert out.tolist() == [[[150, 255, 255]]]  # saturates like a sensor

@@ -98,6 +98,7 @@ class SimConfig:
     max_texture_px: int = 4096  # cap on the side of one texture (GPU/llvmpipe memory)
     # day sessions: the cameras' auto-exposure lifts dark (shaded) street scenes to a
     # median luminance of exposure_target (gain 1..max_gain); night sessions stay dark
+    lens_blur_px: float = 0.7  # sigma of the lens point-spread function (0: none)
     auto_exposure: bool = True
     exposure_target: float = 95.0
     max_gain: float = 1.5

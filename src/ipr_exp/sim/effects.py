@@ -118,3 +118,10 @@ def apply_gain(img: np.ndarray, gain: float) -> np.ndarray:
     if gain == 1.0:
         return img
     return np.clip(img.astype(np.float32) * gain + 0.5, 0, 255).astype(np.uint8)
+
+
+def lens_blur(img: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Gaussian point-spread function of the lens (sigma in pixels)."""
+    import cv2
+
+    return cv2.GaussianBlur(img, (0, 0), sigma_px)

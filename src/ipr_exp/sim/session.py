@@ -290,6 +290,10 @@ class SessionSim:
         T_wl = T_rig @ self.T_body_left
         tags = self.lut[gid + 1].copy()
         day = not self.plan.low_light
+        if cfg.lens_blur_px > 0:  # the optics' point-spread function (also removes the
+            # renderer's aliasing staircases, which no real camera shows)
+            left = effects.lens_blur(left, cfg.lens_blur_px)
+            right = effects.lens_blur(right, cfg.lens_blur_px)
         if cfg.auto_exposure and day:  # one gain for both cameras, as a synced rig does
             gain = effects.exposure_gain(left, np.ones(gid.shape, bool), cfg.exposure_target,
                                          cfg.max_gain)
