@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from ipr_exp.pipeline import STATUS_FILE, StageContext
+from ipr_exp.report.degenerate import degenerate_notes
 from ipr_exp.report.paper_numbers import PAPER_NOTES, PAPER_TABLES
 from ipr_exp.report.tables import to_markdown
 
@@ -64,6 +65,10 @@ def build_report(results_dir: Path, profile: str) -> str:
     lines = [f"# ipr-exp report: profile `{profile}`", "",
              "Our numbers come from this run's `results/` folder; the paper's numbers are "
              "from its AirSim and real-robot experiments (REFERENCE.md section 2).", ""]
+    notes = degenerate_notes(results_dir)
+    if notes:
+        lines += ["## Read this first: tables that measure nothing yet", ""]
+        lines += [f"- {n}" for n in notes] + [""]
     lines += _status_section(results_dir)
     shown: set[Path] = set()
     missing = []

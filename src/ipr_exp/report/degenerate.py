@@ -1,0 +1,75 @@
+"""Which result tables measure nothing, said at the top of REPORT.md.
+
+A table filled with numbers is not a result: when the perception function fails almost
+everywhere (or nowhere), predicting "failure" everywhere (or nowhere) scores well; when
+IV-SLAM's rows equal ORB-SLAM's, the cost map changed no threshold. These checks read
+only the result tables, so they hold for any dataset.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+#: a perception function whose failure rate is outside this range leaves nothing to predict
+FAILURE_RATE_RANGE = (0.02, 0.5)
+#: class F1 under this: the classifier does not find that class
+MIN_CLASS_F1 = 0.1
+#: untagged, textured, in-range pixels: a matcher that works gets at most this bad-2
+MAX_UNTAGGED_BAD2 = 0.10
+
+
+def _read(results_dir: Path, stem: str) -> pd.DataFrame | None:
+    p = results_dir / f"{stem}.csv"
+    return pd.read_csv(p) if p.is_file() else None
+
+
+def degenerate_notes(results_dir: Path) -> list[str]:
+    """One sentence per table that cannot show what it is meant to show."""
+    notes: list[str] = []
+    lo, hi = FAILURE_RATE_RANGE
+    for stem, split in (("failure_prediction_id", "ID"), ("failure_prediction_ood", "OOD")):
+        df = _read(results_dir, stem)
+        if df is None or "failure_rate" not in df:
+            continue
+        r = float(df["failure_rate"].median())
+        if not lo <= r <= hi:
+            notes.append(f"`{stem}` is degenerate: the learned stereo net fails on "
+                         f"{100 * r:.1f}% of the evaluated {split} pixels (a meaningful "
+                         f"range is {100 * lo:.0f}-{100 * hi:.0f}%), so predicting "
+                         "failure everywhere or nowhere scores well.")
+        if "predicted_failure_rate" in df:
+            const = df[df["predicted_failure_rate"].isin([0.0, 1.0])]["method"].tolist()
+            if const:
+                notes.append(f"`{stem}`: {', '.join(const)} predict(s) one constant class "
+                             "(no pixel or every pixel a failure).")
+    slam = _read(results_dir, "slam_aggregate")
+    if slam is not None and {"method", "dataset"} <= set(slam.columns):
+        cols = [c for c in ("trans_err_pct", "rot_err_deg_per_m", "failures", "mdbf_m")
+                if c in slam]
+        for dataset, g in slam.groupby("dataset", sort=False):
+            rows = {m: r for m, r in zip(g["method"], g[cols].to_numpy(float), strict=True)}
+            a, b = rows.get("IV-SLAM"), rows.get("ORB-SLAM")
+            if a is not None and b is not None and np.allclose(a, b, equal_nan=True):
+                notes.append(f"`slam_aggregate` ({dataset}): IV-SLAM equals ORB-SLAM; the "
+                             "cost map changed no Huber threshold that mattered.")
+    ivoa = _read(results_dir, "ivoa_classification")
+    if ivoa is not None and {"class", "f1", "split"} <= set(ivoa.columns):
+        ref = ivoa[ivoa.get("reference", "ground_truth") == "ground_truth"] \
+            if "reference" in ivoa else ivoa
+        for (split, cls), g in ref.groupby(["split", "class"], sort=False):
+            if cls in ("FP", "FN") and float(g["f1"].iloc[0]) < MIN_CLASS_F1:
+                notes.append(f"`ivoa_classification` ({split}): class {cls} F1 "
+                             f"{float(g['f1'].iloc[0]):.2f}; the classifier does not find it.")
+    hce = _read(results_dir, "hard_case_effects")
+    if hce is not None and len(hce):
+        ref = hce[(hce["tag"] == "untagged_textured") & (hce["metric"] == "bad_2")]
+        for r in ref.itertuples():
+            if float(r.error_in_tag) > MAX_UNTAGGED_BAD2:
+                notes.append(f"`hard_case_effects`: {r.perception} has bad-2 "
+                             f"{float(r.error_in_tag):.2f} on untagged, textured pixels "
+                             f"({r.split}): it does not work where nothing hard is in view, "
+                             "so its hard-case ratios say little.")
+    return notes
