@@ -41,8 +41,10 @@ def _pick(per: pd.DataFrame) -> tuple[str, str] | None:
     """The trajectory where the methods differ most (failures first, then error)."""
     if per.empty:
         return None
-    piv = per.pivot_table(index=["dataset", "trajectory"], columns="method",
-                          values=["failures", "trans_err_pct"], aggfunc="first")
+    # no sub-trajectory long enough: errors are NaN, which pivot_table would drop
+    filled = per.fillna({"failures": 0.0, "trans_err_pct": 0.0})
+    piv = filled.pivot_table(index=["dataset", "trajectory"], columns="method",
+                             values=["failures", "trans_err_pct"], aggfunc="first")
     score = (piv["failures"].diff(axis=1).abs().iloc[:, -1].fillna(0) * 100
              + piv["trans_err_pct"].diff(axis=1).abs().iloc[:, -1].fillna(0))
     return tuple(score.idxmax())  # type: ignore[return-value]
