@@ -171,7 +171,7 @@ ivoa:
     max_depth_m: 20.0
     loss_window_frames: 3
     dominant_share: 0.2
-  max_frames_per_session: 50
+  max_frames_per_session: 150
   val_fraction: 0.1
   clustering:
     k: 0

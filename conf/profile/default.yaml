@@ -13,7 +13,7 @@ sim:
   frames_per_session: 150
   sessions: {city: 4, neighborhood: 2}
 ivoa:
-  max_frames_per_session: 50
+  max_frames_per_session: 150
   introspection: {epochs: 8, samples_per_epoch: 20000}
   clustering: {max_points: 1500}
 # IV-SLAM at 320x240, 150-frame sessions (~75 m): RPE over 10 m segments (paper: 20 m on

@@ -399,6 +399,17 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                     if low_light:  # lamp heads matter only at night (glow, glare)
                         b.geom("lamp", "box", (arm[0], arm[1], ph), (0.35, 0.35, 0.08),
                                mat="lamp")
+                if hc.textureless_walls:
+                    # uniformly painted street furniture close to the road (utility
+                    # cabinets, concrete barriers, garden walls): textureless obstacles
+                    # in the obstacle detector's range
+                    for _ in range(int(rm.integers(1, 3))):
+                        a = float(rm.uniform(-inner + 2, inner - 2))
+                        p = np.array([cx, cy]) + fwd * (kerb - 0.5) + tan * a
+                        ln, ht = (float(rm.uniform(0.8, 3.0)), float(rm.uniform(0.8, 1.5)))
+                        hx, hy = (0.3, ln / 2) if side % 2 == 0 else (ln / 2, 0.3)
+                        b.geom("plainobj", "box", (p[0], p[1], ht / 2), (hx, hy, ht / 2),
+                               mat=f"plain{int(rm.integers(0, len(plain_cols)))}")
                 # a sign post facing the traffic of this side
                 a = float(rm.uniform(-inner + 3, inner - 3))
                 p = np.array([cx, cy]) + fwd * (kerb - 0.2) + tan * a

@@ -246,7 +246,7 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
         if 0 < idx < len(v):
             v[idx] = 0.0
     acc, dec = 1.5, 2.5
-    v[0] = min(v[0], cruise)
+    v[0] = 0.0  # a recorded drive starts from rest (and SLAM initialises on it)
     for k in range(1, len(v)):
         v[k] = min(v[k], np.sqrt(v[k - 1] ** 2 + 2 * acc * seg[k - 1]))
     for k in range(len(v) - 2, -1, -1):
