@@ -26,7 +26,7 @@ sim:
   fps: 10.0
   frames_per_session: 150
   sessions:
-    city: 4
+    city: 5
     neighborhood: 2
   weather:
   - clear
@@ -95,12 +95,13 @@ experiment:
   - ivslam
 profile:
   name: default
-  description: 320x240, 4 City + 2 Neighborhood sessions, for a laptop-class CPU
+  description: 320x240, 5 City + 2 Neighborhood sessions, for a laptop-class CPU
   sim_splits:
     train:
     - city/s000
     - city/s001
     - city/s002
+    - city/s004
     id_test:
     - city/s003
     ood_test:

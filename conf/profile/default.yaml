@@ -2,16 +2,17 @@
 # The README demo: tens of minutes on 2 CPU cores.
 profile:
   name: default
-  description: 320x240, 4 City + 2 Neighborhood sessions, for a laptop-class CPU
+  description: 320x240, 5 City + 2 Neighborhood sessions, for a laptop-class CPU
+  # a fourth training session (s004) gives IVOA >= 1000 FN training patches
   sim_splits:  # which simulated sessions are train / ID test / OOD test
-    train: [city/s000, city/s001, city/s002]
+    train: [city/s000, city/s001, city/s002, city/s004]
     id_test: [city/s003]
     ood_test: [neighborhood/*]
 sim:
   width: 320
   height: 240
   frames_per_session: 150
-  sessions: {city: 4, neighborhood: 2}
+  sessions: {city: 5, neighborhood: 2}
 ivoa:
   max_frames_per_session: 150
   introspection: {epochs: 8, samples_per_epoch: 20000}

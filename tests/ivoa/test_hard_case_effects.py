@@ -118,3 +118,22 @@ def test_merge_and_verdicts(tmp_path):
 def test_tag_names_from_legend():
     assert hce.tag_names({"tag_legend": {"1": "glare", "0": "puddles"}}) == NAMES
     assert hce.tag_names({}) == []
+
+
+def test_pooled_counts_give_a_dark_split_its_reference():
+    gt, tags, est = _frame()
+    dark = hce.PixelEffects(NAMES)
+    dark.add(est, gt, np.full_like(tags, 2), FB)  # every pixel glare: no untagged pixel
+    day = hce.PixelEffects(NAMES)
+    est2 = est.copy()
+    est2[:, 20] = np.nan
+    day.add(est2, gt, tags, FB)
+    assert np.isnan(dark.table("F", "dark")["ratio"]).all()
+    pooled = hce.PixelEffects(NAMES)
+    pooled.absorb(dark)
+    pooled.absorb(day)
+    t = pooled.table("F", "all").set_index(["tag", "metric"])
+    assert t.loc[("glare", "failure_rate"), "error_untagged"] == pytest.approx(1 / 12)
+    assert t.loc[("glare", "failure_rate"), "support_in_tag"] == 200 + 50
+    with pytest.raises(ValueError, match="cannot pool"):
+        pooled.absorb(hce.PixelEffects(["other"]))

@@ -93,6 +93,15 @@ class PixelEffects:
             self.fail[i] += int((failed & sel).sum())
             self.bad[i] += int((bad & sel).sum())
 
+    def absorb(self, other: PixelEffects) -> None:
+        """Add another accumulator's counts (same tags): pooled rows over several splits,
+        which give a reference to splits without untagged pixels (a dark session)."""
+        if other.names != self.names:
+            raise ValueError(f"cannot pool tags {other.names} into {self.names}")
+        self.n += other.n
+        self.fail += other.fail
+        self.bad += other.bad
+
     def table(self, perception: str, split: str) -> pd.DataFrame:
         """Rows for every tag seen (failure_rate and bad_2), plus the untagged references."""
         rate_f = np.where(self.n > 0, self.fail / np.maximum(self.n, 1), np.nan)

@@ -410,6 +410,7 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
     sgbm = instantiate(ctx.cfg.ivoa.perception)
     hc = ctx.cfg.ivoa.hard_case_effects
     tables = []
+    pooled: PixelEffects | None = None
     for split, seqs in splits.items():
         seqs = [s for s in seqs if s.has_depth and s.has_tags]
         if not seqs:
@@ -425,8 +426,14 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
                 eff.add(per["depth"][j], frame.depth, frame.tags, fb, textured_mask(frame.left),
                         border_px=sgbm.range_for(seq.calib, frame.left.shape[1]))
         tables.append(eff.table("SGBM", split))
+        if pooled is None:
+            pooled = PixelEffects(eff.names, eff.failure_threshold_m, eff.bad_px,
+                                  eff.min_depth_m, eff.max_depth_m)
+        pooled.absorb(eff)
     if not tables:
         return []
+    if pooled is not None and len(tables) > 1:
+        tables.append(pooled.table("SGBM", "all"))
     df = pd.concat(tables, ignore_index=True)
     for r in df[df["tag"] == UNTAGGED_TEXTURED].itertuples():
         metrics[f"sgbm_{r.split}_untagged_textured_{r.metric}"] = float(r.error_in_tag)
