@@ -386,7 +386,10 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                             b.geom("hedge", "box", (hc_pos[0], hc_pos[1], 0.6), (hx2, hy2, 0.5),
                                    mat="leafy")
                     pos_along += w
-                # street furniture along the kerb of this side
+                # street furniture along the kerb of this side, only where the walk can
+                # drive past it (outer sides show their buildings at the end of a street)
+                if not _faces_road(bi, bj, side, st.n):
+                    continue
                 kerb = hb - 0.6
                 for k in range(1):
                     n_poles = 1
@@ -403,7 +406,7 @@ def build_scene(cfg: SimConfig, env: str, seed: int, session: int, route: Route,
                     # uniformly painted street furniture close to the road (utility
                     # cabinets, concrete barriers, garden walls): textureless obstacles
                     # in the obstacle detector's range
-                    for _ in range(int(rm.integers(1, 3))):
+                    for _ in range(int(rm.integers(0, 3))):
                         a = float(rm.uniform(-inner + 2, inner - 2))
                         p = np.array([cx, cy]) + fwd * (kerb - 0.5) + tan * a
                         ln, ht = (float(rm.uniform(0.8, 3.0)), float(rm.uniform(0.8, 1.5)))
