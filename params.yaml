@@ -76,6 +76,7 @@ sim:
   max_yaw_rate_deg_s: 28.0
   straight_weight: 0.45
   stop_probability: 0.3
+  start_speed_mps: 0.0
   texel_px_per_m: 0.0
   max_texture_px: 4096
   lens_blur_px: 0.7

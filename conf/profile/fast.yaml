@@ -11,6 +11,7 @@ sim:
   width: 160
   height: 120
   frames_per_session: 12
+  start_speed_mps: 3.0  # 12 frames from rest would cover under a metre
   sessions: {city: 3, neighborhood: 1}
 ivoa:
   max_frames_per_session: 12

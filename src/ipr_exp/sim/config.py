@@ -94,6 +94,7 @@ class SimConfig:
     max_yaw_rate_deg_s: float = 28.0
     straight_weight: float = 0.45  # chance of going straight at a junction (rest: turns)
     stop_probability: float = 0.3  # chance of a full stop before a turn
+    start_speed_mps: float = 0.0  # speed at frame 0 (0: from rest, then 1.5 m/s^2)
     texel_px_per_m: float = 0.0  # surface texture density; 0: follow the render resolution
     max_texture_px: int = 4096  # cap on the side of one texture (GPU/llvmpipe memory)
     # day sessions: the cameras' auto-exposure lifts dark (shaded) street scenes to a

@@ -63,7 +63,7 @@ def plan_session(cfg: SimConfig, env: str, index: int, seed: int) -> SessionPlan
     duration = cfg.frames_per_session / cfg.fps
     route = plan_route(grid_for(env), rng_for(seed, env, index, -1, _ROUTE), duration, fast,
                        cfg.min_speed_mps, cfg.max_speed_mps, cfg.max_yaw_rate_deg_s,
-                       cfg.straight_weight, cfg.stop_probability)
+                       cfg.straight_weight, cfg.stop_probability, cfg.start_speed_mps)
     return SessionPlan(env, index, session_weather(cfg, index), fast,
                        is_low_light_session(cfg, index), route, cfg.frames_per_session, cfg.fps)
 

@@ -148,7 +148,7 @@ def _smooth_path(xy: np.ndarray, sigma_m: float) -> np.ndarray:
 def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast_turns: bool,
                min_speed: float = 3.0, max_speed: float = 8.0,
                max_yaw_rate_deg_s: float = 28.0, straight_weight: float = 0.45,
-               stop_probability: float = 0.3) -> Route:
+               stop_probability: float = 0.3, start_speed: float = 0.0) -> Route:
     """Plan a route long enough for `duration_s` seconds of driving.
 
     Ordinary turns obey a car's limits (lateral acceleration LAT_ACC, yaw rate at most
@@ -246,7 +246,7 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
         if 0 < idx < len(v):
             v[idx] = 0.0
     acc, dec = 1.5, 2.5
-    v[0] = 0.0  # a recorded drive starts from rest (and SLAM initialises on it)
+    v[0] = min(v[0], start_speed)  # from rest by default: SLAM initialises on a slow start
     for k in range(1, len(v)):
         v[k] = min(v[k], np.sqrt(v[k - 1] ** 2 + 2 * acc * seg[k - 1]))
     for k in range(len(v) - 2, -1, -1):
