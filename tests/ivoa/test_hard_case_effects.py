@@ -137,3 +137,17 @@ def test_pooled_counts_give_a_dark_split_its_reference():
     assert t.loc[("glare", "failure_rate"), "support_in_tag"] == 200 + 50
     with pytest.raises(ValueError, match="cannot pool"):
         pooled.absorb(hce.PixelEffects(["other"]))
+
+
+def test_effects_table_adds_pooled_rows_and_tag_shares():
+    gt, tags, est = _frame()
+    a, b = hce.PixelEffects(NAMES), hce.PixelEffects(NAMES)
+    a.add(est, gt, tags, FB)
+    b.add(est, gt, tags, FB)
+    t = hce.effects_table({"x": a, "y": b}, "F")
+    assert set(t["split"]) == {"x", "y", "all"}
+    pooled = t[(t.split == "all") & (t.tag == "glare") & (t.metric == "bad_2")].iloc[0]
+    assert pooled["support_in_tag"] == 100
+    assert set(hce.effects_table({"x": a}, "F")["split"]) == {"x"}
+    sh = hce.tag_shares(tags, 2)
+    assert sh == pytest.approx([40 / 300, 50 / 300])

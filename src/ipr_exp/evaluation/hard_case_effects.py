@@ -119,6 +119,28 @@ class PixelEffects:
         return pd.DataFrame(rows, columns=COLUMNS)
 
 
+def effects_table(by_split: dict[str, PixelEffects], perception: str) -> pd.DataFrame:
+    """Rows of every split, plus pooled ``all`` rows when there are several splits (they
+    give a split without untagged pixels, a dark session, its reference)."""
+    tables = [eff.table(perception, split) for split, eff in by_split.items()]
+    if len(by_split) > 1:
+        first = next(iter(by_split.values()))
+        pooled = PixelEffects(first.names, first.failure_threshold_m, first.bad_px,
+                              first.min_depth_m, first.max_depth_m)
+        for eff in by_split.values():
+            pooled.absorb(eff)
+        tables.append(pooled.table(perception, "all"))
+    return pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=COLUMNS)
+
+
+def tag_shares(tags: np.ndarray | None, n: int) -> np.ndarray:
+    """Share of a frame's pixels under each of `n` tag bits."""
+    if tags is None or n == 0:
+        return np.zeros(n)
+    t = tags.astype(np.int64)
+    return np.array([((t >> b) & 1).mean() for b in range(n)])
+
+
 def _row(tag: str, perception: str, split: str, metric: str, inside: float, untagged: float,
          n_in: int, n_un: int) -> dict[str, object]:
     ratio = inside / untagged if untagged and np.isfinite(untagged) and untagged > 0 else np.nan

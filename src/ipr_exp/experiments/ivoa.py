@@ -402,6 +402,7 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
     from ipr_exp.evaluation.hard_case_effects import (
         UNTAGGED_TEXTURED,
         PixelEffects,
+        effects_table,
         tag_names,
         textured_mask,
         write_effects,
@@ -409,8 +410,7 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
 
     sgbm = instantiate(ctx.cfg.ivoa.perception)
     hc = ctx.cfg.ivoa.hard_case_effects
-    tables = []
-    pooled: PixelEffects | None = None
+    by_split: dict[str, PixelEffects] = {}
     for split, seqs in splits.items():
         seqs = [s for s in seqs if s.has_depth and s.has_tags]
         if not seqs:
@@ -425,16 +425,10 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
                 frame = seq[int(i)]
                 eff.add(per["depth"][j], frame.depth, frame.tags, fb, textured_mask(frame.left),
                         border_px=sgbm.range_for(seq.calib, frame.left.shape[1]))
-        tables.append(eff.table("SGBM", split))
-        if pooled is None:
-            pooled = PixelEffects(eff.names, eff.failure_threshold_m, eff.bad_px,
-                                  eff.min_depth_m, eff.max_depth_m)
-        pooled.absorb(eff)
-    if not tables:
+        by_split[split] = eff
+    if not by_split:
         return []
-    if pooled is not None and len(tables) > 1:
-        tables.append(pooled.table("SGBM", "all"))
-    df = pd.concat(tables, ignore_index=True)
+    df = effects_table(by_split, "SGBM")
     for r in df[df["tag"] == UNTAGGED_TEXTURED].itertuples():
         metrics[f"sgbm_{r.split}_untagged_textured_{r.metric}"] = float(r.error_in_tag)
     return write_effects(ctx.results_dir, df, ["SGBM"])

@@ -313,17 +313,17 @@ def _hard_case_effects(ctx: StageContext, runs: list[tuple[str, Sequence, Stereo
     for dataset, items in by_dataset.items():
         names = hce.tag_names(items[0][0].meta)
         errs, tags, shares = [], [], []
+        w = int(cfg.loss_window_frames)
         for seq, slam in items:
             e, _, t = feature_ranking.gt_reprojection_errors(
                 slam.logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
                 lambda i, s=seq: s[i].tags)
             errs.append(e)
             tags.append(t)
-            w = int(cfg.loss_window_frames)
             need = sorted({i for f in slam.failures for i in range(max(0, f - w), f)})
             fr = np.zeros((len(seq), len(names)))
             for i in need:
-                fr[i] = _tag_shares(seq[i].tags, len(names))
+                fr[i] = hce.tag_shares(seq[i].tags, len(names))
             shares.append(hce.precursor_shares(slam.failures, fr, w))
         if not names:
             continue
@@ -337,14 +337,6 @@ def _hard_case_effects(ctx: StageContext, runs: list[tuple[str, Sequence, Stereo
         for p in hce.write_effects(ctx.results_dir, pd.concat(tables, ignore_index=True),
                                    ["ORB-SLAM"]):
             ctx.tracker.log_artifact(p, "ivslam")
-
-
-def _tag_shares(tags: np.ndarray | None, n: int) -> np.ndarray:
-    """Share of a frame's pixels under each of `n` tag bits."""
-    if tags is None or n == 0:
-        return np.zeros(n)
-    t = tags.astype(np.int64)
-    return np.array([((t >> b) & 1).mean() for b in range(n)])
 
 
 STAGES = {"perceive": perceive, "label": label, "train": train, "evaluate": evaluate}

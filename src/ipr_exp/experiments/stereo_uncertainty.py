@@ -397,14 +397,14 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
     """F's failure rate and bad-2 inside each hard-case tag vs untagged pixels (test splits)."""
     from ipr_exp.evaluation.hard_case_effects import (
         PixelEffects,
+        effects_table,
         tag_names,
         textured_mask,
         write_effects,
     )
 
     hc = cfg.hard_case_effects
-    tables = []
-    pooled: PixelEffects | None = None
+    by_split: dict[str, PixelEffects] = {}
     for split in ("id_test", "ood_test"):
         seqs = resolve_split(ctx.cfg.dataset, split)
         data = _load(work / "perceive" / f"{split}.npz", "perceive")
@@ -415,15 +415,9 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
         for j in range(len(data["depth"])):
             eff.add(data["f_depth"][j], data["depth"][j], data["tags"][j],
                     float(data["fxb"][j]), textured_mask(data["left"][j]))
-        tables.append(eff.table(F_NAME, split))
-        if pooled is None:
-            pooled = PixelEffects(eff.names, eff.failure_threshold_m, eff.bad_px,
-                                  max_depth_m=eff.max_depth_m)
-        pooled.absorb(eff)
-    if pooled is not None and len(tables) > 1:
-        tables.append(pooled.table(F_NAME, "all"))
-    if tables:
-        for p in write_effects(ctx.results_dir, pd.concat(tables, ignore_index=True), [F_NAME]):
+        by_split[split] = eff
+    if by_split:
+        for p in write_effects(ctx.results_dir, effects_table(by_split, F_NAME), [F_NAME]):
             ctx.tracker.log_artifact(p, "tables")
 
 
