@@ -1,5 +1,5 @@
 # The two commands of the README.
-.PHONY: run test setup lint params
+.PHONY: run test setup lint params stereo-weights
 
 setup:
 	bash scripts/setup.sh
@@ -15,3 +15,11 @@ lint: setup
 
 params: setup
 	.venv/bin/python scripts/compose_params.py
+
+# F's committed Ensemble weights for profile=default (weights/stereo_net/default), trained
+# at a longer schedule than the default run can afford; see docs/STEREO_NET.md.
+stereo-weights: setup
+	MUJOCO_GL=egl .venv/bin/ipr-exp experiment=stereo_uncertainty profile=default \
+	  stages=[simulate,perceive] stereo_uncertainty.weights.init=null \
+	  stereo_uncertainty.weights.export=weights/stereo_net/default \
+	  stereo_uncertainty.schedule.stereo_epochs=12

@@ -192,6 +192,22 @@ stereo_uncertainty:
     downsample: 4
     lga_kernel: 5
     min_disparity: 0.25
+    half_stage: true
+    refine_channels: 16
+  sgbm:
+    _target_: ipr_exp.perception.sgbm.SGBMDepth
+    num_disparities: 0
+    min_depth_m: 1.5
+    max_depth_m: 40.0
+    block_size: 5
+    p1: 8
+    p2: 32
+    disp12_max_diff: 1
+    uniqueness_ratio: 10
+    speckle_window_size: 100
+    speckle_range: 2
+    pre_filter_cap: 63
+    mode: 3way
   introspection:
     _target_: ipr_exp.introspection.pixel_net.PixelIntrospectionNet
     channels: 8
@@ -223,7 +239,7 @@ stereo_uncertainty:
     deterministic: true
     log_every_n_steps: 10
     enable_progress_bar: false
-    num_threads: 1
+    num_threads: 2
   evaluation:
     _target_: ipr_exp.evaluation.failure_prediction.FailurePrediction
     threshold_m: 1.0
@@ -242,13 +258,26 @@ stereo_uncertainty:
     max_depth_m: 20.0
     loss_window_frames: 3
     dominant_share: 0.2
+  degenerate:
+    min_failure_rate: 0.01
+    max_failure_rate: 0.9
+    max_perception_epe_px: 3.0
+  weights:
+    init: weights/stereo_net/default
+    export: null
   schedule:
-    train_frames_per_session: 30
+    train_frames_per_session: 40
     eval_frames_per_session: 20
     crop_height: 96
     crop_width: 160
-    stereo_epochs: 4
-    stereo_lr: 0.002
+    stereo_epochs: 6
+    stereo_steps_per_epoch: 250
+    stereo_crop:
+    - 64
+    - 128
+    stereo_val_sessions: 1
+    stereo_augment: 1.0
+    stereo_lr: 0.004
     stereo_batch_size: 4
     introspection_members: 3
     introspection_epochs: 20

@@ -1,4 +1,5 @@
-"""Training: a killed fit resumes from its checkpoint; 2-process DDP on the CPU (gloo)."""
+"""Training: a killed fit resumes from its checkpoint to the uninterrupted fit's weights;
+checkpoints of another config are never reused; 2-process DDP on the CPU (gloo)."""
 
 from __future__ import annotations
 
@@ -9,12 +10,20 @@ import sys
 import time
 from pathlib import Path
 
+import lightning as L  # noqa: N812
+import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
 import su_train_script  # noqa: E402
 
-from ipr_exp.perception.stereo_net import GANetLike, load_net_checkpoint  # noqa: E402
+from ipr_exp.perception.stereo_net import (  # noqa: E402
+    GANetLike,
+    StereoNetModule,
+    load_net_checkpoint,
+)
+from ipr_exp.training.datasets import CropDataset, seeded_loader  # noqa: E402
+from ipr_exp.training.trainer import fit_resumable  # noqa: E402
 
 SCRIPT = Path(su_train_script.__file__)
 
@@ -64,3 +73,52 @@ def test_two_process_ddp_on_cpu(tmp_path: Path) -> None:
     starts = sorted(p.read_text() for p in out.glob("start_rank*.txt"))
     assert starts == ["0 2", "0 2"]  # both ranks trained, world size 2
     assert (out / "done").exists() and _epoch(out / "last.ckpt") == 1
+
+
+class _Kill(L.Callback):
+    """Stands in for a kill between two epochs (after the checkpoint of ``epoch - 1``)."""
+
+    def __init__(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def on_train_epoch_start(self, trainer: L.Trainer, module: L.LightningModule) -> None:
+        if trainer.current_epoch == self.epoch:
+            raise RuntimeError("killed")
+
+
+def _fit(out: Path, epochs: int, stamp: str = "s", lr: float = 1e-3,
+         callbacks: list | None = None) -> StereoNetModule:
+    torch.manual_seed(0)
+    module = StereoNetModule(su_train_script.TINY, lr=lr)
+    ds = CropDataset(su_train_script.tiny_data().arrays, (16, 16), length=8)
+    loader = seeded_loader(ds, batch_size=2, seed=0)
+    return fit_resumable(module, loader, su_train_script.settings(False), epochs, out, seed=0,
+                         callbacks=callbacks, stamp=stamp)
+
+
+def test_a_resumed_fit_ends_with_the_weights_of_an_uninterrupted_one(tmp_path: Path) -> None:
+    # dropout, random crops, augmentation and the one-cycle schedule all continue where
+    # the killed fit stopped (RNG state and sampler epoch are in the checkpoint)
+    whole = _fit(tmp_path / "whole", 4)
+    with pytest.raises(RuntimeError, match="killed"):
+        _fit(tmp_path / "resumed", 4, callbacks=[_Kill(2)])
+    assert _epoch(tmp_path / "resumed" / "last.ckpt") == 1
+    resumed = _fit(tmp_path / "resumed", 4)
+    for (name, a), b in zip(whole.net.state_dict().items(),
+                            resumed.net.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0, msg=name)
+
+
+def test_checkpoints_of_another_config_are_not_reused(tmp_path: Path,
+                                                      caplog: pytest.LogCaptureFixture) -> None:
+    first = _fit(tmp_path / "fit", 2, stamp="lr=0.001")
+    again = _fit(tmp_path / "fit", 2, stamp="lr=0.001")  # same fingerprint: loaded
+    for a, b in zip(first.net.parameters(), again.net.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    with caplog.at_level("WARNING"):
+        other = _fit(tmp_path / "fit", 2, stamp="lr=0.5", lr=0.5)
+    assert "another config, data or seed" in caplog.text
+    assert (tmp_path / "fit" / "fingerprint.txt").read_text().strip() == "lr=0.5"
+    diff = max(float((a - b).abs().max()) for a, b in
+               zip(first.net.parameters(), other.net.parameters(), strict=True))
+    assert diff > 1e-3  # retrained with the new learning rate, not the old weights

@@ -227,7 +227,7 @@ def test_ensemble_members_are_independent_and_deterministic(parallel: bool) -> N
     with torch.no_grad():
         for k, net in enumerate(nets):  # each member is its own net's plain pass
             torch.testing.assert_close(s1[k], net.eval()(left, right), atol=1e-5, rtol=1e-4)
-        nets[1].features[0].weight.add_(1.0)  # changing one member leaves the others alone
+        nets[1].feat_half[0].weight.add_(1.0)  # changing one member leaves the others alone
     ens.attach(nets)  # parallel members are a snapshot of the weights: re-attach
     s3 = ens.disparity_samples(left, right)
     torch.testing.assert_close(s3[0], s1[0], atol=1e-5, rtol=1e-4)

@@ -36,13 +36,19 @@ class SamplingBaseline(ABC):
     def min_disparity(self) -> float: ...
 
     @torch.no_grad()
-    def moments(self, left: torch.Tensor, right: torch.Tensor,
-                fx_baseline: float) -> tuple[torch.Tensor, torch.Tensor]:
-        """Depth mean of the samples and the variance of the sample means (B, H, W)."""
+    def samples_and_moments(self, left: torch.Tensor, right: torch.Tensor, fx_baseline: float
+                            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The (S, B, H, W) disparity samples, and :meth:`moments` of their depths."""
         check_pair_tensors(left, right)
         disp = self.disparity_samples(left, right)
         depth = disparity_to_depth(disp, fx_baseline, self.min_disparity())
-        return mixture_moments(depth)
+        return (disp, *mixture_moments(depth))
+
+    def moments(self, left: torch.Tensor, right: torch.Tensor,
+                fx_baseline: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """Depth mean of the samples and the variance of the sample means (B, H, W)."""
+        _, mu, var = self.samples_and_moments(left, right, fx_baseline)
+        return mu, var
 
     def predict(self, left: torch.Tensor, right: torch.Tensor, fx_baseline: float,
                 calibrated: bool = True) -> tuple[torch.Tensor, Gaussian]:

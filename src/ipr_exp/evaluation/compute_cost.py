@@ -1,12 +1,14 @@
 """Compute cost of uncertainty estimation: per-frame time and peak memory, IPr vs baselines.
 
-What is measured, per method, on one frame of the experiment's image size:
+Two definitions, both reported (REPORT.md compares the *extra* one with the paper's
+table, which gives "the extra cost of uncertainty estimation on top of perception"):
 
-- ``uncertainty`` alone: IPr runs I_F on F's inputs and F's disparity (already computed);
-  Ensemble runs its N members and combines them; MC-Dropout runs S dropout samples and
-  combines them. A sampling baseline's estimate *is* its mean, so it has no cheaper
-  "perception only" part: its perception+uncertainty cost is the same run.
-- ``perception+uncertainty``: IPr runs F then I_F.
+- ``extra_*``: what a method costs beyond one pass of the perception function F. IPr:
+  I_F on F's inputs and F's disparity (already computed). Ensemble: N-1 more members and
+  the combination; MC-Dropout: S-1 more dropout samples and the combination. For the
+  sampling baselines this is the total minus F's one pass (measured as ``perception``).
+- ``total_*``: perception and uncertainty together: F then I_F for IPr; the N members /
+  S samples for the baselines (their estimate *is* their mean, so that is one run).
 
 Time: ``warmup`` untimed runs, then at least ``runs`` timed ones; median and standard
 deviation (and the 10-90 % spread) in ms. On a GPU each run is timed with CUDA events;
@@ -15,14 +17,16 @@ on the CPU with ``time.perf_counter`` (monotonic) and torch's intra-op threads f
 
 Memory: measured in a fresh subprocess per method and mode so that nothing earlier in the
 process (other models, allocator caches) is counted, over building the method's networks
-(weights) and running it once (peak activations); the input tensors are not counted. On
-a GPU: ``max_memory_allocated`` minus what was allocated before. On the CPU the same
-quantity, the peak of live tensor bytes, from torch's profiler (``profile_memory``: every
-allocation and free, in time order, summed; a transient allocated and freed inside one
-kernel call is netted out). That is ``memory_mb``. ``memory_rss_mb`` is, on the CPU, the
-growth of the process's peak resident set over the same span (VmHWM, reset through
-``/proc/self/clear_refs``; ``ru_maxrss`` where unavailable): it adds what the runtime
-and allocator keep around (oneDNN kernels, glibc heap), so it is larger and noisier.
+(weights) and running it once (peak activations). The input tensors (the image pair, and
+for I_F alone F's disparity and depth) are made before the measured span and not
+counted. On a GPU: ``max_memory_allocated`` minus what was allocated before. On the CPU
+the same quantity, the peak of live tensor bytes, from torch's profiler
+(``profile_memory``: every allocation and free, in time order, summed; a transient
+allocated and freed inside one kernel call is netted out). ``memory_rss_mb`` is, on the
+CPU, the growth of the process's peak resident set over the same span (VmHWM, reset
+through ``/proc/self/clear_refs``; ``ru_maxrss`` where unavailable): it adds what the
+runtime and allocator keep around (oneDNN kernels, glibc heap), so it is larger and
+noisier.
 
 Sampling baselines run ``parallel`` (their ``conf/baseline`` setting): S samples / N
 members in one batched / vectorised pass, so their memory grows linearly with S / N.
@@ -53,7 +57,7 @@ class CostSpec:
     """Everything a fresh process needs to rebuild and run one method."""
 
     method: str
-    mode: str  # "uncertainty" or "total"
+    mode: str  # "uncertainty" (IPr only), "total", or "perception" (F's one pass)
     height: int
     width: int
     device: str
@@ -86,7 +90,16 @@ def _inputs(spec: CostSpec) -> tuple[torch.Tensor, torch.Tensor]:
     return left.to(spec.device), right.to(spec.device)
 
 
-def build_runner(spec: CostSpec) -> Callable[[], Any]:
+def make_inputs(spec: CostSpec) -> dict[str, torch.Tensor]:
+    """The tensors a method receives (not its cost): the pair, and for I_F alone F's
+    disparity and depth."""
+    left, right = _inputs(spec)
+    disp = torch.full(left.shape[:1] + left.shape[-2:], 8.0, device=left.device)
+    return {"left": left, "right": right, "disp": disp, "depth": spec.fx_baseline / disp}
+
+
+def build_runner(spec: CostSpec, inputs: dict[str, torch.Tensor] | None = None
+                 ) -> Callable[[], Any]:
     """Load the method's networks and return a zero-argument function running it once."""
     from ipr_exp.baselines.ensemble import Ensemble
     from ipr_exp.baselines.mc_dropout import MCDropout
@@ -94,13 +107,20 @@ def build_runner(spec: CostSpec) -> Callable[[], Any]:
     from ipr_exp.perception.stereo_net import GANetLike, disparity_to_depth, load_net_checkpoint
 
     dev = torch.device(spec.device)
-    left, right = _inputs(spec)
+    inputs = inputs if inputs is not None else make_inputs(spec)
+    left, right = inputs["left"], inputs["right"]
     fxb = spec.fx_baseline
+    if spec.mode == "perception":  # F's one pass, dropout off: what every method starts from
+        f = load_net_checkpoint(Path(spec.stereo_ckpts[0]), GANetLike).to(dev).eval()
+
+        def run_f() -> Any:
+            d = f(left, right)
+            return disparity_to_depth(d, fxb, f.min_disparity)
+        return run_f
     if spec.method == "IPr":
         pix = load_net_checkpoint(Path(spec.pixel_ckpt), PixelIntrospectionNet).to(dev).eval()
         if spec.mode == "uncertainty":
-            disp = torch.full(left.shape[:1] + left.shape[-2:], 8.0, device=dev)
-            depth = fxb / disp
+            disp, depth = inputs["disp"], inputs["depth"]
 
             def run() -> Any:
                 return pix(left, disp, depth)
@@ -204,16 +224,17 @@ def measure_memory_here(spec: CostSpec) -> dict[str, float]:
     """Peak memory (MB) the method allocates; meant to run in a fresh process."""
     torch.set_num_threads(max(1, spec.threads))
     if spec.device.startswith("cuda"):
+        inputs = make_inputs(spec)  # not the method's cost
         torch.cuda.synchronize()
         torch.cuda.reset_peak_memory_stats()
         before = torch.cuda.memory_allocated()
-        run = build_runner(spec)
+        run = build_runner(spec, inputs)
         with torch.no_grad():
             run()
         torch.cuda.synchronize()
         return {"memory_mb": (torch.cuda.max_memory_allocated() - before) / 2 ** 20,
                 "memory_rss_mb": float("nan")}
-    _inputs(spec)  # the inputs are not the method's cost
+    inputs = make_inputs(spec)  # the inputs are not the method's cost
     import lightning  # noqa: F401  (checkpoints unpickle Lightning types: import them first)
 
     import ipr_exp.baselines.ensemble  # noqa: F401
@@ -224,7 +245,7 @@ def measure_memory_here(spec: CostSpec) -> dict[str, float]:
     # growth below is what building and running the method adds
     _reset_peak_rss()
     before = _peak_rss_mb()
-    run = build_runner(spec)
+    run = build_runner(spec, inputs)
     with torch.no_grad():
         run()
     rss = _peak_rss_mb() - before
@@ -232,7 +253,7 @@ def measure_memory_here(spec: CostSpec) -> dict[str, float]:
     # a second build and run for the tensor peak: the profiler's own bookkeeping would
     # inflate the resident set measured above
     def build_and_run() -> None:
-        again = build_runner(spec)
+        again = build_runner(spec, inputs)
         with torch.no_grad():
             again()
 
@@ -271,44 +292,48 @@ class ComputeCost:
             torch.set_num_threads(max(1, self.threads))
         label = (torch.cuda.get_device_name(0) if device.startswith("cuda")
                  else f"cpu ({torch.get_num_threads()} threads)")
+        def one(method: str, mode: str) -> dict[str, float]:
+            spec = CostSpec(method, mode, height, width, device, self.threads,
+                            list(stereo_ckpts), pixel_ckpt, mc_samples, fx_baseline,
+                            bool(mc_parallel), bool(ensemble_parallel))
+            times = time_runner(build_runner(spec), device, self.runs, self.warmup)
+            mem = measure_memory(spec)
+            p10, p90 = np.percentile(times, [10, 90])
+            return {"time_ms": float(np.median(times)),
+                    "time_ms_std": float(statistics.pstdev(times)),
+                    "time_ms_p10": float(p10), "time_ms_p90": float(p90), **mem}
+
+        f = one("IPr", "perception")
         rows = []
         for method in METHODS:
-            row: dict[str, Any] = {"method": method, "device": label}
-            for mode in ("uncertainty", "total"):
-                if method != "IPr" and mode == "total":
-                    continue
-                spec = CostSpec(method, mode, height, width, device, self.threads,
-                                list(stereo_ckpts), pixel_ckpt, mc_samples, fx_baseline,
-                                bool(mc_parallel), bool(ensemble_parallel))
-                times = time_runner(build_runner(spec), device, self.runs, self.warmup)
-                mem = measure_memory(spec)
-                p10, p90 = np.percentile(times, [10, 90])
-                key = "" if mode == "uncertainty" else "total_"
-                row.update({f"{key}time_ms": float(np.median(times)),
-                            f"{key}time_ms_std": float(statistics.pstdev(times)),
-                            f"{key}time_ms_p10": float(p10), f"{key}time_ms_p90": float(p90),
-                            f"{key}memory_mb": mem["memory_mb"],
-                            f"{key}memory_rss_mb": mem["memory_rss_mb"]})
-            if method != "IPr":  # the estimate is the mean: same run
-                for k in ("time_ms", "time_ms_std", "time_ms_p10", "time_ms_p90",
-                          "memory_mb", "memory_rss_mb"):
-                    row[f"total_{k}"] = row[k]
-            row["runs"] = self.runs
-            rows.append(row)
+            total = one(method, "total")
+            if method == "IPr":
+                extra = one(method, "uncertainty")
+            else:  # beyond F's one pass: the other members / samples and the combination
+                extra = {k: max(total[k] - f[k], 0.0) for k in ("time_ms", "memory_mb",
+                                                                "memory_rss_mb")}
+                extra.update(time_ms_std=total["time_ms_std"], time_ms_p10=float("nan"),
+                             time_ms_p90=float("nan"))
+            rows.append({"method": method, "device": label,
+                         **{f"extra_{k}": v for k, v in extra.items()},
+                         **{f"total_{k}": v for k, v in total.items()},
+                         "perception_time_ms": f["time_ms"],
+                         "perception_memory_mb": f["memory_mb"], "runs": self.runs})
         ipr = rows[0]
         for row in rows:
-            row["time_ratio_vs_ipr"] = row["time_ms"] / ipr["time_ms"]
-            row["memory_ratio_vs_ipr"] = row["memory_mb"] / max(ipr["memory_mb"], 1e-6)
-            row["memory_rss_ratio_vs_ipr"] = row["memory_rss_mb"] / max(ipr["memory_rss_mb"],
-                                                                        1e-6)
-            row["total_time_ratio_vs_ipr"] = row["total_time_ms"] / ipr["total_time_ms"]
+            for kind in ("extra", "total"):
+                row[f"{kind}_time_ratio_vs_ipr"] = row[f"{kind}_time_ms"] / max(
+                    ipr[f"{kind}_time_ms"], 1e-9)
+                row[f"{kind}_memory_ratio_vs_ipr"] = row[f"{kind}_memory_mb"] / max(
+                    ipr[f"{kind}_memory_mb"], 1e-6)
         return rows
 
 
-COLUMNS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
-           "memory_ratio_vs_ipr", "total_time_ms", "total_time_ms_std", "total_memory_mb",
-           "total_time_ratio_vs_ipr", "time_ms_p10", "time_ms_p90", "memory_rss_mb",
-           "memory_rss_ratio_vs_ipr", "runs"]
+COLUMNS = ["method", "device", "extra_time_ms", "extra_time_ms_std", "extra_memory_mb",
+           "extra_time_ratio_vs_ipr", "extra_memory_ratio_vs_ipr", "total_time_ms",
+           "total_time_ms_std", "total_memory_mb", "total_time_ratio_vs_ipr",
+           "total_memory_ratio_vs_ipr", "perception_time_ms", "perception_memory_mb",
+           "extra_memory_rss_mb", "total_memory_rss_mb", "runs"]
 
 
 def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
@@ -321,13 +346,13 @@ def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
     names = [r["method"] for r in rows]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     x = np.arange(len(rows))
-    axes[0].bar(x - 0.2, [r["time_ms"] for r in rows], 0.4,
-                yerr=[r["time_ms_std"] for r in rows], label="uncertainty alone")
+    axes[0].bar(x - 0.2, [r["extra_time_ms"] for r in rows], 0.4,
+                yerr=[r["extra_time_ms_std"] for r in rows], label="extra beyond F's pass")
     axes[0].bar(x + 0.2, [r["total_time_ms"] for r in rows], 0.4,
                 yerr=[r["total_time_ms_std"] for r in rows], label="perception + uncertainty")
     axes[0].set_ylabel("time per frame (ms)")
-    axes[1].bar(x - 0.2, [max(r["memory_mb"], 1e-3) for r in rows], 0.4,
-                label="uncertainty alone")
+    axes[1].bar(x - 0.2, [max(r["extra_memory_mb"], 1e-3) for r in rows], 0.4,
+                label="extra beyond F's pass")
     axes[1].bar(x + 0.2, [max(r["total_memory_mb"], 1e-3) for r in rows], 0.4,
                 label="perception + uncertainty")
     axes[1].set_ylabel("peak memory (MB)")

@@ -46,12 +46,21 @@ from ipr_exp.evaluation.failure_prediction import (
     qualitative_figure,
     reliability_figure,
 )
+from ipr_exp.evaluation.learning_curve import learning_curve_figure
+from ipr_exp.evaluation.perception_accuracy import COLUMNS as ACCURACY_COLUMNS
+from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
+from ipr_exp.evaluation.sparsification import (
+    failure_auroc,
+    sparsification,
+    sparsification_figure,
+)
 from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.introspection.pixel_net import (
     PixelIntrospectionNet,
     PixelNetModule,
     ensemble_gaussian,
 )
+from ipr_exp.perception.sgbm import auto_num_disparities
 from ipr_exp.perception.stereo_net import (
     GANetLike,
     StereoNetModule,
@@ -59,11 +68,19 @@ from ipr_exp.perception.stereo_net import (
     images_to_tensor,
     load_net_checkpoint,
 )
+from ipr_exp.perception.stereo_weights import (
+    add_metrics,
+    export_members,
+    load_members,
+    read_provenance,
+    why_not_usable,
+)
 from ipr_exp.pipeline import StageContext
+from ipr_exp.report.degenerate import failure_table_reasons, record_degenerate
 from ipr_exp.report.tables import write_table
-from ipr_exp.tracking import lightning_logger
-from ipr_exp.training.datasets import CropDataset, seeded_loader
-from ipr_exp.training.trainer import LAST, TrainerSettings, fit_resumable
+from ipr_exp.tracking import git_info, lightning_logger
+from ipr_exp.training.datasets import CropDataset, ordered_loader, seeded_loader
+from ipr_exp.training.trainer import LAST, TrainerSettings, fingerprint, fit_resumable
 
 #: name of the learned perception function in shared tables (hard_case_effects.csv)
 F_NAME = "GA-Net-like"
@@ -171,30 +188,150 @@ def _batches(n: int, size: int) -> list[slice]:
 # ----------------------------------------------------------------------------- perceive
 
 
-def train_stereo_members(ctx: StageContext, frames: dict) -> list[GANetLike]:
-    """Train the N GA-Net-like nets (Ensemble members; member 0 is F)."""
+def _disparity(frames: dict) -> np.ndarray:
+    """Ground-truth disparity (px) of every frame; NaN where depth is missing."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([fxb / np.where(d > 0, d, np.nan)
+                         for d, fxb in zip(frames["depth"], frames["fxb"], strict=True)]
+                        ).astype(np.float32)
+
+
+def split_for_validation(frames: dict, val_sessions: int) -> tuple[dict, dict | None]:
+    """F's fit frames and its validation frames: the last ``val_sessions`` *training*
+    sessions are held out (never a test session); None when too few sessions."""
+    sessions = list(dict.fromkeys(n.rsplit("/", 1)[0] for n in frames["name"]))
+    if val_sessions <= 0 or len(sessions) <= val_sessions:
+        if val_sessions > 0:
+            log.warning("stereo_uncertainty: %d training session(s), none left to hold out "
+                        "for validating F; no learning curve", len(sessions))
+        return frames, None
+    held = set(sessions[-val_sessions:])
+    in_val = np.array([n.rsplit("/", 1)[0] in held for n in frames["name"]])
+    return _subset(frames, list(np.flatnonzero(~in_val))), \
+        _subset(frames, list(np.flatnonzero(in_val)))
+
+
+def _stereo_stamp(ctx: StageContext, net_kwargs: dict, module_kwargs: dict, seed: int,
+                  epochs: int, fit_disp: np.ndarray, fit_left: np.ndarray) -> str:
+    """What makes a member's weights: architecture, schedule, trainer, seed and data."""
+    cfg = _part_cfg(ctx)
+    trainer = OmegaConf.to_container(cfg.trainer, resolve=True)
+    sched = OmegaConf.to_container(cfg.schedule, resolve=True)
+    stereo_sched = {k: v for k, v in sched.items() if k.startswith(("stereo_", "crop_"))}
+    return fingerprint(net_kwargs, module_kwargs, stereo_sched, trainer, seed, epochs,
+                       fit_disp, fit_left)
+
+
+def training_data_id(fit: dict, seqs: list[Sequence]) -> str:
+    """What F's fit frames are: for simulated sessions the generator's config hash and
+    version per session and the frame names (stable across machines whose renderers
+    differ in the last bit); for other data the frames' content."""
+    meta = {f"{s.environment}/{s.name}": s.meta for s in seqs}
+    used = sorted({n.rsplit("/", 1)[0] for n in fit["name"]})
+    if all(meta.get(u, {}).get("config_hash") for u in used):
+        return fingerprint([(u, meta[u]["config_hash"], meta[u].get("generator_version"))
+                            for u in used], list(map(str, fit["name"])))
+    return fingerprint(_disparity(fit), fit["left"])
+
+
+def train_stereo_members(ctx: StageContext, frames: dict,
+                         seqs: list[Sequence] | None = None) -> list[GANetLike]:
+    """Train the N GA-Net-like nets (Ensemble members; member 0 is F) on the training
+    sessions, validating on held-out training sessions each epoch."""
     cfg = _part_cfg(ctx)
     sched = cfg.schedule
     members = int(cfg.ensemble.members)
     net_kwargs = _kwargs(cfg.perception)
     settings: TrainerSettings = instantiate(cfg.trainer)
-    disp = np.stack([fxb / np.where(d > 0, d, np.nan)
-                     for d, fxb in zip(frames["depth"], frames["fxb"], strict=True)])
-    ds = CropDataset({"left": frames["left"], "right": frames["right"],
-                      "disparity": disp.astype(np.float32)},
-                     (int(sched.crop_height), int(sched.crop_width)))
-    nets = []
-    for m in range(members):
-        seed = int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m
+    fit, val = split_for_validation(frames, int(sched.get("stereo_val_sessions", 1)))
+    fit_disp = _disparity(fit)
+    batch = int(sched.stereo_batch_size)
+    steps = int(sched.get("stereo_steps_per_epoch", 0))
+    crop = sched.get("stereo_crop", None) or (sched.crop_height, sched.crop_width)
+    ds = CropDataset({"left": fit["left"], "right": fit["right"], "disparity": fit_disp},
+                     (int(crop[0]), int(crop[1])), length=steps * batch if steps else None)
+    val_loader = None
+    if val is not None:
+        val_loader = ordered_loader(CropDataset(
+            {"left": val["left"], "right": val["right"], "disparity": _disparity(val)},
+            None), 2)
+    module_kwargs = {"lr": float(sched.stereo_lr),
+                     "weight_decay": float(sched.get("stereo_weight_decay", 1e-4)),
+                     "augment": float(sched.get("stereo_augment", 1.0))}
+    epochs = int(sched.stereo_epochs)
+    seeds = [int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m for m in range(members)]
+    data_hash = training_data_id(fit, seqs or [])
+    weights = cfg.get("weights", {}) or {}
+    committed = _committed_members(ctx, weights.get("init"), net_kwargs, data_hash, seeds)
+    if committed is not None:
+        nets, curves = committed
+        _learning_curve(ctx, curves, val)
+        return nets
+    nets, curves = [], {}
+    for m, seed in enumerate(seeds):
         torch.manual_seed(seed)  # initialisation differs per member
-        module = StereoNetModule(net_kwargs, lr=float(sched.stereo_lr),
-                                 log_prefix=f"stereo_net{m}")
-        loader = seeded_loader(ds, int(sched.stereo_batch_size), seed)  # and data order
-        fit_resumable(module, loader, settings, int(sched.stereo_epochs),
-                      _ckpt_dir(ctx, "stereo_net", m), seed,
-                      logger=lightning_logger(ctx.tracker))
+        module = StereoNetModule(net_kwargs, log_prefix=f"stereo_net{m}", **module_kwargs)
+        loader = seeded_loader(ds, batch, seed)  # and data order
+        stamp = _stereo_stamp(ctx, net_kwargs, module_kwargs, seed, epochs, fit_disp,
+                              fit["left"])
+        fit_resumable(module, loader, settings, epochs, _ckpt_dir(ctx, "stereo_net", m), seed,
+                      logger=lightning_logger(ctx.tracker), stamp=stamp,
+                      val_loader=val_loader)
+        curves[f"member{m}"] = list(module.val_history)
         nets.append(module.net.eval())
+    if weights.get("export"):
+        folder = _weights_dir(ctx, weights["export"])
+        export_members(folder, nets, seeds, list(curves.values()), {
+            "net_kwargs": net_kwargs, "data_hash": data_hash, "seed": int(ctx.cfg.seed),
+            "git_commit": git_info(Path(ctx.cfg.paths.root))[0],
+            "config": OmegaConf.to_container(cfg, resolve=True),
+            "command": "make stereo-weights",
+            "fit_sessions": sorted({n.rsplit("/", 1)[0] for n in fit["name"]}),
+            "val_sessions": sorted({n.rsplit("/", 1)[0] for n in val["name"]})
+            if val is not None else []})
+        log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
+    _learning_curve(ctx, curves, val)
     return nets
+
+
+def _weights_dir(ctx: StageContext, folder: str) -> Path:
+    path = Path(folder)
+    return path if path.is_absolute() else Path(ctx.cfg.paths.root) / path
+
+
+def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
+                       data_hash: str, seeds: list[int]
+                       ) -> tuple[list[GANetLike], dict[str, list]] | None:
+    """The committed members when they are what this run would train, else None."""
+    if not folder:
+        return None
+    path = _weights_dir(ctx, folder)
+    prov = read_provenance(path)
+    why = why_not_usable(prov, net_kwargs, data_hash, seeds)
+    if why is not None:
+        log.warning("stereo_uncertainty: not using the committed stereo weights in %s: %s; "
+                    "training from scratch with the profile's schedule instead", path, why)
+        ctx.tracker.set_tag("stereo_weights", f"trained from scratch ({why})"[:500])
+        return None
+    nets = load_members(path, prov)
+    log.info("stereo_uncertainty: F's %d members from the committed weights in %s "
+             "(trained by %s at commit %s)", len(nets), path, prov.get("command"),
+             str(prov.get("git_commit"))[:10])
+    ctx.tracker.set_tag("stereo_weights", f"committed: {folder}")
+    curves = {f"member{k}": list(m.get("val_history", []))
+              for k, m in enumerate(prov["members"])}
+    return nets, curves
+
+
+def _learning_curve(ctx: StageContext, curves: dict[str, list], val: dict | None) -> None:
+    out = ctx.part_work_dir() / "perceive"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "learning_curve.json").write_text(json.dumps(curves, indent=2))
+    if val is not None and any(curves.values()):
+        path = ctx.results_dir / "stereo_learning_curve.png"
+        learning_curve_figure(curves, str(path),
+                              sorted({n.rsplit("/", 1)[0] for n in val["name"]}))
+        ctx.tracker.log_artifact(path, "figures")
 
 
 def _tensors(frames: dict, sl: slice | list[int]) -> tuple[torch.Tensor, ...]:
@@ -220,16 +357,22 @@ def run_perception(net: GANetLike, frames: dict, batch: int = 2,
 
 @torch.no_grad()
 def run_baselines(mc: MCDropout, ens: Ensemble, frames: dict, batch: int = 2,
-                  desc: str = "baselines") -> dict[str, np.ndarray]:
-    """MC-Dropout and Ensemble depth moments (mean, variance of the means) per frame."""
+                  desc: str = "baselines",
+                  members: list[AccuracyAccumulator] | None = None) -> dict[str, np.ndarray]:
+    """MC-Dropout and Ensemble depth moments (mean, variance of the means) per frame;
+    ``members`` (one per Ensemble member) accumulate each member's own accuracy."""
     out: dict[str, list] = {k: [] for k in ("mc_mean", "mc_var", "ens_mean", "ens_var")}
     for sl in tqdm(_batches(len(frames["left"]), batch), desc=desc, unit="batch",
                    mininterval=5.0):
         left, right, fxb = _tensors(frames, sl)
         for key, method in (("mc", mc), ("ens", ens)):
-            mu, var = method.moments(left, right, 1.0)
+            disp, mu, var = method.samples_and_moments(left, right, 1.0)
             out[f"{key}_mean"].append(mu * fxb)
             out[f"{key}_var"].append(var * fxb ** 2)
+            if key == "ens" and members is not None:
+                for acc, d in zip(members, disp.numpy(), strict=True):
+                    for j, i in enumerate(range(*sl.indices(len(frames["left"])))):
+                        acc.add(d[j], frames["depth"][i], float(frames["fxb"][i]))
     return {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
 
 
@@ -245,12 +388,15 @@ def perceive(ctx: StageContext) -> None:
     sched = cfg.schedule
     out_dir = ctx.part_work_dir() / "perceive"
     out_dir.mkdir(parents=True, exist_ok=True)
-    train = load_frames(resolve_split(ctx.cfg.dataset, "train"),
-                        int(sched.train_frames_per_session), need_supervisory=True)
-    nets = train_stereo_members(ctx, train)
+    train_seqs = resolve_split(ctx.cfg.dataset, "train")
+    train = load_frames(train_seqs, int(sched.train_frames_per_session), need_supervisory=True)
+    nets = train_stereo_members(ctx, train, train_seqs)
     mc = instantiate(cfg.mc_dropout, model=nets[0])
     ens = instantiate(cfg.ensemble, models=nets)
+    sgbm = instantiate(cfg.sgbm)  # F's accuracy beside the classical matcher's
+    max_depth, threshold = float(cfg.evaluation.max_depth_m), float(cfg.evaluation.threshold_m)
     metrics: dict[str, float] = {}
+    accuracy: list[dict] = []
     for split in SPLITS:
         frames = train if split == "train" else load_frames(
             resolve_split(ctx.cfg.dataset, split), int(sched.eval_frames_per_session),
@@ -258,6 +404,17 @@ def perceive(ctx: StageContext) -> None:
         res = run_perception(nets[0], frames, desc=f"F {split}")
         torch.manual_seed(int(ctx.cfg.seed))  # reproducible dropout masks
         kept = {k: v for k, v in frames.items() if k != "right"}
+        accs = {name: AccuracyAccumulator(max_depth, threshold) for name in
+                [F_NAME, *(f"Ensemble member {m}" for m in range(len(nets))), "SGBM"]}
+        for j in range(len(frames["left"])):
+            fxb = float(frames["fxb"][j])
+            accs[F_NAME].add(res["f_disp"][j], frames["depth"][j], fxb)
+            width = frames["left"].shape[2]
+            accs["SGBM"].add(sgbm.disparity(frames["left"][j], frames["right"][j],
+                                            auto_num_disparities(fxb, sgbm.min_depth_m,
+                                                                 width)),
+                             frames["depth"][j], fxb)
+        member_accs = [accs[f"Ensemble member {m}"] for m in range(len(nets))]
         if split == "train":
             idx = frame_indices(len(frames["left"]), int(sched.get("calibration_frames", 0)))
             calib = _subset(frames, idx)
@@ -266,7 +423,9 @@ def perceive(ctx: StageContext) -> None:
                      **base)
             metrics["train/calibration_frames"] = float(len(idx))
         else:
-            res.update(run_baselines(mc, ens, frames, desc=f"baselines {split}"))
+            res.update(run_baselines(mc, ens, frames, desc=f"baselines {split}",
+                                     members=member_accs))
+            accuracy += [acc.row(name, split) for name, acc in accs.items()]
         np.savez(out_dir / f"{split}.npz", **kept, **res)
         gt = frames["depth"]
         ok = np.isfinite(gt) & (gt > 0) & (gt <= float(cfg.evaluation.max_depth_m))
@@ -275,8 +434,16 @@ def perceive(ctx: StageContext) -> None:
         metrics[f"{split}/f_failure_rate"] = float(
             (err > float(cfg.evaluation.threshold_m)).mean())
         metrics[f"{split}/frames"] = float(len(gt))
+    for row in accuracy:
+        key = f"{row['split']}/{row['method']}".replace(" ", "_")
+        metrics.update({f"accuracy/{key}/{k}": float(row[k])
+                        for k in ("epe_px", "bad_2", "failure_rate")})
     ctx.tracker.log_metrics(metrics)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
+    (out_dir / "perception_accuracy.json").write_text(json.dumps(accuracy, indent=2))
+    export = (cfg.get("weights", {}) or {}).get("export")
+    if export:  # the exported weights' provenance gets the accuracy they reach
+        add_metrics(_weights_dir(ctx, export), {"perception_accuracy": accuracy})
     log.info("stereo_uncertainty perceive: %s", metrics)
 
 
@@ -318,6 +485,9 @@ def train_pixel_nets(ctx: StageContext, data: dict, errors: np.ndarray) -> list[
                       "depth": data["f_depth"], "error": errors},
                      (int(sched.crop_height), int(sched.crop_width)))
     net_kwargs = _kwargs(cfg.introspection)
+    trainer_cfg = OmegaConf.to_container(cfg.trainer, resolve=True)
+    intro_sched = {k: v for k, v in OmegaConf.to_container(sched, resolve=True).items()
+                   if k.startswith(("introspection_", "crop_"))}
     paths = []
     for k in range(int(sched.introspection_members)):
         seed = int(ctx.cfg.seed) + 7 + MEMBER_SEED_STRIDE * k
@@ -326,8 +496,9 @@ def train_pixel_nets(ctx: StageContext, data: dict, errors: np.ndarray) -> list[
                                 log_prefix=f"pixel_net{k}")
         loader = seeded_loader(ds, int(sched.introspection_batch_size), seed)
         ckpt_dir = _ckpt_dir(ctx, "pixel_net", k)
+        stamp = fingerprint(net_kwargs, intro_sched, trainer_cfg, seed, errors, data["f_disp"])
         fit_resumable(module, loader, settings, int(sched.introspection_epochs), ckpt_dir,
-                      seed, logger=lightning_logger(ctx.tracker))
+                      seed, logger=lightning_logger(ctx.tracker), stamp=stamp)
         paths.append(ckpt_dir / LAST)
     return paths
 
@@ -421,10 +592,40 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
             ctx.tracker.log_artifact(p, "tables")
 
 
+def _accuracy_table(ctx: StageContext, work: Path) -> pd.DataFrame:
+    """perception_accuracy.csv: F, every Ensemble member and SGBM on ID / OOD."""
+    rows = json.loads(_read_text(work / "perceive" / "perception_accuracy.json", "perceive"))
+    df = pd.DataFrame(rows)[ACCURACY_COLUMNS]
+    ctx.tracker.log_artifact(write_table(df, ctx.results_dir, "perception_accuracy"), "tables")
+    return df
+
+
+def _read_text(path: Path, stage: str) -> str:
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: not found; run the {stage} stage first")
+    return path.read_text()
+
+
+def guard_degenerate(ctx: StageContext, stem: str, failure_rate: float,
+                     f_epe_px: float | None) -> list[str]:
+    """Say so (log, MLflow tag, REPORT.md via degenerate.json) when a failure-prediction
+    table cannot mean anything; returns the reasons (empty: the table is meaningful)."""
+    lim = _part_cfg(ctx).get("degenerate", {})
+    reasons = failure_table_reasons(
+        failure_rate, f_epe_px, float(lim.get("min_failure_rate", 0.01)),
+        float(lim.get("max_failure_rate", 0.9)), float(lim.get("max_perception_epe_px", 3.0)))
+    record_degenerate(ctx.results_dir, stem, reasons)
+    if reasons:
+        log.warning("%s is degenerate: %s", stem, "; ".join(reasons))
+        ctx.tracker.set_tag(f"degenerate.{stem}", "; ".join(reasons)[:500])
+    return reasons
+
+
 def evaluate(ctx: StageContext) -> None:
     cfg = _part_cfg(ctx)
     ev: FailurePrediction = instantiate(cfg.evaluation)
     work = ctx.part_work_dir()
+    accuracy = _accuracy_table(ctx, work)
     calib = json.loads((work / "train" / "calibration.json").read_text()) \
         if (work / "train" / "calibration.json").exists() else None
     if calib is None:
@@ -434,6 +635,7 @@ def evaluate(ctx: StageContext) -> None:
     pixel_nets = [load_net_checkpoint(p, PixelIntrospectionNet, _kwargs(cfg.introspection))
                   for p in pixel_paths]
     curves: dict[str, dict] = {}
+    sparse: dict[str, dict] = {}
     panels = []
     metrics: dict[str, float] = {}
     for split, rows, stem in (("id_test", ID_ROWS, "failure_prediction_id"),
@@ -449,7 +651,12 @@ def evaluate(ctx: StageContext) -> None:
             est, sigma = maps[name]
             ok = ev.in_range(gt, est)
             dist = Gaussian(sigma[ok].astype(np.float64))
-            m = ev.metrics((est - gt)[ok], dist)
+            err = (est - gt)[ok]
+            m = ev.metrics(err, dist)
+            sp = sparsification(err, sigma[ok])
+            m.update(ause_m=sp.ause, aurg_m=sp.aurg,
+                     auroc=failure_auroc(err, ev.p_failure(dist), ev.threshold_m))
+            sparse.setdefault(name, {})[tag] = sp
             table.append({"method": name, **m})
             metrics.update({f"{tag}/{name}/{key}": v for key, v in m.items()})
             curves.setdefault(name, {})[tag] = ev.reliability((est - gt)[ok], dist)
@@ -466,9 +673,14 @@ def evaluate(ctx: StageContext) -> None:
                        "rows": {"Ground truth (F)": gt_fail & in_range, **panel_rows}})
         df = pd.DataFrame(table)
         df = df[METRIC_COLUMNS + [c for c in df.columns if c not in METRIC_COLUMNS]]
+        f_row = accuracy[(accuracy["method"] == F_NAME) & (accuracy["split"] == split)]
+        guard_degenerate(ctx, stem, float(df.loc[df["method"] == "IPr", "failure_rate"].iloc[0]),
+                         float(f_row["epe_px"].iloc[0]) if len(f_row) else None)
         path = write_table(df, ctx.results_dir, stem)
         ctx.tracker.log_artifact(path, "tables")
     _hard_case_effects(ctx, cfg, work)
+    sparsification_figure(sparse, str(ctx.results_dir / "failure_sparsification.png"))
+    ctx.tracker.log_artifact(ctx.results_dir / "failure_sparsification.png", "figures")
     # qualitative figure: common rows (IPr-Ensemble only exists for OOD)
     for panel in panels:
         panel["rows"] = {r: panel["rows"].get(r, np.zeros_like(panel["in_range"]))
@@ -492,8 +704,9 @@ def evaluate(ctx: StageContext) -> None:
     ctx.tracker.log_artifact(ctx.results_dir / "compute_cost.png", "figures")
     for r in rows_cost:
         metrics.update({f"cost/{r['method']}/{k}": float(r[k]) for k in
-                        ("time_ms", "memory_mb", "time_ratio_vs_ipr", "memory_ratio_vs_ipr",
-                         "memory_rss_mb")})
+                        ("extra_time_ms", "extra_memory_mb", "extra_time_ratio_vs_ipr",
+                         "extra_memory_ratio_vs_ipr", "total_time_ms", "total_memory_mb",
+                         "total_time_ratio_vs_ipr")})
     ctx.tracker.log_metrics({k.replace("-", "_"): v for k, v in metrics.items()})
 
 

@@ -28,11 +28,13 @@ def _read(results_dir: Path, stem: str) -> pd.DataFrame | None:
 
 def degenerate_notes(results_dir: Path) -> list[str]:
     """One sentence per table that cannot show what it is meant to show."""
-    notes: list[str] = []
+    recorded = recorded_degenerate(results_dir)
+    notes: list[str] = [f"`{stem}` is degenerate: {'; '.join(r)}."
+                        for stem, r in sorted(recorded.items())]
     lo, hi = FAILURE_RATE_RANGE
     for stem, split in (("failure_prediction_id", "ID"), ("failure_prediction_ood", "OOD")):
         df = _read(results_dir, stem)
-        if df is None or "failure_rate" not in df:
+        if df is None or "failure_rate" not in df or stem in recorded:
             continue
         r = float(df["failure_rate"].median())
         if not lo <= r <= hi:
@@ -73,3 +75,49 @@ def degenerate_notes(results_dir: Path) -> list[str]:
                              f"({r.split}): it does not work where nothing hard is in view, "
                              "so its hard-case ratios say little.")
     return notes
+
+
+#: where a part records the tables it found degenerate (table stem -> reasons)
+DEGENERATE_FILE = "degenerate.json"
+
+
+def failure_table_reasons(failure_rate: float, perception_epe_px: float | None,
+                          min_failure_rate: float, max_failure_rate: float,
+                          max_epe_px: float) -> list[str]:
+    """Why a failure-prediction table would measure nothing (empty: it is meaningful)."""
+    reasons = []
+    if failure_rate < min_failure_rate:
+        reasons.append(f"the perception function fails on only {100 * failure_rate:.2f}% of "
+                       f"the evaluated pixels (< {100 * min_failure_rate:g}%): there is "
+                       "almost nothing to predict")
+    if failure_rate > max_failure_rate:
+        reasons.append(f"the perception function fails on {100 * failure_rate:.1f}% of the "
+                       f"evaluated pixels (> {100 * max_failure_rate:g}%): predicting "
+                       "failure everywhere scores well")
+    if perception_epe_px is not None and perception_epe_px > max_epe_px:
+        reasons.append(f"the perception function's end-point error is "
+                       f"{perception_epe_px:.2f} px (> {max_epe_px:g} px): it does not "
+                       "work, so its failures have no structure to learn")
+    return reasons
+
+
+def record_degenerate(results_dir: Path, stem: str, reasons: list[str]) -> None:
+    """Add (or clear, with no reasons) ``stem``'s entry in ``degenerate.json``."""
+    import json
+
+    path = results_dir / DEGENERATE_FILE
+    data = json.loads(path.read_text()) if path.is_file() else {}
+    if reasons:
+        data[stem] = reasons
+    else:
+        data.pop(stem, None)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True))
+    tmp.replace(path)
+
+
+def recorded_degenerate(results_dir: Path) -> dict[str, list[str]]:
+    import json
+
+    path = results_dir / DEGENERATE_FILE
+    return json.loads(path.read_text()) if path.is_file() else {}

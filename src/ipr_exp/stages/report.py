@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from ipr_exp.pipeline import STATUS_FILE, StageContext
-from ipr_exp.report.degenerate import degenerate_notes
+from ipr_exp.report.degenerate import degenerate_notes, recorded_degenerate
 from ipr_exp.report.paper_numbers import PAPER_NOTES, PAPER_TABLES
 from ipr_exp.report.tables import to_markdown
 
@@ -19,6 +19,7 @@ SECTIONS: list[tuple[str, str]] = [
     ("ivoa_classification", "Introspective stereo depth (IVOA): patch classification"),
     ("error_clusters", "Introspective stereo depth: clusters of predicted failures"),
     ("stereo_accuracy", "Stereo accuracy"),
+    ("perception_accuracy", "Learned stereo: accuracy of the perception functions themselves"),
     ("failure_prediction_id", "Learned stereo: failure prediction, in distribution (City)"),
     ("failure_prediction_ood", "Learned stereo: failure prediction, out of distribution"),
     ("compute_cost", "Learned stereo: compute cost of uncertainty estimation"),
@@ -26,6 +27,23 @@ SECTIONS: list[tuple[str, str]] = [
     ("slam_per_trajectory", "IV-SLAM vs ORB-SLAM: per trajectory"),
     ("feature_ranking", "IV-SLAM: feature ranking"),
 ]
+
+
+#: what a reader needs to know to read a table (shown above it)
+SECTION_NOTES: dict[str, str] = {
+    "perception_accuracy": "Pooled over the evaluated pixels (ground truth within the "
+    "failure-prediction range). bad-k: share of pixels whose estimate is missing or off by "
+    "more than k px (missing counted as bad, as Middlebury does); failure_rate: |depth "
+    "error| > 1 m, the failures the tables below predict.",
+    "failure_prediction_id": "precision / recall / F1: macro over {failure, no failure} at "
+    "p(failure) > 0.5; nll: mean negative log density of the depth error; ause_m / aurg_m: "
+    "area between the sparsification curve and the oracle's / random removal's (m, lower / "
+    "higher is better); auroc: p(failure) as a ranking of the failures.",
+    "compute_cost": "extra_*: the cost beyond F's one pass (I_F for IPr; N-1 more members / "
+    "S-1 more dropout samples and the combination for the baselines), which is what the "
+    "paper's table gives; total_*: perception and uncertainty together. Memory excludes the "
+    "input tensors.",
+}
 
 
 def _status_section(results_dir: Path) -> list[str]:
@@ -72,13 +90,19 @@ def build_report(results_dir: Path, profile: str) -> str:
     lines += _status_section(results_dir)
     shown: set[Path] = set()
     missing = []
+    degenerate = recorded_degenerate(results_dir)
     for stem, title in SECTIONS:
         csv = results_dir / f"{stem}.csv"
         if not csv.exists():
             missing.append(f"`{stem}`")
             continue
-        lines += [f"## {title}", "", f"Ours (`{csv.name}`):", "",
-                  to_markdown(pd.read_csv(csv)), ""]
+        lines += [f"## {title}", ""]
+        if stem in degenerate:
+            lines += [f"**This table is degenerate and measures nothing:** "
+                      f"{'; '.join(degenerate[stem])}.", ""]
+        if stem in SECTION_NOTES:
+            lines += [SECTION_NOTES[stem], ""]
+        lines += [f"Ours (`{csv.name}`):", "", to_markdown(pd.read_csv(csv)), ""]
         if stem == "hard_case_effects":
             lines += _hard_case_verdicts(pd.read_csv(csv))
         if stem in PAPER_TABLES:

@@ -11,12 +11,15 @@ class CropDataset(Dataset):
     """Random ``crop`` windows over aligned per-frame arrays of equal height and width.
 
     ``arrays`` maps a name to an (N, H, W[, C]) array; every item is a dict of float
-    tensors, images (uint8, last axis 3) as (3, h, w) in [-0.5, 0.5]. Crop positions come
-    from torch's global generator, which ``lightning.seed_everything`` seeds, so a fit is
-    reproducible from its seed; the data order comes from the loader's own generator.
+    tensors, images (uint8, last axis 3) as (3, h, w) in [-0.5, 0.5]. Item k is a crop of
+    frame k mod N (``length`` items per epoch). Crop positions come from torch's global
+    generator, which ``lightning.seed_everything`` seeds and the checkpoints keep, so a
+    fit is reproducible from its seed, also across a resume; the data order comes from
+    :class:`EpochSampler`.
     """
 
-    def __init__(self, arrays: dict[str, np.ndarray], crop: tuple[int, int] | None) -> None:
+    def __init__(self, arrays: dict[str, np.ndarray], crop: tuple[int, int] | None,
+                 length: int | None = None) -> None:
         if not arrays:
             raise ValueError("CropDataset: no arrays")
         shapes = {k: v.shape[:3] for k, v in arrays.items()}
@@ -29,11 +32,14 @@ class CropDataset(Dataset):
         self.n, self.h, self.w = n, h, w
         ch, cw = crop if crop else (h, w)
         self.crop = (min(int(ch), h), min(int(cw), w))
+        # crops per epoch (default one per frame): small crops need many per frame
+        self.length = int(length) if length else n
 
     def __len__(self) -> int:
-        return self.n
+        return self.length
 
-    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+        i = int(k) % self.n
         ch, cw = self.crop
         y = int(torch.randint(0, self.h - ch + 1, (1,)))
         x = int(torch.randint(0, self.w - cw + 1, (1,)))
@@ -49,8 +55,37 @@ class CropDataset(Dataset):
         return out
 
 
+class EpochSampler(torch.utils.data.Sampler[int]):
+    """A shuffle that is a function of (seed, epoch) alone.
+
+    Lightning calls ``set_epoch`` before every epoch, so a fit resumed at epoch k sees
+    the order the uninterrupted fit saw (a generator carried across epochs would restart
+    from epoch 0's order after a resume).
+    """
+
+    def __init__(self, n: int, seed: int) -> None:
+        self.n, self.seed, self.epoch = int(n), int(seed), 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __iter__(self):  # noqa: ANN204
+        gen = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
+        return iter(torch.randperm(self.n, generator=gen).tolist())
+
+
 def seeded_loader(ds: Dataset, batch_size: int, seed: int) -> torch.utils.data.DataLoader:
-    """Shuffled loader whose data order depends on ``seed`` only (Ensemble members differ)."""
-    gen = torch.Generator().manual_seed(int(seed))
-    return torch.utils.data.DataLoader(ds, batch_size=int(batch_size), shuffle=True,
-                                       generator=gen, num_workers=0, drop_last=False)
+    """Shuffled loader whose data order depends on ``seed`` and the epoch only (Ensemble
+    members differ; a resumed fit repeats the uninterrupted order)."""
+    return torch.utils.data.DataLoader(ds, batch_size=int(batch_size),
+                                       sampler=EpochSampler(len(ds), seed), num_workers=0,
+                                       drop_last=False)
+
+
+def ordered_loader(ds: Dataset, batch_size: int) -> torch.utils.data.DataLoader:
+    """Validation loader: every item once, in order."""
+    return torch.utils.data.DataLoader(ds, batch_size=int(batch_size), shuffle=False,
+                                       num_workers=0)

@@ -8,11 +8,16 @@ kill.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
+import random
+import shutil
 from pathlib import Path
 from typing import Any
 
 import lightning as L  # noqa: N812
+import numpy as np
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from torch.utils.data import DataLoader
@@ -21,6 +26,45 @@ log = logging.getLogger(__name__)
 
 LAST = "last.ckpt"
 DONE = "done"
+FINGERPRINT = "fingerprint.txt"
+
+
+def fingerprint(*parts: Any) -> str:
+    """A short hash of what makes a fit: config dicts, seeds and the training arrays.
+
+    A checkpoint is only reused by a fit with the same fingerprint; numpy arrays are
+    hashed by content, everything else through its sorted JSON form.
+    """
+    h = hashlib.sha256()
+    for part in parts:
+        if isinstance(part, np.ndarray):
+            h.update(str((part.dtype, part.shape)).encode())
+            h.update(np.ascontiguousarray(part).tobytes())
+        else:
+            h.update(json.dumps(part, sort_keys=True, default=str).encode())
+    return h.hexdigest()[:16]
+
+
+class RngState(L.Callback):
+    """Keeps the global RNGs (dropout masks, random crops, augmentation) in every
+    checkpoint and restores them on resume, so a fit resumed after a kill draws what the
+    uninterrupted fit drew and ends with the same weights."""
+
+    def state_dict(self) -> dict[str, Any]:
+        # tensors and plain lists only: Lightning reloads checkpoints with weights_only
+        name, keys, pos, has_gauss, gauss = np.random.get_state()
+        version, internal, gauss_next = random.getstate()
+        return {"torch": torch.get_rng_state(),
+                "numpy": [name, torch.from_numpy(keys.astype(np.int64)), int(pos),
+                          int(has_gauss), float(gauss)],
+                "python": [int(version), list(internal), gauss_next]}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        torch.set_rng_state(state_dict["torch"])
+        name, keys, pos, has_gauss, gauss = state_dict["numpy"]
+        np.random.set_state((name, keys.numpy().astype(np.uint32), pos, has_gauss, gauss))
+        version, internal, gauss_next = state_dict["python"]
+        random.setstate((version, tuple(internal), gauss_next))
 
 
 class TrainerSettings:
@@ -73,35 +117,56 @@ class TrainerSettings:
             deterministic=self.deterministic, max_epochs=int(max_epochs),
             logger=logger, callbacks=[ckpt, *(callbacks or [])],
             default_root_dir=str(ckpt_dir), log_every_n_steps=self.log_every_n_steps,
-            enable_progress_bar=self.enable_progress_bar, enable_model_summary=False,
+            check_val_every_n_epoch=1, enable_progress_bar=self.enable_progress_bar,
+            enable_model_summary=False,
             num_sanity_val_steps=0)
+
+
+def _discard_stale(ckpt_dir: Path, stamp: str | None) -> None:
+    """Delete checkpoints written by a fit with another fingerprint (config, data, seed)."""
+    path = ckpt_dir / FINGERPRINT
+    old = path.read_text().strip() if path.exists() else None
+    has_ckpt = any(ckpt_dir.glob("*.ckpt"))
+    if stamp is not None and has_ckpt and old != stamp:
+        log.warning("%s: checkpoints were made by another config, data or seed "
+                    "(fingerprint %s, now %s): retraining from scratch", ckpt_dir,
+                    old or "none", stamp)
+        shutil.rmtree(ckpt_dir)
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    if stamp is not None:
+        path.write_text(stamp + "\n")
 
 
 def fit_resumable(module: L.LightningModule, loader: DataLoader, settings: TrainerSettings,
                   max_epochs: int, ckpt_dir: Path, seed: int, logger: Any = False,
-                  callbacks: list[Any] | None = None) -> L.LightningModule:
+                  callbacks: list[Any] | None = None, stamp: str | None = None,
+                  val_loader: DataLoader | None = None) -> L.LightningModule:
     """Fit ``module``, resuming from ``ckpt_dir/last.ckpt`` when a run was interrupted.
 
     A ``done`` marker records a finished fit; a finished fit is not repeated, its last
     checkpoint is loaded instead (so a re-run stage is cheap and gives the same weights).
+    ``stamp`` (see :func:`fingerprint`) names what made the checkpoints: a folder holding
+    another fit's checkpoints is emptied and the fit starts again, never silently reused.
     """
     ckpt_dir = Path(ckpt_dir)
-    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    _discard_stale(ckpt_dir, stamp)
     last = ckpt_dir / LAST
     done = ckpt_dir / DONE
     if done.exists() and last.exists():
         state = torch.load(last, map_location="cpu", weights_only=False)
         if int(state.get("epoch", -1)) + 1 >= max_epochs:
             module.load_state_dict(state["state_dict"])
+            module.on_load_checkpoint(state)  # e.g. the validation history
             log.info("%s: training finished earlier; loaded %s", ckpt_dir.name, last)
             return module
         done.unlink()  # asked for more epochs than were trained: continue from last
     L.seed_everything(seed, workers=True, verbose=False)
-    trainer = settings.build(max_epochs, ckpt_dir, logger=logger, callbacks=callbacks)
+    trainer = settings.build(max_epochs, ckpt_dir, logger=logger,
+                             callbacks=[RngState(), *(callbacks or [])])
     resume = str(last) if last.exists() else None
     if resume:
         log.info("%s: resuming from %s", ckpt_dir.name, last)
-    trainer.fit(module, loader, ckpt_path=resume)
+    trainer.fit(module, loader, val_dataloaders=val_loader, ckpt_path=resume)
     if trainer.is_global_zero:
         done.write_text(f"epochs={max_epochs}\n")
     return module

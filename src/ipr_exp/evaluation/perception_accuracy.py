@@ -1,0 +1,63 @@
+"""How good the perception function itself is, before its introspection is judged.
+
+Pooled over every evaluated pixel of a split (ground truth valid and within
+``max_depth_m``): end-point error (EPE, px) over pixels the method estimates, bad-k
+(share of pixels whose estimate is missing or off by more than k px: a missing estimate
+is counted as bad, as Middlebury does), depth MAE (m) and the failure rate of the
+paper's failure definition (|depth error| > ``threshold_m``, a missing estimate
+counted as a failure).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: table columns, in order
+COLUMNS = ["method", "split", "epe_px", "bad_1", "bad_2", "bad_4", "depth_mae_m",
+           "failure_rate", "valid_frac", "pixels"]
+
+
+@dataclass
+class AccuracyAccumulator:
+    """Sums over frames of one method on one split; :meth:`row` gives the table row."""
+
+    max_depth_m: float = 20.0
+    threshold_m: float = 1.0
+    n: int = 0
+    n_valid: int = 0
+    sum_epe: float = 0.0
+    sum_depth: float = 0.0
+    bad: dict[int, int] = field(default_factory=lambda: {1: 0, 2: 0, 4: 0})
+    failures: int = 0
+
+    def add(self, disp: np.ndarray, gt_depth: np.ndarray, fx_baseline: float) -> None:
+        """One frame: estimated disparity (NaN where none) and ground-truth depth."""
+        disp = np.asarray(disp, dtype=np.float64)
+        gt = np.asarray(gt_depth, dtype=np.float64)
+        if disp.shape != gt.shape:
+            raise ValueError(f"perception accuracy: disparity {disp.shape} vs ground truth "
+                             f"{gt.shape}")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ok = np.isfinite(gt) & (gt > 0) & (gt <= self.max_depth_m)
+            gt_disp = fx_baseline / gt
+            has = ok & np.isfinite(disp) & (disp > 0)
+            err = np.abs(disp - gt_disp)
+            depth_err = np.abs(fx_baseline / disp - gt)
+        self.n += int(ok.sum())
+        self.n_valid += int(has.sum())
+        self.sum_epe += float(err[has].sum())
+        self.sum_depth += float(depth_err[has].sum())
+        for k in self.bad:
+            self.bad[k] += int(ok.sum() - (has & (err <= k)).sum())
+        self.failures += int(ok.sum() - (has & (depth_err <= self.threshold_m)).sum())
+
+    def row(self, method: str, split: str) -> dict[str, float | str]:
+        n, nv = max(self.n, 1), max(self.n_valid, 1)
+        return {"method": method, "split": split,
+                "epe_px": self.sum_epe / nv if self.n_valid else float("nan"),
+                **{f"bad_{k}": v / n for k, v in self.bad.items()},
+                "depth_mae_m": self.sum_depth / nv if self.n_valid else float("nan"),
+                "failure_rate": self.failures / n, "valid_frac": self.n_valid / n,
+                "pixels": float(self.n)}
