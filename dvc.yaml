@@ -64,15 +64,8 @@ stages:
       stages=[perceive,label,train,evaluate]
     deps:
       - simdata/${profile.name}
-      - src/ipr_exp/experiments/stereo_uncertainty.py
-      - src/ipr_exp/evaluation/hard_case_effects.py
-      - src/ipr_exp/perception/stereo_net.py
-      - src/ipr_exp/baselines
-      - src/ipr_exp/introspection
-      - src/ipr_exp/training
-      - src/ipr_exp/labelers/cross_sensor.py
-      - src/ipr_exp/evaluation/failure_prediction.py
-      - src/ipr_exp/evaluation/compute_cost.py
+      - src/ipr_exp
+      - weights/stereo_net
     params:
       - seed
       - dataset
@@ -91,6 +84,10 @@ stages:
           cache: false
       - results/${profile.name}/compute_cost.md:
           cache: false
+      - results/${profile.name}/perception_accuracy.csv:
+          cache: false
+      - results/${profile.name}/perception_accuracy.md:
+          cache: false
     metrics:
       - results/${profile.name}/stereo_uncertainty_metrics.json:
           cache: false
@@ -100,6 +97,10 @@ stages:
       - results/${profile.name}/failure_qualitative.png:
           cache: false
       - results/${profile.name}/compute_cost.png:
+          cache: false
+      - results/${profile.name}/failure_sparsification.png:
+          cache: false
+      - results/${profile.name}/stereo_learning_curve.png:
           cache: false
   ivslam:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params experiment.parts=[ivslam]

@@ -270,7 +270,7 @@ stereo_uncertainty:
     eval_frames_per_session: 20
     crop_height: 96
     crop_width: 160
-    stereo_epochs: 6
+    stereo_epochs: 5
     stereo_steps_per_epoch: 250
     stereo_crop:
     - 64

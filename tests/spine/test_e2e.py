@@ -97,3 +97,20 @@ def test_ingest_names_a_missing_image(fast_run: Path, tmp_path: Path) -> None:
     exp = client.get_experiment_by_name("ipr-exp")
     (job,) = client.search_runs([exp.experiment_id], "tags.run_kind = 'job'")
     assert job.info.status == "FAILED"
+
+
+def test_degenerate_tables_are_said_above_them_and_tagged(fast_run: Path) -> None:
+    results = fast_run / "results" / "fast"
+    path = results / "degenerate.json"
+    recorded = json.loads(path.read_text()) if path.exists() else {}
+    ivslam = json.loads((results / "ivslam_metrics.json").read_text())
+    if ivslam["train"]["train_items"] == 0:  # the cost-map net was exported untrained
+        assert "slam_aggregate" in recorded
+    report = (results / "REPORT.md").read_text()
+    client = MlflowClient(f"sqlite:///{fast_run / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("ipr-exp")
+    (job,) = client.search_runs([exp.experiment_id], "tags.run_kind = 'job'")
+    for stem, reasons in recorded.items():
+        section = report.split(f"(`{stem}.csv`)")[0].rsplit("## ", 1)[-1]
+        assert "This table is degenerate" in section and reasons[0] in section, stem
+        assert f"degenerate.{stem}" in job.data.tags, stem

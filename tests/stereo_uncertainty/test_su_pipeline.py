@@ -5,6 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import pandas as pd
+import pytest
+import torch
 from helpers import run_cli
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -34,3 +37,27 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
     assert (work / "stereo_net" / "member2" / "last.ckpt").exists()
     assert (work / "pixel_net" / "member2" / "last.ckpt").exists()
     assert (tmp_path / "mlflow.db").exists()
+    results = tmp_path / "results" / "fast"
+    acc = pd.read_csv(results / "perception_accuracy.csv")
+    assert set(acc["method"]) == {"GA-Net-like", "Ensemble member 0", "Ensemble member 1",
+                                  "Ensemble member 2", "SGBM"}
+    assert set(acc["split"]) == {"id_test", "ood_test"}
+    # F is member 0: one net, one row of numbers
+    f, m0 = (acc[(acc["method"] == n) & (acc["split"] == "id_test")].iloc[0]
+             for n in ("GA-Net-like", "Ensemble member 0"))
+    assert f["epe_px"] == pytest.approx(m0["epe_px"], rel=1e-6)
+    for col in ("ause_m", "aurg_m", "auroc"):
+        assert col in pd.read_csv(results / "failure_prediction_id.csv")
+    assert (results / "failure_sparsification.png").stat().st_size > 1000
+    assert (results / "stereo_learning_curve.png").stat().st_size > 1000
+
+    # the stale-checkpoint case: another learning rate retrains, it never reloads
+    ckpt = work / "stereo_net" / "member0" / "last.ckpt"
+    stamp = (ckpt.parent / "fingerprint.txt").read_text()
+    before = torch.load(ckpt, weights_only=False)["state_dict"]
+    rerun = [a for a in args if not a.startswith("stages=")]
+    run_cli([*rerun, "stages=[perceive]", "stereo_uncertainty.schedule.stereo_lr=0.5"],
+            cwd=tmp_path)
+    assert (ckpt.parent / "fingerprint.txt").read_text() != stamp
+    after = torch.load(ckpt, weights_only=False)["state_dict"]
+    assert any(not torch.equal(before[k], after[k]) for k in before)

@@ -104,14 +104,18 @@ def build_runner(spec: CostSpec, inputs: dict[str, torch.Tensor] | None = None
     from ipr_exp.baselines.ensemble import Ensemble
     from ipr_exp.baselines.mc_dropout import MCDropout
     from ipr_exp.introspection.pixel_net import PixelIntrospectionNet
-    from ipr_exp.perception.stereo_net import GANetLike, disparity_to_depth, load_net_checkpoint
+    from ipr_exp.perception.stereo_net import (
+        disparity_to_depth,
+        load_net_checkpoint,
+        load_stereo_net,
+    )
 
     dev = torch.device(spec.device)
     inputs = inputs if inputs is not None else make_inputs(spec)
     left, right = inputs["left"], inputs["right"]
     fxb = spec.fx_baseline
     if spec.mode == "perception":  # F's one pass, dropout off: what every method starts from
-        f = load_net_checkpoint(Path(spec.stereo_ckpts[0]), GANetLike).to(dev).eval()
+        f = load_stereo_net(Path(spec.stereo_ckpts[0])).to(dev).eval()
 
         def run_f() -> Any:
             d = f(left, right)
@@ -125,7 +129,7 @@ def build_runner(spec: CostSpec, inputs: dict[str, torch.Tensor] | None = None
             def run() -> Any:
                 return pix(left, disp, depth)
             return run
-        net = load_net_checkpoint(Path(spec.stereo_ckpts[0]), GANetLike).to(dev).eval()
+        net = load_stereo_net(Path(spec.stereo_ckpts[0])).to(dev).eval()
 
         def run_total() -> Any:
             d = net(left, right)
@@ -133,11 +137,11 @@ def build_runner(spec: CostSpec, inputs: dict[str, torch.Tensor] | None = None
             return z, pix(left, d, z)
         return run_total
     if spec.method == "Ensemble":
-        nets = [load_net_checkpoint(Path(p), GANetLike).to(dev) for p in spec.stereo_ckpts]
+        nets = [load_stereo_net(Path(p)).to(dev) for p in spec.stereo_ckpts]
         ens = Ensemble(nets, members=len(nets), parallel=spec.ensemble_parallel)
         return lambda: ens.moments(left, right, fxb)
     if spec.method == "MCDropout":
-        net = load_net_checkpoint(Path(spec.stereo_ckpts[0]), GANetLike).to(dev)
+        net = load_stereo_net(Path(spec.stereo_ckpts[0])).to(dev)
         mc = MCDropout(net, samples=spec.mc_samples, parallel=spec.mc_parallel)
         return lambda: mc.moments(left, right, fxb)
     raise ValueError(f"compute_cost: unknown method {spec.method!r}; expected {METHODS}")

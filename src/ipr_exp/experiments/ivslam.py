@@ -193,8 +193,14 @@ def train(ctx: StageContext) -> None:
     module = CostmapModule(settings)
     model_dir = work / "model"
     model_dir.mkdir(parents=True, exist_ok=True)
+    from ipr_exp.report.degenerate import record_degenerate
+
+    untrained = ["the cost-map net was exported untrained (the labeler labelled no "
+                 "training frame), so IV-SLAM's thresholds are not introspective"]
+    record_degenerate(ctx.results_dir, "slam_aggregate", [] if items else untrained)
     if not items:
         log.warning("no labelled frames: exporting the untrained cost-map net")
+        ctx.tracker.set_tag("degenerate.slam_aggregate", untrained[0])
     else:
         loader = torch.utils.data.DataLoader(
             CostmapDataset(items, settings.input_width), batch_size=settings.batch_size,

@@ -72,6 +72,7 @@ from ipr_exp.perception.stereo_weights import (
     add_metrics,
     export_members,
     load_members,
+    member_files,
     read_provenance,
     why_not_usable,
 )
@@ -92,6 +93,8 @@ ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncali
 OOD_ROWS = ["IPr", "IPr-Ensemble", "Ensemble", "Ensemble-Uncalib", "MCDropout",
             "MCDropout-Uncalib"]
 MEMBER_SEED_STRIDE = 1000
+#: perceive/<this>: the files holding the stereo-net members perceive used
+MEMBERS_FILE = "stereo_members.json"
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -167,6 +170,15 @@ def _member_ckpts(ctx: StageContext, kind: str, members: int, stage: str) -> lis
 
 
 def _stereo_ckpts(ctx: StageContext, members: int) -> list[Path]:
+    """The members perceive used: its record, else the part's own checkpoints."""
+    record = ctx.part_work_dir() / "perceive" / MEMBERS_FILE
+    if record.exists():
+        files = [Path(p) for p in json.loads(record.read_text())]
+        missing = [str(p) for p in files if not p.exists()]
+        if missing:
+            raise FileNotFoundError(f"stereo_uncertainty: stereo-net members {missing} "
+                                    f"(listed in {record}) are gone; run perceive again")
+        return files
     return _member_ckpts(ctx, "stereo_net", members, "perceive")
 
 
@@ -264,8 +276,9 @@ def train_stereo_members(ctx: StageContext, frames: dict,
     weights = cfg.get("weights", {}) or {}
     committed = _committed_members(ctx, weights.get("init"), net_kwargs, data_hash, seeds)
     if committed is not None:
-        nets, curves = committed
+        nets, curves, files = committed
         _learning_curve(ctx, curves, val)
+        _record_members(ctx, files)
         return nets
     nets, curves = [], {}
     for m, seed in enumerate(seeds):
@@ -291,21 +304,46 @@ def train_stereo_members(ctx: StageContext, frames: dict,
             if val is not None else []})
         log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
     _learning_curve(ctx, curves, val)
+    _record_members(ctx, [_ckpt_dir(ctx, "stereo_net", m) / LAST for m in range(members)])
     return nets
 
 
-def _weights_dir(ctx: StageContext, folder: str) -> Path:
+
+def _record_members(ctx: StageContext, files: list[Path]) -> None:
+    """Which files hold the members perceive used (checkpoints or committed weights)."""
+    out = ctx.part_work_dir() / "perceive"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MEMBERS_FILE).write_text(json.dumps([str(f) for f in files], indent=2))
+
+
+#: the source checkout (editable install): where the committed weights live
+_CHECKOUT = Path(__file__).resolve().parents[3]
+
+
+def _weights_dir(ctx: StageContext, folder: str, must_exist: bool = False) -> Path:
+    """``folder`` as given if absolute; else under paths.root, or (for reading) under the
+    source checkout, so a run from another project folder still finds committed weights."""
     path = Path(folder)
-    return path if path.is_absolute() else Path(ctx.cfg.paths.root) / path
+    if path.is_absolute():
+        return path
+    here = Path(ctx.cfg.paths.root) / path
+    if must_exist and not here.exists() and (_CHECKOUT / path).exists():
+        return _CHECKOUT / path
+    return here
 
 
 def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
                        data_hash: str, seeds: list[int]
-                       ) -> tuple[list[GANetLike], dict[str, list]] | None:
+                       ) -> tuple[list[GANetLike], dict[str, list], list[Path]] | None:
     """The committed members when they are what this run would train, else None."""
     if not folder:
         return None
-    path = _weights_dir(ctx, folder)
+    path = _weights_dir(ctx, folder, must_exist=True)
+    if not path.exists():
+        log.warning("stereo_uncertainty: committed stereo weights %s not found; training F "
+                    "from scratch with the profile's schedule", path)
+        ctx.tracker.set_tag("stereo_weights", f"trained from scratch ({path} not found)")
+        return None
     prov = read_provenance(path)
     why = why_not_usable(prov, net_kwargs, data_hash, seeds)
     if why is not None:
@@ -320,7 +358,7 @@ def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
     ctx.tracker.set_tag("stereo_weights", f"committed: {folder}")
     curves = {f"member{k}": list(m.get("val_history", []))
               for k, m in enumerate(prov["members"])}
-    return nets, curves
+    return nets, curves, member_files(path, prov)
 
 
 def _learning_curve(ctx: StageContext, curves: dict[str, list], val: dict | None) -> None:

@@ -437,6 +437,23 @@ def load_net_checkpoint(path: Path, cls: type[nn.Module], expected: dict[str, An
     return net
 
 
+def load_stereo_net(path: Path) -> GANetLike:
+    """A GA-Net-like net from a Lightning checkpoint (``.ckpt``) or from an exported
+    member file (``.pt``: constructor arguments and state dict, perception/stereo_weights.py)."""
+    path = Path(path)
+    if path.suffix != ".pt":
+        return load_net_checkpoint(path, GANetLike)  # type: ignore[return-value]
+    if not path.is_file():
+        raise FileNotFoundError(f"stereo net weights not found: {path}")
+    blob = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(blob, dict) or "net_kwargs" not in blob:
+        raise CheckpointMismatchError(f"{path.name}: not a stereo-net member file (no "
+                                      f"net_kwargs) ({path})")
+    net = GANetLike(**blob["net_kwargs"])
+    net.load_state_dict(blob["state_dict"])
+    return net
+
+
 def n_parameters(net: nn.Module) -> int:
     return sum(p.numel() for p in net.parameters())
 
@@ -502,6 +519,12 @@ class StereoNetModule(L.LightningModule):
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
         return self.net(left, right)
 
+    def on_train_epoch_start(self) -> None:
+        # Lightning keeps each submodule's train/eval mode as it finds it: a net that was
+        # evaluated before the fit (net.eval()) would otherwise train with frozen
+        # BatchNorm statistics and no dropout, and learn nothing
+        self.net.train()
+
     def _valid(self, gt: torch.Tensor) -> torch.Tensor:
         return torch.isfinite(gt) & (gt > 0) & (gt < self.net.max_disp - 1)
 
@@ -562,7 +585,7 @@ class TrainedStereoNet:
     """
 
     def __init__(self, checkpoint: str, device: str = "cpu") -> None:
-        self.net = load_net_checkpoint(Path(checkpoint), GANetLike).to(device).eval()
+        self.net = load_stereo_net(Path(checkpoint)).to(device).eval()
         self.device = torch.device(device)
 
     def range_for(self, calib: StereoCalib, width: int) -> int:

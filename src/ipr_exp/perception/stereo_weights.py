@@ -22,7 +22,7 @@ from typing import Any
 
 import torch
 
-from ipr_exp.perception.stereo_net import CheckpointMismatchError, GANetLike
+from ipr_exp.perception.stereo_net import CheckpointMismatchError, GANetLike, load_stereo_net
 
 log = logging.getLogger(__name__)
 
@@ -97,8 +97,9 @@ def load_members(folder: Path, prov: dict[str, Any]) -> list[GANetLike]:
             raise CheckpointMismatchError(
                 f"stereo weights: {path} does not match its SHA-256 in {PROVENANCE} (the "
                 "file was changed or is corrupt); regenerate with `make stereo-weights`")
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-        net = GANetLike(**blob["net_kwargs"])
-        net.load_state_dict(blob["state_dict"])
-        nets.append(net.eval())
+        nets.append(load_stereo_net(path).eval())
     return nets
+
+
+def member_files(folder: Path, prov: dict[str, Any]) -> list[Path]:
+    return [Path(folder) / m["file"] for m in prov["members"]]

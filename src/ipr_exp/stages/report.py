@@ -73,9 +73,15 @@ def _hard_case_verdicts(df: pd.DataFrame) -> list[str]:
     return lines
 
 
+#: figures shown under a table whose stem does not share their prefix
+EXTRA_FIGURES: dict[str, list[str]] = {"perception_accuracy": ["stereo_learning_curve.png"]}
+
+
 def _figures_for(stem: str, results_dir: Path) -> list[Path]:
     prefix = stem.split("_")[0]
-    return sorted(p for p in results_dir.glob(f"{prefix}*.png"))
+    extra = [results_dir / n for n in EXTRA_FIGURES.get(stem, []) if (results_dir / n).exists()]
+    return extra + sorted(p for p in results_dir.glob(f"{prefix}*.png")
+                          if p.name not in {n for v in EXTRA_FIGURES.values() for n in v})
 
 
 def build_report(results_dir: Path, profile: str) -> str:
