@@ -1,8 +1,10 @@
 # @package _global_
 # Accuracy of a stereo perception function against ground-truth disparity (any dataset with
 # ground truth, e.g. dataset=middlebury dataset.root=DIR).
+# The reference (SGBM) is measured beside any other perception function.
 defaults:
   - /perception@stereo_accuracy.perception: sgbm
+  - /perception@stereo_accuracy.reference: sgbm
 
 experiment:
   name: stereo_accuracy

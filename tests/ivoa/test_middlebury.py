@@ -115,10 +115,10 @@ def test_stereo_accuracy_measures_a_trained_stereo_net(tmp_path: Path) -> None:
              "perception@stereo_accuracy.perception=stereo_net_trained",
              f"stereo_accuracy.perception.checkpoint={ckpt}"], cwd=tmp_path)
     df = pd.read_csv(tmp_path / "results" / "fast" / "stereo_accuracy.csv")
-    assert len(df) == 1
+    assert list(df["method"]) == ["GA-Net-like", "SGBM"]  # the net beside the reference
     rates = df[["bad_1", "bad_2", "bad_4", "valid_frac"]]
     assert rates.apply(lambda c: c.between(0, 1)).all().all()
-    assert df["bad_4"][0] <= df["bad_1"][0]
+    assert (df["bad_4"] <= df["bad_1"]).all()
     # a checkpoint that is not a stereo net is refused with its name
     bad = tmp_path / "other.ckpt"
     torch.save({"hyper_parameters": {"architecture": "PixelIntrospectionNet"},

@@ -1,7 +1,9 @@
 """Part ``stereo_accuracy``: how good is the stereo perception function itself?
 
-Runs the configured stereo perception function (SGBM now) on every split of any dataset
-with ground truth and writes ``stereo_accuracy.csv``, one row per image pair:
+Runs the configured stereo perception function (SGBM, or the learned net with
+``perception@stereo_accuracy.perception=stereo_net_trained``) and, beside it, the
+reference SGBM on every split of any dataset with ground truth, and writes
+``stereo_accuracy.csv``, one row per method and image pair:
 
 - ``bad_1/2/4``: share of pixels with ground truth whose estimate is missing or off by
   more than 1 / 2 / 4 px (a missing estimate counts as bad: it is no help to a robot);
@@ -47,9 +49,26 @@ def disparity_metrics(pred: np.ndarray, gt: np.ndarray, depth_of: Any) -> dict[s
     return row
 
 
+#: table names of the perception functions this part knows
+METHOD_NAMES = {"SGBMDepth": "SGBM", "TrainedStereoNet": "GA-Net-like"}
+
+
+def _methods(cfg: Any) -> dict[str, Any]:
+    """The configured perception function, and the reference (SGBM) beside it unless
+    they are the same."""
+    part = cfg.stereo_accuracy
+    main = instantiate(part.perception)
+    out = {METHOD_NAMES.get(type(main).__name__, type(main).__name__): main}
+    ref = part.get("reference")
+    if ref is not None and ref.get("_target_") != part.perception.get("_target_"):
+        r = instantiate(ref)
+        out.setdefault(METHOD_NAMES.get(type(r).__name__, type(r).__name__), r)
+    return out
+
+
 def evaluate(ctx: StageContext) -> None:
     cfg = ctx.cfg
-    sgbm = instantiate(cfg.stereo_accuracy.perception)
+    methods = _methods(cfg)
     settings = OmegaConf.to_container(cfg.stereo_accuracy, resolve=True)
     max_frames = int(settings.get("max_frames_per_session", 0))  # type: ignore[union-attr]
     rows = []
@@ -59,26 +78,31 @@ def evaluate(ctx: StageContext) -> None:
                 raise DataError(f"{seq.name}: no ground truth to measure stereo accuracy "
                                 f"({seq.path})")
             ndisp = seq.meta.get("ndisp")
-            nd = (16 * math.ceil(int(ndisp) / 16) if ndisp else
-                  sgbm.range_for(seq.calib, seq.width))
             depth_of = getattr(seq, "disparity_to_depth", seq.calib.disparity_to_depth)
             for i in frame_indices(len(seq), max_frames):
                 frame = seq[int(i)]
                 gt = (seq.gt_disparity(int(i)) if hasattr(seq, "gt_disparity")
                       else seq.calib.depth_to_disparity(frame.depth))
-                t0 = time.perf_counter()
-                pred = sgbm.disparity(frame.left, frame.right, nd)
-                ms = (time.perf_counter() - t0) * 1000
-                rows.append({"split": split, "sequence": f"{seq.environment}/{seq.name}",
-                             "frame": int(i), **disparity_metrics(pred, gt, depth_of),
-                             "time_ms": ms})
+                for name, method in methods.items():
+                    nd = (16 * math.ceil(int(ndisp) / 16) if ndisp else
+                          method.range_for(seq.calib, seq.width))
+                    t0 = time.perf_counter()
+                    pred = method.disparity(frame.left, frame.right, nd)
+                    ms = (time.perf_counter() - t0) * 1000
+                    rows.append({"method": name, "split": split,
+                                 "sequence": f"{seq.environment}/{seq.name}",
+                                 "frame": int(i), **disparity_metrics(pred, gt, depth_of),
+                                 "time_ms": ms})
     if not rows:
         raise DataError("stereo_accuracy: the dataset has no image pairs")
     df = pd.DataFrame(rows)
     table = write_table(df, ctx.results_dir, "stereo_accuracy")
-    means = df.drop(columns=["split", "sequence", "frame"]).mean(numeric_only=True)
-    ctx.tracker.log_metrics({f"stereo_{k}": float(v) for k, v in means.items()
-                             if np.isfinite(v)})
+    for name, g in df.groupby("method", sort=False):
+        means = g.drop(columns=["method", "split", "sequence", "frame"]).mean(
+            numeric_only=True)
+        prefix = "stereo_" if name == next(iter(methods)) else f"stereo_{name}_"
+        ctx.tracker.log_metrics({f"{prefix}{k}".replace("-", "_"): float(v)
+                                 for k, v in means.items() if np.isfinite(v)})
     ctx.tracker.log_artifact(table)
     ctx.tracker.log_artifact(table.with_suffix(".md"))
 
