@@ -11,8 +11,8 @@ ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncali
 OOD_ROWS = ["IPr", "IPr-Ensemble", "Ensemble", "Ensemble-Uncalib", "MCDropout",
             "MCDropout-Uncalib"]
 FP_COLS = ["method", "precision", "recall", "f1", "nll"]
-COST_COLS = ["method", "device", "extra_time_ms", "extra_time_ms_std", "extra_memory_mb",
-             "extra_time_ratio_vs_ipr", "extra_memory_ratio_vs_ipr"]
+COST_COLS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
+             "memory_ratio_vs_ipr"]
 
 
 def check_results(results: Path) -> None:
@@ -27,15 +27,15 @@ def check_results(results: Path) -> None:
     cost = pd.read_csv(results / "compute_cost.csv")
     assert list(cost.columns[:7]) == COST_COLS
     assert list(cost["method"]) == ["IPr", "Ensemble", "MCDropout"]
-    assert cost.loc[0, "extra_time_ratio_vs_ipr"] == 1.0
-    assert (cost["extra_time_ms"] > 0).all() and (cost["runs"] >= 30).all()
+    assert cost.loc[0, "time_ratio_vs_ipr"] == 1.0
+    assert (cost["time_ms"] > 0).all() and (cost["runs"] >= 30).all()
     # tensor peaks are exact and deterministic: 2 more batched passes of the stereo net
     # allocate more than one pass of the small introspection net
-    assert (cost["extra_memory_mb"] > 0).all()
-    assert (cost.loc[1:, "extra_memory_ratio_vs_ipr"] > 1.0).all(), cost
+    assert (cost["memory_mb"] > 0).all()
+    assert (cost.loc[1:, "memory_ratio_vs_ipr"] > 1.0).all(), cost
     # the total includes F's pass: more than the extra for every method
-    assert (cost["total_time_ms"] > cost["extra_time_ms"]).all(), cost
-    assert (cost["total_memory_mb"] >= cost["extra_memory_mb"]).all(), cost
+    assert (cost["total_time_ms"] > cost["time_ms"]).all(), cost
+    assert (cost["total_memory_mb"] >= cost["memory_mb"]).all(), cost
     assert np.isfinite(cost["total_memory_rss_mb"]).all()  # CPU: the resident-set figure too
     for png in ("failure_reliability.png", "failure_qualitative.png", "compute_cost.png"):
         assert (results / png).stat().st_size > 1000, png

@@ -62,7 +62,7 @@ def test_perception_accuracy_counts_missing_estimates_as_bad() -> None:
     row = acc.row("F", "id_test")
     assert row["pixels"] == 7 and row["valid_frac"] == pytest.approx(6 / 7)
     # errors of the 6 estimated pixels: 0, 0.5, 1.5, 5, 0, 0
-    assert row["epe_px"] == pytest.approx(7.0 / 6)
+    assert row["epe"] == pytest.approx(7.0 / 6)
     assert row["bad_1"] == pytest.approx(3 / 7)   # 1.5, 5 and the missing one
     assert row["bad_2"] == pytest.approx(2 / 7)
     assert row["bad_4"] == pytest.approx(2 / 7)

@@ -45,7 +45,7 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
     # F is member 0: one net, one row of numbers
     f, m0 = (acc[(acc["method"] == n) & (acc["split"] == "id_test")].iloc[0]
              for n in ("GA-Net-like", "Ensemble member 0"))
-    assert f["epe_px"] == pytest.approx(m0["epe_px"], rel=1e-6)
+    assert f["epe"] == pytest.approx(m0["epe"], rel=1e-6)
     for col in ("ause_m", "aurg_m", "auroc"):
         assert col in pd.read_csv(results / "failure_prediction_id.csv")
     assert (results / "failure_sparsification.png").stat().st_size > 1000

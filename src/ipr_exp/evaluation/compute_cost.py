@@ -3,7 +3,8 @@
 Two definitions, both reported (REPORT.md compares the *extra* one with the paper's
 table, which gives "the extra cost of uncertainty estimation on top of perception"):
 
-- ``extra_*``: what a method costs beyond one pass of the perception function F. IPr:
+- ``time_ms``, ``memory_mb`` and their ratios (the *extra* cost): what a method costs
+  beyond one pass of the perception function F. IPr:
   I_F on F's inputs and F's disparity (already computed). Ensemble: N-1 more members and
   the combination; MC-Dropout: S-1 more dropout samples and the combination. For the
   sampling baselines this is the total minus F's one pass (measured as ``perception``).
@@ -319,25 +320,25 @@ class ComputeCost:
                 extra.update(time_ms_std=total["time_ms_std"], time_ms_p10=float("nan"),
                              time_ms_p90=float("nan"))
             rows.append({"method": method, "device": label,
-                         **{f"extra_{k}": v for k, v in extra.items()},
+                         **extra,
                          **{f"total_{k}": v for k, v in total.items()},
                          "perception_time_ms": f["time_ms"],
                          "perception_memory_mb": f["memory_mb"], "runs": self.runs})
         ipr = rows[0]
         for row in rows:
-            for kind in ("extra", "total"):
-                row[f"{kind}_time_ratio_vs_ipr"] = row[f"{kind}_time_ms"] / max(
-                    ipr[f"{kind}_time_ms"], 1e-9)
-                row[f"{kind}_memory_ratio_vs_ipr"] = row[f"{kind}_memory_mb"] / max(
-                    ipr[f"{kind}_memory_mb"], 1e-6)
+            for kind in ("", "total_"):
+                row[f"{kind}time_ratio_vs_ipr"] = row[f"{kind}time_ms"] / max(
+                    ipr[f"{kind}time_ms"], 1e-9)
+                row[f"{kind}memory_ratio_vs_ipr"] = row[f"{kind}memory_mb"] / max(
+                    ipr[f"{kind}memory_mb"], 1e-6)
         return rows
 
 
-COLUMNS = ["method", "device", "extra_time_ms", "extra_time_ms_std", "extra_memory_mb",
-           "extra_time_ratio_vs_ipr", "extra_memory_ratio_vs_ipr", "total_time_ms",
-           "total_time_ms_std", "total_memory_mb", "total_time_ratio_vs_ipr",
-           "total_memory_ratio_vs_ipr", "perception_time_ms", "perception_memory_mb",
-           "extra_memory_rss_mb", "total_memory_rss_mb", "runs"]
+#: time_ms / memory_mb (and ratios): the extra cost beyond F's pass; total_*: with F's pass
+COLUMNS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
+           "memory_ratio_vs_ipr", "total_time_ms", "total_time_ms_std", "total_memory_mb",
+           "total_time_ratio_vs_ipr", "total_memory_ratio_vs_ipr", "perception_time_ms",
+           "perception_memory_mb", "memory_rss_mb", "total_memory_rss_mb", "runs"]
 
 
 def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
@@ -350,12 +351,12 @@ def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
     names = [r["method"] for r in rows]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     x = np.arange(len(rows))
-    axes[0].bar(x - 0.2, [r["extra_time_ms"] for r in rows], 0.4,
-                yerr=[r["extra_time_ms_std"] for r in rows], label="extra beyond F's pass")
+    axes[0].bar(x - 0.2, [r["time_ms"] for r in rows], 0.4,
+                yerr=[r["time_ms_std"] for r in rows], label="extra beyond F's pass")
     axes[0].bar(x + 0.2, [r["total_time_ms"] for r in rows], 0.4,
                 yerr=[r["total_time_ms_std"] for r in rows], label="perception + uncertainty")
     axes[0].set_ylabel("time per frame (ms)")
-    axes[1].bar(x - 0.2, [max(r["extra_memory_mb"], 1e-3) for r in rows], 0.4,
+    axes[1].bar(x - 0.2, [max(r["memory_mb"], 1e-3) for r in rows], 0.4,
                 label="extra beyond F's pass")
     axes[1].bar(x + 0.2, [max(r["total_memory_mb"], 1e-3) for r in rows], 0.4,
                 label="perception + uncertainty")

@@ -1,7 +1,7 @@
 """How good the perception function itself is, before its introspection is judged.
 
 Pooled over every evaluated pixel of a split (ground truth valid and within
-``max_depth_m``): end-point error (EPE, px) over pixels the method estimates, bad-k
+``max_depth_m``): end-point error (``epe``, px) over pixels the method estimates, bad-k
 (share of pixels whose estimate is missing or off by more than k px: a missing estimate
 is counted as bad, as Middlebury does), depth MAE (m) and the failure rate of the
 paper's failure definition (|depth error| > ``threshold_m``, a missing estimate
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 #: table columns, in order
-COLUMNS = ["method", "split", "epe_px", "bad_1", "bad_2", "bad_4", "depth_mae_m",
+COLUMNS = ["method", "split", "epe", "bad_1", "bad_2", "bad_4", "depth_mae_m",
            "failure_rate", "valid_frac", "pixels"]
 
 
@@ -56,7 +56,7 @@ class AccuracyAccumulator:
     def row(self, method: str, split: str) -> dict[str, float | str]:
         n, nv = max(self.n, 1), max(self.n_valid, 1)
         return {"method": method, "split": split,
-                "epe_px": self.sum_epe / nv if self.n_valid else float("nan"),
+                "epe": self.sum_epe / nv if self.n_valid else float("nan"),
                 **{f"bad_{k}": v / n for k, v in self.bad.items()},
                 "depth_mae_m": self.sum_depth / nv if self.n_valid else float("nan"),
                 "failure_rate": self.failures / n, "valid_frac": self.n_valid / n,

@@ -475,7 +475,7 @@ def perceive(ctx: StageContext) -> None:
     for row in accuracy:
         key = f"{row['split']}/{row['method']}".replace(" ", "_")
         metrics.update({f"accuracy/{key}/{k}": float(row[k])
-                        for k in ("epe_px", "bad_2", "failure_rate")})
+                        for k in ("epe", "bad_2", "failure_rate")})
     ctx.tracker.log_metrics(metrics)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
     (out_dir / "perception_accuracy.json").write_text(json.dumps(accuracy, indent=2))
@@ -713,7 +713,7 @@ def evaluate(ctx: StageContext) -> None:
         df = df[METRIC_COLUMNS + [c for c in df.columns if c not in METRIC_COLUMNS]]
         f_row = accuracy[(accuracy["method"] == F_NAME) & (accuracy["split"] == split)]
         guard_degenerate(ctx, stem, float(df.loc[df["method"] == "IPr", "failure_rate"].iloc[0]),
-                         float(f_row["epe_px"].iloc[0]) if len(f_row) else None)
+                         float(f_row["epe"].iloc[0]) if len(f_row) else None)
         path = write_table(df, ctx.results_dir, stem)
         ctx.tracker.log_artifact(path, "tables")
     _hard_case_effects(ctx, cfg, work)
@@ -742,9 +742,8 @@ def evaluate(ctx: StageContext) -> None:
     ctx.tracker.log_artifact(ctx.results_dir / "compute_cost.png", "figures")
     for r in rows_cost:
         metrics.update({f"cost/{r['method']}/{k}": float(r[k]) for k in
-                        ("extra_time_ms", "extra_memory_mb", "extra_time_ratio_vs_ipr",
-                         "extra_memory_ratio_vs_ipr", "total_time_ms", "total_memory_mb",
-                         "total_time_ratio_vs_ipr")})
+                        ("time_ms", "memory_mb", "time_ratio_vs_ipr", "memory_ratio_vs_ipr",
+                         "total_time_ms", "total_memory_mb", "total_time_ratio_vs_ipr")})
     ctx.tracker.log_metrics({k.replace("-", "_"): v for k, v in metrics.items()})
 
 

@@ -35,7 +35,7 @@ COMPUTE_COST = pd.DataFrame(
         ["Ensemble", "GPU", 244.85, 222.0],
         ["MCDropout", "GPU", 244.80, 222.0],
     ],
-    columns=["method", "device", "extra_time_ms", "extra_memory_mb"],
+    columns=["method", "device", "time_ms", "memory_mb"],
 )
 
 SLAM_AGGREGATE = pd.DataFrame(
@@ -61,7 +61,7 @@ PAPER_NOTES: dict[str, str] = {
     "failure = |depth error| > 1 m; AirSim City test set.",
     "failure_prediction_ood": "As above, on the held-out Neighborhood environment.",
     "compute_cost": "Extra cost of uncertainty estimation on top of perception, per frame, GPU; "
-    "compare with our extra_* columns (total_* adds F's own pass).",
+    "compare with our time_ms / memory_mb (the extra cost; total_* adds F's own pass).",
     "slam_aggregate": "RPE over segments delta_m apart; MDBF = distance / failures. KITTI: "
     "0.77% vs 0.77%; EuRoC: 4.74% vs 5.64% translation error (IV-SLAM vs ORB-SLAM).",
 }

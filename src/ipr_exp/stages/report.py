@@ -39,10 +39,10 @@ SECTION_NOTES: dict[str, str] = {
     "p(failure) > 0.5; nll: mean negative log density of the depth error; ause_m / aurg_m: "
     "area between the sparsification curve and the oracle's / random removal's (m, lower / "
     "higher is better); auroc: p(failure) as a ranking of the failures.",
-    "compute_cost": "extra_*: the cost beyond F's one pass (I_F for IPr; N-1 more members / "
-    "S-1 more dropout samples and the combination for the baselines), which is what the "
-    "paper's table gives; total_*: perception and uncertainty together. Memory excludes the "
-    "input tensors.",
+    "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
+    "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
+    "the baselines), which is what the paper's table gives and what it is compared with; "
+    "total_*: perception and uncertainty together. Memory excludes the input tensors.",
 }
 
 
