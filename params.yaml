@@ -270,15 +270,16 @@ stereo_uncertainty:
     eval_frames_per_session: 20
     crop_height: 96
     crop_width: 160
-    stereo_epochs: 5
-    stereo_steps_per_epoch: 250
     stereo_crop:
     - 64
     - 128
-    stereo_val_sessions: 1
-    stereo_augment: 1.0
-    stereo_lr: 0.004
+    stereo_epochs: 5
+    stereo_steps_per_epoch: 250
     stereo_batch_size: 4
+    stereo_lr: 0.004
+    stereo_weight_decay: 0.0001
+    stereo_augment: 1.0
+    stereo_val_sessions: 1
     introspection_members: 3
     introspection_epochs: 20
     introspection_lr: 0.004

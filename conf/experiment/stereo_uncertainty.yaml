@@ -24,3 +24,26 @@ stereo_uncertainty:
   # used only when architecture, training data and seeds match, else trained from scratch);
   # export = write the trained members and their provenance to a folder
   weights: {init: null, export: null}
+  # Training and evaluation schedule; the profiles override only what differs (image and
+  # crop sizes, lengths). F = the GA-Net-like net (and each Ensemble member), I_F = the
+  # pixel introspection net.
+  schedule:
+    train_frames_per_session: 40  # evenly spaced frames per training session (0: all)
+    eval_frames_per_session: 20   # per test session
+    crop_height: 96               # I_F's training crops
+    crop_width: 160
+    stereo_crop: [64, 128]        # F's training crops
+    stereo_epochs: 5
+    stereo_steps_per_epoch: 250   # 0: one crop per training frame per epoch
+    stereo_batch_size: 4
+    stereo_lr: 0.004              # peak of the one-cycle schedule
+    stereo_weight_decay: 1.0e-4
+    stereo_augment: 1.0           # photometric jitter strength (0: none)
+    stereo_val_sessions: 1        # last training session(s) held out of F's fit: its learning curve
+    introspection_members: 3      # IPr-Ensemble size (member 0 is IPr)
+    introspection_epochs: 20
+    introspection_lr: 0.004
+    introspection_batch_size: 8
+    # training frames on which the baselines' sigma_h is NLL-fitted (0: all); the costliest
+    # frames to run (S + N passes each)
+    calibration_frames: 30

@@ -31,20 +31,11 @@ ivslam:
   introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 30, batch_size: 8,
                   input_width: 160}
 # Learned stereo (IPr vs MC-Dropout / Ensemble): 320x240, f*b ~ 104 px m -> 64 px reach 1.6 m.
-# calibration_frames: evenly spaced training frames on which the baselines' sigma_h is
-# NLL-fitted (0: all); they are the costliest frames to run (3 + 3 passes each).
 # F's members come from committed weights trained at a longer schedule (`make stereo-weights`:
-# 12 x 250 steps each); without them (other data or config) the schedule below trains them
-# from scratch: 5 x 250 steps of 64x128 crops, one-cycle lr (~25 min for 3 members on 2
+# 12 x 250 steps each); without them (other data or config) the experiment's schedule trains
+# them from scratch: 5 x 250 steps of 64x128 crops, one-cycle lr (~25 min for 3 members on 2
 # cores). s004 is held out of F's fit as its validation session (learning curve).
 stereo_uncertainty:
   perception: {max_disp: 64, channels: 16, cost_channels: 8}
   weights: {init: weights/stereo_net/default}
   trainer: {num_threads: 2}
-  schedule: {train_frames_per_session: 40, eval_frames_per_session: 20, crop_height: 96,
-             crop_width: 160, stereo_epochs: 5, stereo_steps_per_epoch: 250,
-             stereo_crop: [64, 128], stereo_val_sessions: 1, stereo_augment: 1.0,
-             stereo_lr: 0.004, stereo_batch_size: 4,
-             introspection_members: 3, introspection_epochs: 20, introspection_lr: 0.004,
-             introspection_batch_size: 8,
-             calibration_frames: 30}

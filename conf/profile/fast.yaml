@@ -36,9 +36,6 @@ ivslam:
 stereo_uncertainty:
   perception: {max_disp: 32, channels: 8, cost_channels: 4}
   schedule: {train_frames_per_session: 6, eval_frames_per_session: 4, crop_height: 48,
-             crop_width: 96, stereo_epochs: 2, stereo_steps_per_epoch: 0,
-             stereo_crop: [48, 96], stereo_val_sessions: 1, stereo_augment: 1.0,
-             stereo_lr: 0.002, stereo_batch_size: 4,
-             introspection_members: 3, introspection_epochs: 3, introspection_lr: 0.004,
-             introspection_batch_size: 4,
-             calibration_frames: 0}
+             crop_width: 96, stereo_crop: [48, 96], stereo_epochs: 2,
+             stereo_steps_per_epoch: 0, stereo_lr: 0.002, introspection_epochs: 3,
+             introspection_batch_size: 4, calibration_frames: 0}

@@ -26,9 +26,6 @@ ivslam:
 stereo_uncertainty:
   perception: {max_disp: 128, channels: 32, cost_channels: 16}
   schedule: {train_frames_per_session: 0, eval_frames_per_session: 100, crop_height: 256,
-             crop_width: 512, stereo_epochs: 20, stereo_steps_per_epoch: 1000,
-             stereo_crop: [256, 512], stereo_val_sessions: 1, stereo_augment: 1.0,
-             stereo_lr: 0.001, stereo_batch_size: 4,
-             introspection_members: 3, introspection_epochs: 30, introspection_lr: 0.002,
-             introspection_batch_size: 8,
-             calibration_frames: 0}
+             crop_width: 512, stereo_crop: [256, 512], stereo_epochs: 20,
+             stereo_steps_per_epoch: 1000, stereo_lr: 0.001, introspection_epochs: 30,
+             introspection_lr: 0.002, calibration_frames: 0}
