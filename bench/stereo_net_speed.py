@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from helpers import compose_cfg  # noqa: E402
 
 from ipr_exp.experiments.stereo_uncertainty import _kwargs  # noqa: E402
-from ipr_exp.perception.stereo_net import StereoNetModule  # noqa: E402
+from ipr_exp.training.stereo_module import StereoNetModule  # noqa: E402
 
 SIZES = {"fast": (120, 160), "default": (240, 320), "paper": (480, 640)}
 

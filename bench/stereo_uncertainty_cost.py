@@ -24,8 +24,8 @@ from helpers import compose_cfg  # noqa: E402
 from ipr_exp.evaluation.compute_cost import COLUMNS, ComputeCost, cost_figure  # noqa: E402
 from ipr_exp.experiments.stereo_uncertainty import _kwargs  # noqa: E402
 from ipr_exp.introspection.pixel_net import PixelNetModule  # noqa: E402
-from ipr_exp.perception.stereo_net import StereoNetModule  # noqa: E402
 from ipr_exp.report.tables import to_markdown, write_table  # noqa: E402
+from ipr_exp.training.stereo_module import StereoNetModule  # noqa: E402
 
 SIZES = {"fast": (120, 160), "default": (240, 320), "paper": (480, 640)}
 

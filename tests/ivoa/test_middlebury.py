@@ -101,7 +101,7 @@ def test_stereo_accuracy_measures_a_trained_stereo_net(tmp_path: Path) -> None:
     """perception=stereo_net_trained: the learned net behind SGBM's disparity interface."""
     import torch
 
-    from ipr_exp.perception.stereo_net import StereoNetModule
+    from ipr_exp.training.stereo_module import StereoNetModule
 
     torch.manual_seed(0)
     module = StereoNetModule({"max_disp": 32, "channels": 4, "cost_channels": 2,

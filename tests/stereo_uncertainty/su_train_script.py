@@ -14,8 +14,8 @@ import numpy as np
 import torch
 import yaml
 
-from ipr_exp.perception.stereo_net import StereoNetModule
 from ipr_exp.training.datasets import CropDataset, seeded_loader
+from ipr_exp.training.stereo_module import StereoNetModule
 from ipr_exp.training.trainer import TrainerSettings, fit_resumable
 
 REPO = Path(__file__).resolve().parents[2]

@@ -11,8 +11,9 @@ import numpy as np
 import torch
 from scipy.ndimage import gaussian_filter
 
-from ipr_exp.perception.stereo_net import StereoNetModule, images_to_tensor
+from ipr_exp.perception.stereo_net import images_to_tensor
 from ipr_exp.training.datasets import CropDataset, seeded_loader
+from ipr_exp.training.stereo_module import StereoNetModule
 from ipr_exp.training.trainer import TrainerSettings, fit_resumable
 
 NET = dict(max_disp=16, channels=8, cost_channels=4, dropout=0.1, downsample=4,

@@ -18,19 +18,15 @@ from ipr_exp.baselines.mixture import mixture_moments, mixture_sigma
 from ipr_exp.evaluation.failure_prediction import FailurePrediction
 from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.introspection.pixel_net import PixelNetModule, ensemble_gaussian
+from ipr_exp.perception.guided_aggregation import _sga_scan, lga, normalise_sga_weights, sga
 from ipr_exp.perception.stereo_net import (
-    CheckpointMismatchError,
     GANetLike,
     StereoInputError,
     StereoNetDepth,
-    StereoNetModule,
-    _sga_scan,
     disparity_to_depth,
-    lga,
-    load_net_checkpoint,
-    normalise_sga_weights,
-    sga,
 )
+from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
+from ipr_exp.training.stereo_module import StereoNetModule
 
 TINY = dict(max_disp=8, channels=4, cost_channels=2, dropout=0.3, downsample=4)
 
@@ -138,7 +134,7 @@ def test_lga_matches_a_naive_sum() -> None:
 
 def test_lga_gradient_matches_autograd_of_the_plain_sum() -> None:
     """The hand-written backward against torch's numerical and autograd gradients."""
-    from ipr_exp.perception.stereo_net import _lga_shifts, _LGASum
+    from ipr_exp.perception.guided_aggregation import _lga_shifts, _LGASum
 
     g = torch.Generator().manual_seed(2)
     cost = torch.randn(2, 3, 4, 5, generator=g, dtype=torch.float64, requires_grad=True)

@@ -105,11 +105,8 @@ def build_runner(spec: CostSpec, inputs: dict[str, torch.Tensor] | None = None
     from ipr_exp.baselines.ensemble import Ensemble
     from ipr_exp.baselines.mc_dropout import MCDropout
     from ipr_exp.introspection.pixel_net import PixelIntrospectionNet
-    from ipr_exp.perception.stereo_net import (
-        disparity_to_depth,
-        load_net_checkpoint,
-        load_stereo_net,
-    )
+    from ipr_exp.perception.stereo_net import disparity_to_depth, load_stereo_net
+    from ipr_exp.training.checkpoints import load_net_checkpoint
 
     dev = torch.device(spec.device)
     inputs = inputs if inputs is not None else make_inputs(spec)

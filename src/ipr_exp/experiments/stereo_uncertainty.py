@@ -61,13 +61,7 @@ from ipr_exp.introspection.pixel_net import (
     ensemble_gaussian,
 )
 from ipr_exp.perception.sgbm import auto_num_disparities
-from ipr_exp.perception.stereo_net import (
-    GANetLike,
-    StereoNetModule,
-    disparity_to_depth,
-    images_to_tensor,
-    load_net_checkpoint,
-)
+from ipr_exp.perception.stereo_net import GANetLike, disparity_to_depth, images_to_tensor
 from ipr_exp.perception.stereo_weights import (
     add_metrics,
     export_members,
@@ -80,7 +74,9 @@ from ipr_exp.pipeline import StageContext
 from ipr_exp.report.degenerate import failure_table_reasons, record_degenerate
 from ipr_exp.report.tables import write_table
 from ipr_exp.tracking import git_info, lightning_logger
+from ipr_exp.training.checkpoints import load_net_checkpoint
 from ipr_exp.training.datasets import CropDataset, ordered_loader, seeded_loader
+from ipr_exp.training.stereo_module import StereoNetModule
 from ipr_exp.training.trainer import LAST, TrainerSettings, fingerprint, fit_resumable
 
 #: name of the learned perception function in shared tables (hard_case_effects.csv)

@@ -1,12 +1,10 @@
 """Perception function F for the learned-stereo experiments: a GA-Net-like network.
 
 REFERENCE.md section 5: a shared 2D feature net at reduced resolution, a concatenation
-cost volume, semi-global guided aggregation (SGA, 4 directions combined by max, weights
-L1-normalised and predicted by a guidance branch), local guided aggregation (LGA, 5x5x3)
-and soft-argmin disparity regression; smooth-L1 loss. "GA-Net-like" means the same
-structure with small channel counts and SGA written in torch (vectorised over batch,
-channels, disparities and the other image axis; one Python step per position along the
-scan).
+cost volume, semi-global guided aggregation (SGA), local guided aggregation (LGA, 5x5x3;
+both in perception/guided_aggregation.py) and soft-argmin disparity regression; trained
+by smooth-L1 (training/stereo_module.py). "GA-Net-like" means the same structure with
+small channel counts.
 
 Deviations, for CPU budgets (docs/STEREO_NET.md): the cost volume and both aggregations
 at 1/4 resolution (GA-Net: 1/3, LGA after upsampling to full resolution), one SGA block,
@@ -25,140 +23,19 @@ import math
 from pathlib import Path
 from typing import Any
 
-import lightning as L  # noqa: N812
 import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
 from ipr_exp.data.calib import StereoCalib
-
-SGA_WEIGHTS = 5  # w0..w4 of C_A(p,d) = w0 C + w1 C_A(p-r,d) + w2 C_A(p-r,d-1) + ...
+from ipr_exp.perception.guided_aggregation import SGA_WEIGHTS, lga, normalise_sga_weights, sga
+from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
 
 
 class StereoInputError(ValueError):
     """An input the stereo net cannot use: mismatched sizes, NaN, wrong channels."""
 
-
-class CheckpointMismatchError(ValueError):
-    """A checkpoint that was written by another architecture or configuration."""
-
-
-# ----------------------------------------------------------------------------- aggregation
-
-
-def _sga_scan(cost: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """SGA along the last axis, from index 0 upwards (direction r = one step left).
-
-    ``cost`` (B, C, D, H, W), ``w`` (B, 5, H, W) already L1-normalised. Vectorised over
-    everything but the scan axis: one step per position. Outside the volume (before the
-    first position, at d-1 < 0 and d+1 >= D) the aggregated cost is 0.
-    """
-    # unbind once: slicing per step would make autograd build a full-size gradient per step
-    costs = cost.unbind(-1)
-    ws = w[:, :, None, None].unbind(-1)  # each (B,5,1,1,H)
-    prev = torch.zeros_like(costs[0])
-    out = []
-    for c_x, w_x in zip(costs, ws, strict=True):
-        d_minus = F.pad(prev[:, :, :-1], (0, 0, 1, 0))  # C_A(p-r, d-1)
-        d_plus = F.pad(prev[:, :, 1:], (0, 0, 0, 1))    # C_A(p-r, d+1)
-        best = prev.amax(dim=2, keepdim=True)           # max_i C_A(p-r, i)
-        w0, w1, w2, w3, w4 = w_x.unbind(1)
-        prev = w0 * c_x + w1 * prev + w2 * d_minus + w3 * d_plus + w4 * best
-        out.append(prev)
-    return torch.stack(out, dim=-1)
-
-
-def normalise_sga_weights(raw: torch.Tensor) -> torch.Tensor:
-    """(B, 4*5, H, W) raw guidance -> (B, 4, 5, H, W), L1-normalised per direction."""
-    b, _, h, w = raw.shape
-    raw = raw.view(b, 4, SGA_WEIGHTS, h, w)
-    return raw / (raw.abs().sum(dim=2, keepdim=True) + 1e-6)
-
-
-def sga(cost: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
-    """Semi-global aggregation in 4 directions (left->right, right->left, top->bottom,
-    bottom->top) combined by max. ``weights`` (B, 4, 5, H, W), L1-normalised."""
-    lr = _sga_scan(cost, weights[:, 0])
-    rl = _sga_scan(cost.flip(-1), weights[:, 1].flip(-1)).flip(-1)
-    ct, wt = cost.transpose(-1, -2), weights.transpose(-1, -2)
-    tb = _sga_scan(ct, wt[:, 2]).transpose(-1, -2)
-    bt = _sga_scan(ct.flip(-1), wt[:, 3].flip(-1)).flip(-1).transpose(-1, -2)
-    return torch.maximum(torch.maximum(lr, rl), torch.maximum(tb, bt))
-
-
-def _lga_shifts(kernel: int) -> list[tuple[int, int, int]]:
-    """(disparity, row, column) offsets into the padded volume, in weight-channel order."""
-    return [(dd, dy, dx) for dd in range(3) for dy in range(kernel) for dx in range(kernel)]
-
-
-class _LGASum(torch.autograd.Function):
-    """sum_i w_i * shift_i(cost) with a hand-written backward.
-
-    Why not plain autograd: each of the 3 k^2 shifted views is a slice of the padded
-    volume, and autograd's backward of a slice allocates and zero-fills a tensor of the
-    whole padded volume per slice (75 full-resolution volumes per step at k = 5, most of
-    a training step's time). Here the backward accumulates into one buffer in place.
-    Its ``vmap`` rule folds the vmapped dimension (the Ensemble's members, in its
-    torch.func pass) into the batch: torch has no batching rule for the in-place
-    ``addcmul_`` and would otherwise fall back to a slow per-member loop.
-    """
-
-    @staticmethod
-    def forward(cost: torch.Tensor, wts: torch.Tensor, kernel: int) -> torch.Tensor:
-        d, h, w = cost.shape[-3:]
-        p = kernel // 2
-        padded = F.pad(cost, (p, p, p, p, 1, 1))  # (B, D+2, H+2p, W+2p)
-        out = torch.zeros_like(cost)
-        for i, (dd, dy, dx) in enumerate(_lga_shifts(kernel)):
-            out.addcmul_(wts[:, i:i + 1], padded[:, dd:dd + d, dy:dy + h, dx:dx + w])
-        return out
-
-    @staticmethod
-    def vmap(info: Any, in_dims: tuple, cost: torch.Tensor, wts: torch.Tensor,
-             kernel: int) -> tuple[torch.Tensor, int]:
-        n = info.batch_size
-        cost_dim, wts_dim, _ = in_dims
-        cost = cost.movedim(cost_dim, 0) if cost_dim is not None else \
-            cost.expand(n, *cost.shape)
-        wts = wts.movedim(wts_dim, 0) if wts_dim is not None else wts.expand(n, *wts.shape)
-        out = _LGASum.apply(cost.flatten(0, 1), wts.flatten(0, 1), kernel)
-        return out.unflatten(0, (n, -1)), 0
-
-    @staticmethod
-    def setup_context(ctx: Any, inputs: tuple, output: torch.Tensor) -> None:
-        cost, wts, kernel = inputs
-        ctx.save_for_backward(cost, wts)
-        ctx.kernel = kernel
-
-    @staticmethod
-    @torch.autograd.function.once_differentiable
-    def backward(ctx: Any, grad: torch.Tensor) -> tuple:
-        cost, wts = ctx.saved_tensors
-        kernel = ctx.kernel
-        d, h, w = cost.shape[-3:]
-        p = kernel // 2
-        padded = F.pad(cost, (p, p, p, p, 1, 1))
-        g_pad = torch.zeros_like(padded)
-        g_w = torch.empty_like(wts)
-        for i, (dd, dy, dx) in enumerate(_lga_shifts(kernel)):
-            window = (slice(None), slice(dd, dd + d), slice(dy, dy + h), slice(dx, dx + w))
-            g_w[:, i] = (grad * padded[window]).sum(dim=1)
-            g_pad[window].addcmul_(wts[:, i:i + 1], grad)
-        return g_pad[:, 1:1 + d, p:p + h, p:p + w], g_w, None
-
-
-def lga(cost: torch.Tensor, raw: torch.Tensor, kernel: int = 5) -> torch.Tensor:
-    """Local guided aggregation over a kernel x kernel x 3 (disparity) neighbourhood.
-
-    ``cost`` (B, D, H, W), ``raw`` (B, 3 k^2, H, W) guidance weights, L1-normalised per
-    pixel here. A sum over shifted views, so no (B, D, 3k^2, H, W) tensor is built.
-    """
-    k2 = kernel * kernel
-    if raw.shape[1] != 3 * k2:
-        raise ValueError(f"lga: expected {3 * k2} weight channels, got {raw.shape[1]}")
-    wts = (raw / (raw.abs().sum(dim=1, keepdim=True) + 1e-6)).contiguous()
-    return _LGASum.apply(cost.contiguous(), wts, int(kernel))
 
 
 # ----------------------------------------------------------------------------- the network
@@ -402,41 +279,6 @@ class StereoNetDepth:
 # ----------------------------------------------------------------------------- checkpoints
 
 
-def load_net_checkpoint(path: Path, cls: type[nn.Module], expected: dict[str, Any] | None = None,
-                        key: str = "net_kwargs") -> nn.Module:
-    """Build ``cls`` from a Lightning checkpoint written by our modules, checking that it
-    holds the same architecture (class and constructor arguments) that config asks for."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint not found: {path}")
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    hp = ckpt.get("hyper_parameters", {}) if isinstance(ckpt, dict) else {}
-    arch = hp.get("architecture")
-    if arch != cls.__name__:
-        raise CheckpointMismatchError(
-            f"{path.name}: checkpoint holds a {arch or 'non-ipr_exp'} model, not a "
-            f"{cls.__name__} ({path})")
-    kwargs = dict(hp.get(key, {}))
-    if expected is not None:
-        diff = {k: (kwargs.get(k), v) for k, v in expected.items() if kwargs.get(k) != v}
-        if diff:
-            text = ", ".join(f"{k}: checkpoint {a!r} vs config {b!r}"
-                             for k, (a, b) in sorted(diff.items()))
-            raise CheckpointMismatchError(
-                f"{path.name}: checkpoint was trained with another configuration ({text}); "
-                f"delete it or match the config ({path})")
-    net = cls(**kwargs)
-    prefix = "net."
-    state = {k[len(prefix):]: v for k, v in ckpt["state_dict"].items() if k.startswith(prefix)}
-    try:
-        net.load_state_dict(state)
-    except RuntimeError as err:
-        first = str(err).splitlines()[0]
-        raise CheckpointMismatchError(f"{path.name}: weights do not fit {cls.__name__}: "
-                                      f"{first} ({path})") from None
-    return net
-
-
 def load_stereo_net(path: Path) -> GANetLike:
     """A GA-Net-like net from a Lightning checkpoint (``.ckpt``) or from an exported
     member file (``.pt``: constructor arguments and state dict, perception/stereo_weights.py)."""
@@ -461,119 +303,6 @@ def n_parameters(net: nn.Module) -> int:
 def disp_range_for(fx_baseline: float, min_depth_m: float, multiple: int = 4) -> int:
     """Disparity range reaching ``min_depth_m``, rounded up to ``multiple``."""
     return int(multiple * math.ceil(fx_baseline / min_depth_m / multiple))
-
-
-# ----------------------------------------------------------------------------- training
-
-
-#: loss weight of each stage's output, coarse first (the last is the final disparity)
-STAGE_WEIGHTS = (0.5, 0.7, 1.0)
-
-
-def photometric_jitter(left: torch.Tensor, right: torch.Tensor, strength: float
-                       ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Random gain, bias and gamma per image pair, a little different between the two
-    images (cameras differ): the net must match structure, not brightness. Draws from
-    torch's global generator (seeded and checkpointed)."""
-    if strength <= 0:
-        return left, right
-    b = left.shape[0]
-
-    def draw(scale: float) -> torch.Tensor:
-        return (torch.rand(b, 1, 1, 1) * 2 - 1) * scale
-
-    gain, bias, gamma = 1 + draw(0.4 * strength), draw(0.1 * strength), \
-        torch.exp(draw(0.3 * strength))
-    out = []
-    for img in (left, right):
-        g = gain * (1 + draw(0.05 * strength))
-        x = ((img + 0.5).clamp(0, 1) ** gamma) * g + bias
-        out.append(x.clamp(0, 1) - 0.5)
-    return out[0], out[1]
-
-
-class StereoNetModule(L.LightningModule):
-    """Lightning module: smooth-L1 on every stage's disparity where ground truth is valid
-    and in range (deep supervision, GA-Net-style), AdamW with a one-cycle learning-rate
-    schedule over the whole fit, photometric augmentation; validation end-point error
-    and bad-2 per epoch on held-out frames (``val_history`` keeps them in the checkpoint).
-
-    The checkpoint's hyper-parameters hold the architecture name and the net's
-    constructor arguments, so :func:`load_net_checkpoint` can refuse another
-    architecture with a clear message.
-    """
-
-    def __init__(self, net_kwargs: dict[str, Any], lr: float = 1e-3,
-                 architecture: str = "GANetLike", log_prefix: str = "stereo_net",
-                 weight_decay: float = 1e-4, augment: float = 1.0,
-                 warmup_frac: float = 0.1) -> None:
-        super().__init__()
-        self.save_hyperparameters(ignore=["log_prefix"])  # same params for every member
-        self.net = GANetLike(**net_kwargs)
-        self.lr, self.log_prefix = float(lr), log_prefix
-        self.weight_decay, self.augment = float(weight_decay), float(augment)
-        self.warmup_frac = float(warmup_frac)
-        self.val_history: list[dict[str, float]] = []
-        self._val: list[torch.Tensor] = []
-
-    def forward(self, left: torch.Tensor, right: torch.Tensor) -> torch.Tensor:
-        return self.net(left, right)
-
-    def on_train_epoch_start(self) -> None:
-        # Lightning keeps each submodule's train/eval mode as it finds it: a net that was
-        # evaluated before the fit (net.eval()) would otherwise train with frozen
-        # BatchNorm statistics and no dropout, and learn nothing
-        self.net.train()
-
-    def _valid(self, gt: torch.Tensor) -> torch.Tensor:
-        return torch.isfinite(gt) & (gt > 0) & (gt < self.net.max_disp - 1)
-
-    def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
-        left, right = photometric_jitter(batch["left"], batch["right"], self.augment)
-        outs = self.net(left, right, all_outputs=True)
-        gt = batch["disparity"]
-        valid = self._valid(gt)
-        weights = STAGE_WEIGHTS[-len(outs):]
-        if not valid.any():  # keep the graph (DDP needs every rank to backprop)
-            loss = sum(o.sum() for o in outs) * 0.0
-        else:
-            loss = sum(wt * F.smooth_l1_loss(o[valid], gt[valid])
-                       for wt, o in zip(weights, outs, strict=True))
-        self.log(f"{self.log_prefix}/train_loss", loss, on_step=False, on_epoch=True,
-                 batch_size=gt.shape[0], sync_dist=True)
-        return loss
-
-    def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
-        pred = self.net(batch["left"], batch["right"])
-        gt = batch["disparity"]
-        valid = self._valid(gt)
-        err = (pred - gt).abs()[valid]
-        self._val.append(torch.stack([err.sum(), (err > 2).sum(), err.new_tensor(err.numel())]))
-
-    def on_validation_epoch_end(self) -> None:
-        if not self._val:
-            return
-        tot = torch.stack(self._val).sum(dim=0)
-        self._val.clear()
-        n = float(tot[2].clamp(min=1))
-        row = {"epoch": float(self.current_epoch), "val_epe_px": float(tot[0]) / n,
-               "val_bad_2": float(tot[1]) / n}
-        self.val_history.append(row)
-        self.log(f"{self.log_prefix}/val_epe_px", row["val_epe_px"], sync_dist=True)
-        self.log(f"{self.log_prefix}/val_bad_2", row["val_bad_2"], sync_dist=True)
-
-    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        checkpoint["val_history"] = list(self.val_history)
-
-    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        self.val_history = list(checkpoint.get("val_history", []))
-
-    def configure_optimizers(self) -> Any:
-        opt = torch.optim.AdamW(self.parameters(), lr=self.lr, weight_decay=self.weight_decay)
-        total = max(int(self.trainer.estimated_stepping_batches), 1)
-        sched = torch.optim.lr_scheduler.OneCycleLR(
-            opt, max_lr=self.lr, total_steps=total, pct_start=self.warmup_frac)
-        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
 
 
 class TrainedStereoNet:

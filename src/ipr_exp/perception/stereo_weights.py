@@ -22,7 +22,8 @@ from typing import Any
 
 import torch
 
-from ipr_exp.perception.stereo_net import CheckpointMismatchError, GANetLike, load_stereo_net
+from ipr_exp.perception.stereo_net import GANetLike, load_stereo_net
+from ipr_exp.training.checkpoints import CheckpointMismatchError
 
 log = logging.getLogger(__name__)
 
