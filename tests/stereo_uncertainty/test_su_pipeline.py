@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -61,3 +62,15 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
     assert (ckpt.parent / "fingerprint.txt").read_text() != stamp
     after = torch.load(ckpt, weights_only=False)["state_dict"]
     assert any(not torch.equal(before[k], after[k]) for k in before)
+
+    # exported members are what the next run starts from, when they match its data
+    weights = tmp_path / "weights"
+    run_cli([*rerun, "stages=[perceive]", f"stereo_uncertainty.weights.export={weights}"],
+            cwd=tmp_path)
+    assert (weights / "provenance.json").exists() and (weights / "member2.pt").exists()
+    proc = run_cli([*rerun, "stages=[perceive,evaluate]",
+                    f"stereo_uncertainty.weights.init={weights}"], cwd=tmp_path)
+    assert "from the committed weights" in proc.stdout + proc.stderr
+    used = json.loads((work / "perceive" / "stereo_members.json").read_text())
+    assert [Path(p).name for p in used] == ["member0.pt", "member1.pt", "member2.pt"]
+    assert pd.read_csv(results / "compute_cost.csv")["time_ms"].gt(0).all()
