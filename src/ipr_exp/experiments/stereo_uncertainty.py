@@ -267,6 +267,7 @@ def train_stereo_members(ctx: StageContext, frames: dict,
                      "weight_decay": float(sched.get("stereo_weight_decay", 1e-4)),
                      "augment": float(sched.get("stereo_augment", 1.0))}
     epochs = int(sched.stereo_epochs)
+    commit = git_info(Path(ctx.cfg.paths.root))[0]  # the code that trains, before it runs
     seeds = [int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m for m in range(members)]
     data_hash = training_data_id(fit, seqs or [])
     weights = cfg.get("weights", {}) or {}
@@ -292,7 +293,7 @@ def train_stereo_members(ctx: StageContext, frames: dict,
         folder = _weights_dir(ctx, weights["export"])
         export_members(folder, nets, seeds, list(curves.values()), {
             "net_kwargs": net_kwargs, "data_hash": data_hash, "seed": int(ctx.cfg.seed),
-            "git_commit": git_info(Path(ctx.cfg.paths.root))[0],
+            "git_commit": commit,
             "config": OmegaConf.to_container(cfg, resolve=True),
             "command": "make stereo-weights",
             "fit_sessions": sorted({n.rsplit("/", 1)[0] for n in fit["name"]}),
