@@ -109,8 +109,8 @@ def test_degenerate_tables_are_said_above_them_and_tagged(fast_run: Path) -> Non
     report = (results / "REPORT.md").read_text()
     client = MlflowClient(f"sqlite:///{fast_run / 'mlflow.db'}")
     exp = client.get_experiment_by_name("ipr-exp")
-    (job,) = client.search_runs([exp.experiment_id], "tags.run_kind = 'job'")
+    jobs = client.search_runs([exp.experiment_id], "tags.run_kind = 'job'")  # reruns too
     for stem, reasons in recorded.items():
         section = report.split(f"(`{stem}.csv`)")[0].rsplit("## ", 1)[-1]
         assert "This table is degenerate" in section and reasons[0] in section, stem
-        assert f"degenerate.{stem}" in job.data.tags, stem
+        assert any(f"degenerate.{stem}" in j.data.tags for j in jobs), stem
