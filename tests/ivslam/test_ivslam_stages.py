@@ -36,6 +36,16 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
     assert (work / "model" / "costmap_net.pt").exists()
     report = (res / "REPORT.md").read_text()
     assert "IV-SLAM vs ORB-SLAM" in report
+    # the cost-map net of another config is not resumed: its folder is emptied first
+    stamp = (work / "model" / "fingerprint.txt").read_text()
+    trained = (work / "model" / "last.ckpt").exists()
+    proc = run_cli(["experiment=ivslam", "profile=fast", f"paths.root={tmp_path}",
+                    "dataset=custom", f"dataset.root={data}", "dataset.train=[train/*]",
+                    "dataset.id_test=[test/*]", "dataset.ood_test=[]", "stages=[train]",
+                    "ivslam.introspection.lr=0.01"], cwd=tmp_path)
+    assert (work / "model" / "fingerprint.txt").read_text() != stamp
+    assert not trained or "another config, data or seed" in proc.stdout + proc.stderr
+    assert (work / "model" / "costmap_net.pt").exists()
 
 
 def test_leave_one_out_holdout_selects_train_and_test(tmp_path: Path) -> None:

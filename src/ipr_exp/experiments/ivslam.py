@@ -14,6 +14,7 @@ trains on every train + id_test session but that one and tests on it; sweep with
 from __future__ import annotations
 
 import csv
+import hashlib
 import logging
 import time
 from pathlib import Path
@@ -22,7 +23,7 @@ import cv2
 import numpy as np
 import pandas as pd
 from hydra.utils import instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from ipr_exp.data.sequence import Sequence, load_sequence
 from ipr_exp.data.splits import resolve_split, session_dirs
@@ -192,7 +193,14 @@ def train(ctx: StageContext) -> None:
     torch.set_num_threads(int(settings.num_threads))
     module = CostmapModule(settings)
     model_dir = work / "model"
-    model_dir.mkdir(parents=True, exist_ok=True)
+    # a finished fit is resumed (settings.resume) only if the same config, seed and labels
+    # made it; otherwise its checkpoints are discarded and the net is trained again
+    from ipr_exp.training.trainer import discard_stale_checkpoints, fingerprint
+
+    labels = [hashlib.sha256(p.read_bytes()).hexdigest() for item in items for p in item]
+    discard_stale_checkpoints(model_dir, fingerprint(
+        OmegaConf.to_container(ctx.cfg.ivslam.introspection, resolve=True),
+        int(ctx.cfg.seed), labels))
     from ipr_exp.report.degenerate import record_degenerate
 
     untrained = ["the cost-map net was exported untrained (the labeler labelled no "

@@ -122,7 +122,7 @@ class TrainerSettings:
             num_sanity_val_steps=0)
 
 
-def _discard_stale(ckpt_dir: Path, stamp: str | None) -> None:
+def discard_stale_checkpoints(ckpt_dir: Path, stamp: str | None) -> None:
     """Delete checkpoints written by a fit with another fingerprint (config, data, seed)."""
     path = ckpt_dir / FINGERPRINT
     old = path.read_text().strip() if path.exists() else None
@@ -149,7 +149,7 @@ def fit_resumable(module: L.LightningModule, loader: DataLoader, settings: Train
     another fit's checkpoints is emptied and the fit starts again, never silently reused.
     """
     ckpt_dir = Path(ckpt_dir)
-    _discard_stale(ckpt_dir, stamp)
+    discard_stale_checkpoints(ckpt_dir, stamp)
     last = ckpt_dir / LAST
     done = ckpt_dir / DONE
     if done.exists() and last.exists():
