@@ -251,11 +251,11 @@ def train_stereo_members(ctx: StageContext, frames: dict,
     members = int(cfg.ensemble.members)
     net_kwargs = _kwargs(cfg.perception)
     settings: TrainerSettings = instantiate(cfg.trainer)
-    fit, val = split_for_validation(frames, int(sched.get("stereo_val_sessions", 1)))
+    fit, val = split_for_validation(frames, int(sched.stereo_val_sessions))
     fit_disp = _disparity(fit)
     batch = int(sched.stereo_batch_size)
-    steps = int(sched.get("stereo_steps_per_epoch", 0))
-    crop = sched.get("stereo_crop", None) or (sched.crop_height, sched.crop_width)
+    steps = int(sched.stereo_steps_per_epoch)
+    crop = sched.stereo_crop
     ds = CropDataset({"left": fit["left"], "right": fit["right"], "disparity": fit_disp},
                      (int(crop[0]), int(crop[1])), length=steps * batch if steps else None)
     val_loader = None
@@ -264,13 +264,13 @@ def train_stereo_members(ctx: StageContext, frames: dict,
             {"left": val["left"], "right": val["right"], "disparity": _disparity(val)},
             None), 2)
     module_kwargs = {"lr": float(sched.stereo_lr),
-                     "weight_decay": float(sched.get("stereo_weight_decay", 1e-4)),
-                     "augment": float(sched.get("stereo_augment", 1.0))}
+                     "weight_decay": float(sched.stereo_weight_decay),
+                     "augment": float(sched.stereo_augment)}
     epochs = int(sched.stereo_epochs)
     commit = git_info(Path(ctx.cfg.paths.root))[0]  # the code that trains, before it runs
     seeds = [int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m for m in range(members)]
     data_hash = training_data_id(fit, seqs or [])
-    weights = cfg.get("weights", {}) or {}
+    weights = cfg.weights
     committed = _committed_members(ctx, weights.get("init"), net_kwargs, data_hash, seeds)
     if committed is not None:
         nets, curves, files = committed
@@ -411,6 +411,21 @@ def run_baselines(mc: MCDropout, ens: Ensemble, frames: dict, batch: int = 2,
     return {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
 
 
+def _f_and_sgbm_accuracy(frames: dict, f_disp: np.ndarray, sgbm: Any, max_depth: float,
+                         threshold: float) -> dict[str, AccuracyAccumulator]:
+    """F's accuracy (from its disparities) and SGBM's on the same frames."""
+    accs = {F_NAME: AccuracyAccumulator(max_depth, threshold),
+            "SGBM": AccuracyAccumulator(max_depth, threshold)}
+    width = frames["left"].shape[2]
+    for j in range(len(frames["left"])):
+        fxb = float(frames["fxb"][j])
+        accs[F_NAME].add(f_disp[j], frames["depth"][j], fxb)
+        nd = auto_num_disparities(fxb, sgbm.min_depth_m, width)
+        accs["SGBM"].add(sgbm.disparity(frames["left"][j], frames["right"][j], nd),
+                         frames["depth"][j], fxb)
+    return accs
+
+
 def _subset(frames: dict, idx: list[int]) -> dict:
     return {k: v[idx] for k, v in frames.items()}
 
@@ -439,17 +454,6 @@ def perceive(ctx: StageContext) -> None:
         res = run_perception(nets[0], frames, desc=f"F {split}")
         torch.manual_seed(int(ctx.cfg.seed))  # reproducible dropout masks
         kept = {k: v for k, v in frames.items() if k != "right"}
-        accs = {name: AccuracyAccumulator(max_depth, threshold) for name in
-                [F_NAME, *(f"Ensemble member {m}" for m in range(len(nets))), "SGBM"]}
-        for j in range(len(frames["left"])):
-            fxb = float(frames["fxb"][j])
-            accs[F_NAME].add(res["f_disp"][j], frames["depth"][j], fxb)
-            width = frames["left"].shape[2]
-            accs["SGBM"].add(sgbm.disparity(frames["left"][j], frames["right"][j],
-                                            auto_num_disparities(fxb, sgbm.min_depth_m,
-                                                                 width)),
-                             frames["depth"][j], fxb)
-        member_accs = [accs[f"Ensemble member {m}"] for m in range(len(nets))]
         if split == "train":
             idx = frame_indices(len(frames["left"]), int(sched.get("calibration_frames", 0)))
             calib = _subset(frames, idx)
@@ -457,9 +461,14 @@ def perceive(ctx: StageContext) -> None:
             np.savez(out_dir / "calibration.npz", depth=calib["depth"], name=calib["name"],
                      **base)
             metrics["train/calibration_frames"] = float(len(idx))
-        else:
+        else:  # the accuracy table is of the test splits only
+            accs = _f_and_sgbm_accuracy(frames, res["f_disp"], sgbm, max_depth, threshold)
+            members = [AccuracyAccumulator(max_depth, threshold) for _ in nets]
             res.update(run_baselines(mc, ens, frames, desc=f"baselines {split}",
-                                     members=member_accs))
+                                     members=members))
+            accs = {F_NAME: accs[F_NAME],
+                    **{f"Ensemble member {m}": a for m, a in enumerate(members)},
+                    "SGBM": accs["SGBM"]}
             accuracy += [acc.row(name, split) for name, acc in accs.items()]
         np.savez(out_dir / f"{split}.npz", **kept, **res)
         gt = frames["depth"]
@@ -476,7 +485,7 @@ def perceive(ctx: StageContext) -> None:
     ctx.tracker.log_metrics(metrics)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
     (out_dir / "perception_accuracy.json").write_text(json.dumps(accuracy, indent=2))
-    export = (cfg.get("weights", {}) or {}).get("export")
+    export = cfg.weights.export
     if export:  # the exported weights' provenance gets the accuracy they reach
         add_metrics(_weights_dir(ctx, export), {"perception_accuracy": accuracy})
     log.info("stereo_uncertainty perceive: %s", metrics)
@@ -645,10 +654,10 @@ def guard_degenerate(ctx: StageContext, stem: str, failure_rate: float,
                      f_epe_px: float | None) -> list[str]:
     """Say so (log, MLflow tag, REPORT.md via degenerate.json) when a failure-prediction
     table cannot mean anything; returns the reasons (empty: the table is meaningful)."""
-    lim = _part_cfg(ctx).get("degenerate", {})
-    reasons = failure_table_reasons(
-        failure_rate, f_epe_px, float(lim.get("min_failure_rate", 0.01)),
-        float(lim.get("max_failure_rate", 0.9)), float(lim.get("max_perception_epe_px", 3.0)))
+    lim = _part_cfg(ctx).degenerate
+    reasons = failure_table_reasons(failure_rate, f_epe_px, float(lim.min_failure_rate),
+                                    float(lim.max_failure_rate),
+                                    float(lim.max_perception_epe_px))
     record_degenerate(ctx.results_dir, stem, reasons)
     if reasons:
         log.warning("%s is degenerate: %s", stem, "; ".join(reasons))
