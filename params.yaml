@@ -288,36 +288,44 @@ stereo_uncertainty:
 ivslam:
   perception:
     _target_: ipr_exp.perception.vslam.tracker.SlamSettings
-    n_features: 600
+    reference_width: 640
+    n_features: 1000
     scale_factor: 1.2
-    n_levels: 6
-    patch_size: 19
-    fast_threshold: 12
-    cell_px: 30
-    max_disparity_px: 80.0
-    max_depth_baselines: 60.0
-    subpixel_window: 4
-    subpixel_search: 4
+    n_levels: 8
+    patch_size: 31
+    fast_threshold: 7
+    cell_px: 40
+    max_disparity_px: 128.0
+    max_depth_baselines: 120.0
+    stereo_ratio: 0.9
+    subpixel_window: 5
+    subpixel_search: 5
     introspection_aware: false
-    search_radius_px: 10.0
-    local_search_radius_px: 4.0
-    min_init_points: 60
+    search_radius_px: 15.0
+    local_search_radius_px: 5.0
+    min_init_points: 100
     min_matches: 10
-    min_tracked: 20
+    min_tracked: 30
+    pnp_window_px: 160.0
+    pnp_reprojection_px: 4.0
+    pnp_ratio: 0.8
+    pnp_iterations: 100
+    recheck_ratio: 0.5
     ba_rounds: 4
     ba_iterations: 10
-    robust_rounds: 2
-    theta_max: 2.7955
+    robust_rounds: 3
     local_ba_keyframes: 5
     local_ba_iterations:
     - 5
-    - 5
+    - 10
     kf_max_frames: 10
     kf_ref_ratio: 0.75
     kf_close_tracked_frac: 0.05
     kf_close_new_frac: 0.035
-    max_new_points: 250
-    reset_min_keyframes: 3
+    kf_min_tracked: 15
+    close_depth_baselines: 35.0
+    max_new_points: 300
+    failure_keyframes: 3
     max_local_points: 2000
   labeler:
     _target_: ipr_exp.labelers.spatiotemporal.SpatioTemporalLabeler

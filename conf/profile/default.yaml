@@ -23,10 +23,6 @@ ivoa:
 ivslam:
   delta_m: 10.0
   easy: {sessions: 2}
-  perception: {n_features: 600, n_levels: 6, patch_size: 19, cell_px: 30, max_disparity_px: 80.0,
-               subpixel_window: 4, subpixel_search: 4, search_radius_px: 10.0,
-               local_search_radius_px: 4.0, min_init_points: 60, min_matches: 10,
-               min_tracked: 20, max_new_points: 250, reset_min_keyframes: 3}
   labeler: {min_back: 10, max_back: 20, gp: {length_scale_px: 150.0, var_threshold: 300.0}}
   introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 30, batch_size: 8,
                   input_width: 160}

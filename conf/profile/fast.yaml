@@ -22,11 +22,10 @@ ivoa:
 ivslam:
   delta_m: 2.0
   easy: {sessions: 1}
-  # chosen on the training sessions city/s000-s001 (tiny, low-texture images)
-  perception: {n_features: 300, n_levels: 3, patch_size: 11, fast_threshold: 6, cell_px: 16,
-               max_disparity_px: 48.0, subpixel_window: 3, subpixel_search: 3,
-               search_radius_px: 6.0, local_search_radius_px: 3.0, min_init_points: 20,
-               min_matches: 6, min_tracked: 8, max_new_points: 150, reset_min_keyframes: 1}
+  # tiny, low-texture images: fewer pyramid levels, a lower FAST threshold (chosen on
+  # the training sessions city/s000-s001); pixel settings scale with the image width
+  perception: {n_levels: 3, fast_threshold: 6, min_matches: 6, min_tracked: 8,
+               failure_keyframes: 0}
   # few features per GP length scale at this size: longer kernel, looser mask
   labeler: {min_back: 3, max_back: 8, min_seen: 2,
             gp: {length_scale_px: 200.0, var_threshold: 800.0}}

@@ -66,7 +66,8 @@ def test_feature_ranking_curves() -> None:
     err = rng.exponential(1.0, 500)
     cost = err / err.max() + rng.normal(0, 0.05, 500)  # informative prediction
     tab = feature_ranking.ranking_table(err, cost, shuffles=1000)
-    assert list(tab.columns) == ["top_pct", "random", "introspection", "ideal"]
+    assert list(tab.columns) == ["top_pct", "random", "introspection", "ideal", "gap_closed"]
+    assert 0.3 < tab["gap_closed"].iloc[0] < 1.0  # informative, not perfect
     assert tab["random"].iloc[0] == pytest.approx(err.mean(), rel=0.1)
     assert (tab["ideal"] <= tab["introspection"] + 1e-12).all()
     assert tab["introspection"].iloc[0] < tab["random"].iloc[0]
@@ -78,3 +79,6 @@ def test_flat_prediction_ranks_like_random() -> None:
     err = np.sort(np.random.default_rng(1).exponential(1.0, 2000))  # log order = ideal order
     tab = feature_ranking.ranking_table(err, np.zeros(2000), shuffles=200)
     assert tab["introspection"].iloc[0] == pytest.approx(tab["random"].iloc[0], rel=0.2)
+    assert abs(tab["gap_closed"].iloc[0]) < 0.1
+    ideal = feature_ranking.ranking_table(err, err, shuffles=50)
+    assert ideal["gap_closed"].iloc[0] == pytest.approx(1.0)

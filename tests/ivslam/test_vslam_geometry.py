@@ -102,3 +102,66 @@ def test_motion_only_ba_with_no_features_is_a_no_op() -> None:
     res = backend.motion_only_ba(np.eye(4), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
                                  np.zeros(0), K)
     assert res.rounds == 0 and len(res.inliers) == 0
+
+
+def test_motion_only_ba_rounds_follow_the_original() -> None:
+    """ORB-SLAM2's PoseOptimization (REFERENCE.md 3): the robust kernel in rounds 1-3 only,
+    every round restarting from the initial pose, and an edge gated out in one round
+    re-activated once the pose brings it back under the gate."""
+    pts = _scene(40, seed=5)
+    T_true = _pose(0.0, 0.02, (0.2, 0.0, 1.0))
+    K = backend.calibration(FX, FY, CX, CY, B)
+    clean, _ = backend.project_stereo(T_true, pts, FX, FY, CX, CY, B)
+    # restart: with one LM iteration per round and no gate, rounds 1-3 (same kernel, same
+    # edges, same start) reach the same pose; carrying the pose over would keep converging
+    T0 = _pose(0.05, -0.05, (0.8, 0.3, 0.2))
+    res = backend.motion_only_ba(T0, pts, clean, np.ones(len(pts)),
+                                 backend.huber_thresholds(None, len(pts)), K, iterations=1,
+                                 chi2_gate=np.inf)
+    assert [robust for robust, _, _ in res.trace] == [True, True, True, False]
+    poses = [T for _, T, _ in res.trace]
+    assert np.allclose(poses[0], poses[1]) and np.allclose(poses[1], poses[2])
+    assert not np.allclose(poses[2], poses[3], atol=1e-4)  # round 4: no kernel
+    # re-activation: outliers bias round 1 enough to gate an inlier on the far side
+    obs = clean.copy()
+    obs[:12] += np.array([4.0, 4.0, 0.0])
+    obs[12] += np.array([-1.7, -1.7, 0.0])  # chi2 5.8 at the true pose, under 7.815
+    res = backend.motion_only_ba(T_true, pts, obs, np.ones(len(pts)),
+                                 backend.huber_thresholds(None, len(pts)), K)
+    active_12 = [act[12] for _, _, act in res.trace]
+    assert active_12[0] is np.False_ and active_12[-1] is np.True_
+    assert res.inliers[12] and res.chi2[12] < backend.CHI2_STEREO
+    assert np.linalg.norm(res.T_wc[:3, 3] - T_true[:3, 3]) < 0.02
+
+
+def test_local_ba_drops_the_kernel_and_gated_edges_in_its_second_pass(monkeypatch) -> None:
+    """Local BA: robust first pass, then only edges under the gate, without the kernel."""
+    seen: list[tuple[int, bool]] = []
+    real = backend._noise
+
+    def spy(sigma: float, delta: float | None):
+        seen.append((len(seen), delta is not None))
+        return real(sigma, delta)
+
+    monkeypatch.setattr(backend, "_noise", spy)
+    pts = _scene(30, seed=7)
+    poses = {0: np.eye(4), 1: _pose(0.0, 0.01, (0.1, 0.0, 0.8))}
+    kf, pid, obs = [], [], []
+    for k, T in poses.items():
+        o, _ = backend.project_stereo(T, pts, FX, FY, CX, CY, B)
+        kf += [k] * len(pts)
+        pid += list(range(len(pts)))
+        obs.append(o)
+    obs = np.concatenate(obs)
+    obs[len(pts) + 3] += np.array([15.0, 15.0, 0.0])  # one gross outlier in keyframe 1
+    problem = backend.LocalBAProblem(
+        kf_poses=poses, fixed_kfs={0}, points={i: p for i, p in enumerate(pts)},
+        kf_ids=np.array(kf), point_ids=np.array(pid), obs=obs,
+        sigmas=np.ones(len(obs)), huber=np.full(len(obs), backend.THETA_MAX_STEREO))
+    _, _, outlier = backend.local_ba(problem, backend.calibration(FX, FY, CX, CY, B))
+    first = [robust for _, robust in seen[:len(obs)]]
+    second = [robust for _, robust in seen[len(obs):]]
+    assert all(first) and len(first) == len(obs)
+    # gated edges (the outlier, perhaps its partner in keyframe 0) are left out
+    assert not any(second) and len(obs) - 3 <= len(second) < len(obs)
+    assert outlier[len(pts) + 3] and outlier.sum() <= 2

@@ -14,7 +14,7 @@ from ipr_exp.perception.vslam.tracker import run_sequence
 SETTINGS = SlamSettings(n_features=600, n_levels=6, patch_size=19, cell_px=30,
                         max_disparity_px=80.0, search_radius_px=10.0,
                         local_search_radius_px=4.0, min_init_points=60, min_tracked=20,
-                        reset_min_keyframes=1)
+                        failure_keyframes=0)
 
 
 @pytest.fixture(scope="module")

@@ -115,6 +115,16 @@ def write_rgb_png(path: Path, rgb: np.ndarray) -> None:
     atomic_write_bytes(path, _encode_png(path, bgr))
 
 
+def write_gray_png(path: Path, img: np.ndarray) -> None:
+    """Write an HxW uint8 single-channel image (a label or mask), atomically."""
+    path = Path(path)
+    img = np.asarray(img)
+    if img.dtype != np.uint8 or img.ndim != 2:
+        raise DataError(f"{path.name}: expected HxW uint8, got shape {img.shape} dtype "
+                        f"{img.dtype} ({path})")
+    atomic_write_bytes(path, _encode_png(path, np.ascontiguousarray(img)))
+
+
 def read_rgb_png(path: Path, allow_gray: bool = False) -> np.ndarray:
     """Read an 8-bit colour PNG as HxWx3 uint8 RGB.
 

@@ -1,6 +1,8 @@
 """Feature ranking: mean ground-truth reprojection error of the top x% of features sorted
 randomly (mean of 1000 shuffles), by predicted reliability (low cost first) and ideally
-(by the ground-truth error itself). A lower curve means better ranking.
+(by the ground-truth error itself). A lower curve means better ranking. As in the paper,
+the features ranked are those of the ORB-SLAM run, with the cost the introspection function
+predicts at each.
 
 The ground-truth error of a feature tracked from frame t-1 to t: back-project it at t with
 the simulator's depth and pose, project it into t-1 with the true pose, and compare with
@@ -8,6 +10,9 @@ where the feature was observed at t-1. Reflections and moving objects give large
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -57,13 +62,30 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
     return np.concatenate(errs), np.concatenate(costs), np.concatenate(tags)
 
 
+def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
+                    cost_fn: Callable[[np.ndarray], np.ndarray]) -> list[FrameLog]:
+    """Copies of a run's tracked frame logs with each feature's predicted cost, so the
+    features of a run that did not use the cost map (ORB-SLAM) can be ranked by it."""
+    out = []
+    for fl in logs:
+        if fl.event == "tracked" and len(fl.uv):
+            cmap = np.asarray(cost_fn(image_of(fl.index)), np.float32)
+            h, w = cmap.shape[:2]
+            u = np.clip(np.rint(fl.uv[:, 0]).astype(int), 0, w - 1)
+            v = np.clip(np.rint(fl.uv[:, 1]).astype(int), 0, h - 1)
+            fl = replace(fl, cost=np.clip(cmap[v, u].astype(float), 0.0, 1.0))
+        out.append(fl)
+    return out
+
+
 def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
                   seed: int = 0) -> pd.DataFrame:
     """Mean error of the top x% features: random (mean of shuffles), introspection, ideal."""
     n = len(errors)
     rows = []
     if n == 0:
-        return pd.DataFrame(columns=["top_pct", "random", "introspection", "ideal"])
+        return pd.DataFrame(columns=["top_pct", "random", "introspection", "ideal",
+                                     "gap_closed"])
     rng = np.random.default_rng(seed)
     ks = np.array([max(1, int(round(n * pct / 100))) for pct in TOP_PCT])
     rand_sum = np.zeros(len(ks))
@@ -82,4 +104,18 @@ def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
         k = ks[j]
         rows.append({"top_pct": pct, "random": float(rand_sum[j] / shuffles / k),
                      "introspection": float(intro[k - 1] / k), "ideal": float(ideal[k - 1] / k)})
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    table["gap_closed"] = gap_closed(table)
+    return table
+
+
+def gap_closed(table: pd.DataFrame) -> float:
+    """Share of the area between the random and the ideal ranking curve that introspection
+    closes: 0 = random, 1 = ideal (areas by the trapezoid rule over ``top_pct``)."""
+    if len(table) < 2:
+        return float("nan")
+    x = table["top_pct"].to_numpy(float)
+    area = {c: float(np.trapezoid(table[c].to_numpy(float), x))
+            for c in ("random", "introspection", "ideal")}
+    span = area["random"] - area["ideal"]
+    return (area["random"] - area["introspection"]) / span if span > 0 else float("nan")

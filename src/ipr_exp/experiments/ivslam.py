@@ -19,12 +19,12 @@ import logging
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pandas as pd
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from ipr_exp.data.io import write_gray_png, write_rgb_png
 from ipr_exp.data.sequence import Sequence, load_sequence
 from ipr_exp.data.splits import resolve_split, session_dirs
 from ipr_exp.evaluation import feature_ranking, slam_metrics
@@ -120,7 +120,6 @@ def perceive(ctx: StageContext) -> None:
         slam, dt = run_slam(seq, settings)
         save_logs(out / f"{_tag(seq)}.npz", slam.logs, slam.failures,
                   [s.map_id for s in slam.subtrajectories])
-        (out / f"{_tag(seq)}.path").write_text(str(seq.path))
         frames += len(seq)
         fails += len(slam.failures)
         secs += dt
@@ -139,12 +138,22 @@ def label(ctx: StageContext) -> None:
     out = work / "labels"
     rows = []
     status_counts: dict[str, int] = {}
+    keyframes = labelled_keyframes = 0
+    # the perceive stage's sequences, reloaded by the dataset's own loader (KITTI, EuRoC or
+    # simulator format), so labels never depend on one on-disk layout
+    by_tag = {_tag(s): s for s in train_sequences(ctx.cfg)}
     for npz in sorted((work / "perceive").glob("*.npz")):
-        seq = load_sequence(Path(npz.with_suffix(".path").read_text()))
+        seq = by_tag.get(npz.stem)
+        if seq is None:
+            raise ValueError(f"{npz}: no training sequence '{npz.stem}' in this config's "
+                             f"dataset (has: {', '.join(by_tag) or 'none'}); rerun perceive")
+        # real KITTI / EuRoC: ground truth plays the reference, as in the paper
         ref = seq.reference_poses if seq.reference_poses is not None else seq.poses
-        if ref is None:  # real KITTI / EuRoC: ground truth plays the reference, as in the paper
+        if ref is None:
             raise ValueError(f"{seq.path}: reference or ground-truth poses needed for labels")
         logs, _, _ = load_logs(npz)
+        kf_index = {fl.index for fl in logs if fl.keyframe and fl.event == "tracked"}
+        keyframes += len(kf_index)
         shape = (seq.height, seq.width)
         for lab in labeler.label_frames(logs, ref, seq.times):
             status_counts[lab.status] = status_counts.get(lab.status, 0) + 1
@@ -154,24 +163,35 @@ def label(ctx: StageContext) -> None:
             if not mask.any():
                 status_counts["empty_mask"] = status_counts.get("empty_mask", 0) + 1
                 continue
+            labelled_keyframes += lab.index in kf_index
             base = out / npz.stem
-            cpath = base / "costmap" / f"{lab.index:06d}.png"
-            mpath = base / "mask" / f"{lab.index:06d}.png"
-            cpath.parent.mkdir(parents=True, exist_ok=True)
-            mpath.parent.mkdir(parents=True, exist_ok=True)
-            cv2.imwrite(str(cpath), np.rint(cost * 255).astype(np.uint8))
-            cv2.imwrite(str(mpath), mask.astype(np.uint8) * 255)
+            paths = {k: base / k / f"{lab.index:06d}.png" for k in ("image", "costmap", "mask")}
+            # the image as the loader gives it (rectified for EuRoC), next to its label
+            left = np.asarray(seq[lab.index].left, np.uint8)
+            write_rgb_png(paths["image"], left if left.ndim == 3 else np.dstack([left] * 3))
+            write_gray_png(paths["costmap"], np.rint(cost * 255).astype(np.uint8))
+            write_gray_png(paths["mask"], mask.astype(np.uint8) * 255)
+            cpath, mpath = paths["costmap"], paths["mask"]
             rows.append({"session": npz.stem, "frame": lab.index,
-                         "image": str(seq._left[lab.index]), "costmap": str(cpath),
+                         "image": str(paths["image"]), "costmap": str(cpath),
                          "mask": str(mpath), "features": len(lab.uv),
                          "mean_label": float(np.mean(lab.value)), "gate_chi2": lab.gate_chi2})
     out.mkdir(parents=True, exist_ok=True)
     pd.DataFrame(rows, columns=["session", "frame", "image", "costmap", "mask", "features",
                                 "mean_label", "gate_chi2"]).to_csv(out / "index.csv",
                                                                    index=False)
-    ctx.tracker.log_metrics({"labelled_frames": len(rows),
+    coverage = labelled_keyframes / max(keyframes, 1)
+    ctx.tracker.log_metrics({"labelled_frames": len(rows), "keyframes": keyframes,
+                             "labelled_keyframes": labelled_keyframes,
+                             "keyframe_coverage": coverage,
                              **{f"frames_{k}": v for k, v in status_counts.items()}})
-    log.info("labels: %d frames (%s)", len(rows), status_counts)
+    write_table(pd.DataFrame([{"frames": sum(status_counts.values()),
+                               "labelled_frames": len(rows), "keyframes": keyframes,
+                               "labelled_keyframes": labelled_keyframes,
+                               "keyframe_coverage": coverage, **status_counts}]),
+                ctx.results_dir, "ivslam_labels")
+    log.info("labels: %d frames, %d of %d keyframes (%s)", len(rows), labelled_keyframes,
+             keyframes, status_counts)
 
 
 # --------------------------------------------------------------------------------- train
@@ -267,17 +287,28 @@ def evaluate(ctx: StageContext) -> None:
                                        est, seq.times[fr])
                 subs.append((est, gt[fr], seq.times[fr]))
             m = slam_metrics.trajectory_metrics(subs, len(slam.failures), delta)
-            rows.append({"method": method, "dataset": dataset, "trajectory": traj, **m})
-            if method == "IV-SLAM" and seq.has_depth:
+            tracked = sum(fl.event in ("init", "tracked") for fl in slam.logs)
+            rows.append({"method": method, "dataset": dataset, "trajectory": traj, **m,
+                         "frames": len(seq), "frames_tracked": tracked})
+            if tracked == 0:
+                log.warning("%s %s: %s never tracked a frame (recorded, evaluation goes on)",
+                            dataset, traj, method)
+            if method == "ORB-SLAM" and seq.has_depth:
+                # the paper ranks ORB-SLAM's features by the introspection function's cost
+                before = predictor.seconds
+                with_cost = feature_ranking.predicted_costs(
+                    slam.logs, lambda i, s=seq: s[i].left, predictor)
+                timing["ORB-SLAM"] -= predictor.seconds - before
                 e, c, _ = feature_ranking.gt_reprojection_errors(
-                    slam.logs, gt, lambda i, s=seq: s[i].depth, seq.calib.K)
+                    with_cost, gt, lambda i, s=seq: s[i].depth, seq.calib.K)
                 errs.append(e)
                 costs.append(c)
             if method == "ORB-SLAM" and seq.has_depth and seq.has_tags:
                 effects.append((dataset, seq, slam))
     per = pd.DataFrame(rows)
     cols = ["method", "dataset", "trajectory", "delta_m", "trans_err_pct",
-            "rot_err_deg_per_m", "failures", "distance_m", "evaluated_m", "subtrajectories"]
+            "rot_err_deg_per_m", "failures", "distance_m", "evaluated_m", "subtrajectories",
+            "frames", "frames_tracked"]
     write_table(per[cols], results, "slam_per_trajectory")
     agg = []
     for (method, dataset), g in per.groupby(["method", "dataset"], sort=False):
@@ -298,6 +329,7 @@ def evaluate(ctx: StageContext) -> None:
         "ivslam_ms_per_frame_without_net": 1e3 * timing["IV-SLAM"] / max(n_frames, 1),
         "costmap_net_ms_per_frame": 1e3 * predictor.seconds / max(predictor.calls, 1),
         "ranked_features": len(e),
+        "ranking_gap_closed": float(rank["gap_closed"].iloc[0]) if len(rank) else float("nan"),
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         "ivslam_mean_feature_cost": float(c.mean()) if len(c) else float("nan"),
         "ivslam_frac_cost_over_0.1": float((c > 0.1).mean()) if len(c) else float("nan")})

@@ -7,7 +7,7 @@ Outlier gates stay at the unscaled 95% chi-square quantile (REFERENCE.md section
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
@@ -101,43 +101,62 @@ class MotionOnlyResult:
     rounds: int
     fidx: np.ndarray | None = None  # the tracker's feature index of each edge
     pids: np.ndarray | None = None  # and its map point id
+    #: per round: whether the kernel was robust, the pose it reached, the active edges after
+    trace: list[tuple[bool, np.ndarray, np.ndarray]] = field(default_factory=list)
 
 
 def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
                    sigmas: np.ndarray, huber: np.ndarray, K: gtsam.Cal3_S2Stereo,
-                   rounds: int = 4, iterations: int = 10, robust_rounds: int = 2,
+                   rounds: int = 4, iterations: int = 10, robust_rounds: int = 3,
                    chi2_gate: float = CHI2_STEREO) -> MotionOnlyResult:
-    """ORB-SLAM's PoseOptimization in GTSAM: map points fixed, the camera pose optimised.
+    """ORB-SLAM2's PoseOptimization in GTSAM: map points fixed, the camera pose optimised.
 
-    ``rounds`` rounds of ``iterations`` LM iterations; after each round edges whose chi2
-    (from the *unwhitened* error over sigma^2, so the robust loss does not hide it) exceeds
-    ``chi2_gate`` are deactivated, and re-activated if they fall back under it; the robust
-    kernel is dropped after ``robust_rounds`` rounds (removed from round 3, REFERENCE 3).
+    ``rounds`` rounds of ``iterations`` LM iterations, every round restarting from
+    ``T_init`` (as the original resets the vertex to the frame's initial pose); after each
+    round edges whose chi2 (from the *unwhitened* error over sigma^2, so the robust loss does
+    not hide it) exceeds ``chi2_gate`` are deactivated, and re-activated if they fall back
+    under it; the robust kernel is used in the first ``robust_rounds`` rounds only (the
+    original drops it after ``it == 2``: rounds 1-3 robust, round 4 not; REFERENCE 3).
     """
     n = len(obs)
     if n == 0:
         return MotionOnlyResult(np.asarray(T_init, float), np.zeros(0, bool), np.zeros(0), 0)
     sigmas = np.asarray(sigmas, float)
     active = np.ones(n, bool)
-    pose = to_pose3(T_init)
-    meas = [gtsam.StereoPoint2(*o) for o in np.asarray(obs, float)]
-    pts = [gtsam.Point3(*p) for p in np.asarray(points_w, float)]
+    start = to_pose3(T_init)
+    pose = start
+    # Built once per call: every round starts from the same values, and only the set of
+    # active stereo factors (and their kernel) changes. Points are variables pinned by
+    # tight priors, which keeps every variable in the graph when its edge is inactive.
+    values = gtsam.Values()
+    values.insert(X(0), start)
+    priors = gtsam.NonlinearFactorGraph()
     tight = gtsam.noiseModel.Isotropic.Sigma(3, 1e-6)
+    for j, p in enumerate(np.asarray(points_w, float)):
+        pt = gtsam.Point3(*p)
+        values.insert(L(j), pt)
+        priors.add(gtsam.PriorFactorPoint3(L(j), pt, tight))
+    meas = [gtsam.StereoPoint2(*o) for o in np.asarray(obs, float)]
+    factors: dict[tuple[bool, int], gtsam.GenericStereoFactor3D] = {}
+
+    def factor(j: int, robust: bool) -> gtsam.GenericStereoFactor3D:
+        f = factors.get((robust, j))
+        if f is None:
+            f = factors[(robust, j)] = gtsam.GenericStereoFactor3D(
+                meas[j], _noise(sigmas[j], huber[j] if robust else None), X(0), L(j), K)
+        return f
+
     chi2 = np.zeros(n)
     done = 0
+    trace: list[tuple[bool, np.ndarray, np.ndarray]] = []
     for r in range(rounds):
         robust = r < robust_rounds
         idx = np.flatnonzero(active)
         if len(idx) < 3:
             break
-        graph = gtsam.NonlinearFactorGraph()
-        values = gtsam.Values()
-        values.insert(X(0), pose)
+        graph = gtsam.NonlinearFactorGraph(priors)
         for j in idx:
-            graph.add(gtsam.GenericStereoFactor3D(
-                meas[j], _noise(sigmas[j], huber[j] if robust else None), X(0), L(j), K))
-            graph.add(gtsam.PriorFactorPoint3(L(j), pts[j], tight))
-            values.insert(L(j), pts[j])
+            graph.add(factor(int(j), robust))
         try:
             result = gtsam.LevenbergMarquardtOptimizer(graph, values,
                                                        _lm_params(iterations)).optimize()
@@ -151,7 +170,8 @@ def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
         chi2 = np.sum(err * err, axis=1) / sigmas ** 2
         chi2[z <= 0] = np.inf
         active = chi2 <= chi2_gate
-    return MotionOnlyResult(pose.matrix(), active, chi2, done)
+        trace.append((robust, pose.matrix(), active.copy()))
+    return MotionOnlyResult(pose.matrix(), active, chi2, done, trace=trace)
 
 
 @dataclass
@@ -169,10 +189,13 @@ class LocalBAProblem:
     huber: np.ndarray
 
 
-def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo, iterations: tuple[int, int] = (5, 5),
+def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
+             iterations: tuple[int, int] = (5, 10),
              chi2_gate: float = CHI2_STEREO) -> tuple[dict[int, np.ndarray],
                                                       dict[int, np.ndarray], np.ndarray]:
-    """Local BA over covisible keyframes (robust, per-edge Huber), then again without outliers.
+    """ORB-SLAM2's LocalBundleAdjustment: ``iterations[0]`` robust iterations (per-edge
+    Huber), then edges over the gate are left out and ``iterations[1]`` more run without
+    the robust kernel; the final outlier mask is checked over every edge.
 
     Returns optimised keyframe poses, point positions and the per-edge outlier mask.
     """
@@ -184,7 +207,8 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo, iterations: tuple[
         return problem.kf_poses, problem.points, outlier
     meas = [gtsam.StereoPoint2(*o) for o in problem.obs]
     tight = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
-    for it in iterations:
+    for pass_no, it in enumerate(iterations):
+        robust = pass_no == 0
         graph = gtsam.NonlinearFactorGraph()
         values = gtsam.Values()
         used_k: set[int] = set()
@@ -192,7 +216,8 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo, iterations: tuple[
         for e in np.flatnonzero(~outlier):
             k, p = int(problem.kf_ids[e]), int(problem.point_ids[e])
             graph.add(gtsam.GenericStereoFactor3D(
-                meas[e], _noise(problem.sigmas[e], problem.huber[e]), X(k), L(p), K))
+                meas[e], _noise(problem.sigmas[e], problem.huber[e] if robust else None),
+                X(k), L(p), K))
             used_k.add(k)
             used_p.add(p)
         for k in used_k:

@@ -25,13 +25,14 @@ class FrontendConfig:
     scale_factor: float = 1.2
     n_levels: int = 8
     patch_size: int = 31
-    fast_threshold: int = 12
+    fast_threshold: int = 7
     cell_px: int = 40
     max_disparity_px: float = 128.0
     min_disparity_px: float = 0.5
     subpixel_window: int = 5
     subpixel_search: int = 5
-    max_depth_baselines: float = 60.0
+    max_depth_baselines: float = 120.0
+    stereo_ratio: float = 0.9
     introspection_aware: bool = False
 
 
@@ -110,6 +111,19 @@ def best_per_row(i: np.ndarray, j: np.ndarray, d: np.ndarray) -> tuple[np.ndarra
     return i[first], j[first], d[first]
 
 
+def best_two_per_row(i: np.ndarray, j: np.ndarray,
+                     d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`best_per_row` plus each row's second-best distance (256 when it has only one)."""
+    if len(i) == 0:
+        return i, j, d, d
+    order = np.lexsort((d, i))
+    i, j, d = i[order], j[order], d[order]
+    first = np.flatnonzero(np.r_[True, i[1:] != i[:-1]])
+    nxt = np.minimum(first + 1, len(i) - 1)
+    d2 = np.where((first + 1 < len(i)) & (i[nxt] == i[first]), d[nxt], 256)
+    return i[first], j[first], d[first], d2
+
+
 def unique_targets(i: np.ndarray, j: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, ...]:
     """Resolve matches sharing a target j: keep the one with the smallest distance."""
     if len(i) == 0:
@@ -165,7 +179,9 @@ class OrbFrontend:
 
     def _bucket(self, uv: np.ndarray, resp: np.ndarray, shape: tuple[int, int],
                 costmap: np.ndarray | None) -> np.ndarray:
-        """Indices kept: the strongest features of each grid cell, up to its budget."""
+        """Indices kept: the strongest features of each grid cell, up to its budget; budget
+        left unused by empty cells (sky, blank walls) goes to the strongest remaining
+        features anywhere (ORB-SLAM2's octree distribution also fills up to its total)."""
         cell = self.cfg.cell_px
         use_cost = costmap if self.cfg.introspection_aware else None
         budget = cell_budgets(shape, cell, self.cfg.n_features, use_cost)
@@ -177,7 +193,12 @@ class OrbFrontend:
         sorted_cid = cid[order]
         first = np.searchsorted(sorted_cid, sorted_cid, side="left")
         rank = np.arange(len(order)) - first
-        keep = order[rank < budget.reshape(-1)[sorted_cid]]
+        within = rank < budget.reshape(-1)[sorted_cid]
+        keep = order[within]
+        spare = int(budget.sum() if use_cost is not None else self.cfg.n_features) - len(keep)
+        if spare > 0:
+            rest = order[~within]
+            keep = np.concatenate([keep, rest[np.argsort(-resp[rest], kind="stable")[:spare]]])
         return np.sort(keep)
 
     def extract(self, left: np.ndarray, right: np.ndarray,
@@ -222,8 +243,10 @@ class OrbFrontend:
         ok &= np.abs(octave[li] - roct[ri]) <= 1
         li, ri = li[ok], ri[ok]
         d = hamming_pairs(desc, rdesc, li, ri)
-        li, ri, d = best_per_row(li, ri, d)
-        li, ri, d = unique_targets(li, ri, d)
+        li, ri, d, d2 = best_two_per_row(li, ri, d)
+        # a match much like the next best along the row is a guess between repetitions
+        keep = d < cfg.stereo_ratio * d2
+        li, ri, d = unique_targets(li[keep], ri[keep], d[keep])
         good = d <= TH_STEREO
         if not good.any():
             return u_right
@@ -232,16 +255,19 @@ class OrbFrontend:
         matched = best >= 0
         idx = np.flatnonzero(matched)
         ur0 = ruv[best[idx], 0]
-        refined = self._subpixel(gl, gr, uv[idx], ur0)
+        refined, sad = self._subpixel(gl, gr, uv[idx], ur0)
         good = np.isfinite(refined) & (uv[idx, 0] - refined >= min_disp)
+        if good.any():  # ORB-SLAM2: drop matches whose SAD exceeds 1.5 x 1.4 x the median
+            good &= sad <= 1.5 * 1.4 * np.median(sad[good])
         u_right[idx[good]] = refined[good]
         return u_right
 
     _baseline: float = 1.0
 
     def _subpixel(self, gl: np.ndarray, gr: np.ndarray, uvl: np.ndarray,
-                  ur0: np.ndarray) -> np.ndarray:
-        """SAD over a (2w+1)^2 window at integer offsets -L..L, then a parabola fit."""
+                  ur0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """SAD over a (2w+1)^2 window at integer offsets -L..L, then a parabola fit; returns
+        the refined right column (NaN when the minimum is at the search border) and the SAD."""
         w, L = self.cfg.subpixel_window, self.cfg.subpixel_search
         pad = w + L + 2
         pl = np.pad(gl.astype(np.float32), pad, mode="edge")
@@ -272,4 +298,4 @@ class OrbFrontend:
         inner &= np.abs(delta) < 1.0
         out = (cr - pad + (k - L) + delta).astype(np.float64)
         out[~inner] = np.nan
-        return out
+        return out, d2

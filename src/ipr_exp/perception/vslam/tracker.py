@@ -1,18 +1,21 @@
-"""Stereo ORB-SLAM-style tracking: constant-velocity projection search, fallback to the
-reference keyframe, motion-only BA, keyframes with local BA, and reset on tracking loss.
+"""Stereo ORB-SLAM-style tracking: constant-velocity projection search (widened when it
+finds too few matches), a PnP-RANSAC fallback on descriptor matches against the local map,
+motion-only BA, keyframes with local BA, and reset on tracking loss.
 
-There is no loop closure and no relocalisation: a tracking loss is recorded as a failure
-event and a new map is initialised on the next frame with enough stereo points, which is
-how the paper counts failures. The same code runs ORB-SLAM (no cost map) and IV-SLAM
-(a cost-map function giving each feature its own Huber threshold).
+There is no loop closure and no relocalisation after a loss: a tracking loss is recorded as
+an event (a failure when the lost map was established) and a new map is initialised on the
+next frame with enough stereo points, which is how the paper counts failures. The same code
+runs ORB-SLAM (no cost map) and IV-SLAM (a cost-map function giving each feature its own
+Huber threshold).
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
+import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -24,7 +27,6 @@ from ipr_exp.perception.vslam.frontend import (
     OrbFrontend,
     StereoFeatures,
     best_per_row,
-    hamming,
     hamming_pairs,
     unique_targets,
 )
@@ -35,35 +37,70 @@ log = logging.getLogger(__name__)
 CostFn = Callable[[np.ndarray], np.ndarray]
 
 
+#: settings measured in pixels, given at ``reference_width`` and scaled with the image width
+PIXEL_SETTINGS = ("patch_size", "cell_px", "max_disparity_px", "subpixel_window",
+                  "subpixel_search", "search_radius_px", "local_search_radius_px",
+                  "pnp_window_px", "pnp_reprojection_px")
+#: counts that follow the image width too (ORB-SLAM2: 1000 features at 640 px, 1200 at 752
+#: (EuRoC), 2000 at 1241 (KITTI): roughly proportional to the width)
+COUNT_SETTINGS = ("n_features", "max_new_points", "max_local_points", "min_init_points")
+#: floors below which a scaled setting stops working (an ORB descriptor needs an 11 px
+#: patch; SAD refinement a 7x7 window and +-3 px)
+SETTING_FLOORS = {"patch_size": 11, "subpixel_window": 3, "subpixel_search": 3,
+                  "cell_px": 8, "local_search_radius_px": 2.0}
+
+
 @dataclass
 class SlamSettings(FrontendConfig):
     """Every setting of the stereo SLAM (``conf/perception/orb_vslam.yaml``).
 
     Extraction and stereo-matching settings are inherited from :class:`FrontendConfig`,
-    so the two cannot drift apart.
+    so the two cannot drift apart. Pixel-valued settings and feature counts are given for
+    an image ``reference_width`` wide; :meth:`for_width` scales them to the dataset's
+    images, so KITTI (1226 px) and a 320 px simulation each get settings made for their size.
     """
 
+    reference_width: int = 640
     search_radius_px: float = 15.0
     local_search_radius_px: float = 5.0
     min_init_points: int = 100
     min_matches: int = 10
     min_tracked: int = 30
+    pnp_window_px: float = 160.0
+    pnp_reprojection_px: float = 4.0
+    pnp_ratio: float = 0.8
+    pnp_iterations: int = 100
+    recheck_ratio: float = 0.5
     ba_rounds: int = 4
     ba_iterations: int = 10
-    robust_rounds: int = 2
+    robust_rounds: int = 3
     theta_max: float = backend.THETA_MAX_STEREO
     local_ba_keyframes: int = 5
-    local_ba_iterations: list[int] = field(default_factory=lambda: [5, 5])
+    local_ba_iterations: list[int] = field(default_factory=lambda: [5, 10])
     kf_max_frames: int = 10
     kf_ref_ratio: float = 0.75
     kf_close_tracked_frac: float = 0.05
     kf_close_new_frac: float = 0.035
+    kf_min_tracked: int = 15
+    close_depth_baselines: float = 35.0
     max_new_points: int = 300
-    reset_min_keyframes: int = 3
+    failure_keyframes: int = 3
     max_local_points: int = 2000
 
     def frontend(self) -> FrontendConfig:
         return FrontendConfig(**{f.name: getattr(self, f.name) for f in fields(FrontendConfig)})
+
+    def for_width(self, width: int) -> SlamSettings:
+        """A copy with pixel settings and counts scaled from ``reference_width`` to ``width``."""
+        k = float(width) / float(self.reference_width)
+        if abs(k - 1.0) < 1e-9:
+            return self
+        out = replace(self, reference_width=int(width))
+        for name in PIXEL_SETTINGS + COUNT_SETTINGS:
+            v = getattr(self, name)
+            scaled = max(v * k, SETTING_FLOORS.get(name, 1))
+            setattr(out, name, int(round(scaled)) if isinstance(v, int) else float(scaled))
+        return out
 
 
 @dataclass
@@ -104,13 +141,14 @@ class StereoSlam:
 
     def __init__(self, settings: SlamSettings, calib: StereoCalib,
                  cost_fn: CostFn | None = None) -> None:
+        self.settings = settings
         self.s = settings
         self.calib = calib
         self.cost_fn = cost_fn
-        self.frontend = OrbFrontend(settings.frontend())
-        self.frontend.set_stereo(calib.fx, calib.baseline_m)
+        self.frontend: OrbFrontend | None = None
         self.K = backend.calibration(calib.fx, calib.fy, calib.cx, calib.cy, calib.baseline_m)
         self.sigmas = settings.scale_factor ** np.arange(settings.n_levels)
+        self.K_cv = np.asarray(calib.K, np.float64)
         self.map = Map(0)
         self.n_maps = 0
         self.state = "uninitialised"
@@ -124,8 +162,10 @@ class StereoSlam:
         self.ref_kf: KeyFrame | None = None
         self.last_kf_frame = -1
         self.ref_tracked = 0
+        self.ref_tracked_last = 0
         self.last_costmap: np.ndarray | None = None
         self._hw: tuple[int, int] = (0, 0)
+        self._kf_logs: dict[int, FrameLog] = {}
 
     # ------------------------------------------------------------------------------ helpers
 
@@ -150,6 +190,8 @@ class StereoSlam:
     def process(self, index: int, timestamp: float, left: np.ndarray,
                 right: np.ndarray) -> FrameLog:
         """Track one stereo frame; returns (and keeps) its log."""
+        if self.frontend is None or left.shape[:2] != self._hw:
+            self._size_for(left.shape[1])
         self._hw = left.shape[:2]
         costmap = None
         if self.cost_fn is not None:
@@ -165,7 +207,15 @@ class StereoSlam:
             entry = self._track(index, timestamp, feats, cost, huber)
         entry.n_features = len(feats)
         self.logs.append(entry)
+        if entry.keyframe:
+            self._kf_logs[entry.index] = entry
         return entry
+
+    def _size_for(self, width: int) -> None:
+        """Scale the settings to the image width and build the front end for it."""
+        self.s = self.settings.for_width(width)
+        self.frontend = OrbFrontend(self.s.frontend())
+        self.frontend.set_stereo(self.calib.fx, self.calib.baseline_m)
 
     def finish(self) -> list[SubTrajectory]:
         """Close the current sub-trajectory at the end of the sequence."""
@@ -188,6 +238,7 @@ class StereoSlam:
             self.map.new_point(kf, int(f), p)
         self.ref_kf = kf
         self.ref_tracked = len(stereo)
+        self.ref_tracked_last = 0
         self.last_kf_frame = index
         self.T_prev = None
         self.T_last = T
@@ -199,10 +250,16 @@ class StereoSlam:
                         point_ids=kf.point_ids[stereo].copy())
 
     def _close_subtrajectory(self) -> None:
+        # keyframe logs get the poses local BA refined (the labeler's frame gate uses them)
+        for kf in self.map.keyframes.values():
+            entry = self._kf_logs.get(kf.frame_index)
+            if entry is not None and entry.map_id == self.map.map_id:
+                entry.T_wc = kf.T_wc.copy()
+        self._kf_logs.clear()
         cur = self._current
         if cur is not None:
             cur.n_keyframes = len(self.map.keyframes)
-            if cur.n_keyframes >= self.s.reset_min_keyframes and len(cur.frames) >= 2:
+            if cur.n_keyframes > self.s.failure_keyframes and len(cur.frames) >= 2:
                 self.subtrajectories.append(cur)
         self._current = None
 
@@ -210,8 +267,8 @@ class StereoSlam:
         """Tracking loss: record it, save the sub-trajectory, reset the map.
 
         Every loss is in ``losses``; it counts as a *failure* when the lost map was
-        established (at least ``reset_min_keyframes`` keyframes, so its sub-trajectory is
-        saved), so a run of failed re-initialisations is one failure, not many.
+        established (more than ``failure_keyframes`` keyframes, as IV-SLAM counts them, so
+        its sub-trajectory is saved): a run of failed re-initialisations is one failure.
         """
         self.losses.append(index)
         n_saved = len(self.subtrajectories)
@@ -277,25 +334,57 @@ class StereoSlam:
             self._tree_for = feats
         return self._tree_cache
 
-    def search_reference_kf(self, feats: StereoFeatures) -> tuple[np.ndarray, np.ndarray]:
-        """Fallback: descriptor matching against the reference keyframe (ratio test 0.7)."""
-        kf = self.ref_kf
-        if kf is None or len(feats) < 2:
+    def search_by_descriptor(self, T_wc: np.ndarray, point_ids: np.ndarray,
+                             feats: StereoFeatures) -> tuple[np.ndarray, np.ndarray]:
+        """Match map points to features within ``pnp_window_px`` of their projection by
+        descriptor alone (best match, ratio test against the second best): the wide search
+        that does not trust the motion prior (ORB-SLAM2's reference-keyframe / relocalisation
+        matching, with a window in place of its bag of words)."""
+        if len(point_ids) == 0 or len(feats) < 2:
             return np.zeros(0, int), np.zeros(0, int)
-        ok = np.flatnonzero((kf.point_ids >= 0) &
-                            np.isin(kf.point_ids, list(self.map.points.keys())))
-        if len(ok) == 0:
+        pos, desc, _, _ = self.map.arrays(point_ids)
+        proj, z = backend.project_stereo(T_wc, pos, *self._intr)
+        h, w = self._hw
+        m = self.s.pnp_window_px
+        vis = np.flatnonzero((z > 0) & (proj[:, 0] > -m) & (proj[:, 0] < w + m) &
+                             (proj[:, 2] > -m) & (proj[:, 2] < h + m))
+        if len(vis) == 0:
             return np.zeros(0, int), np.zeros(0, int)
-        hd = hamming(kf.feats.desc[ok], feats.desc)
-        part = np.partition(hd, 1, axis=1)
-        best = np.argmin(hd, axis=1)
-        b1, b2 = part[:, 0], part[:, 1]
-        good = (b1 <= TH_HIGH * 0.5) & (b1 < 0.7 * b2)
-        f, pids, d = best[good], kf.point_ids[ok[good]], b1[good]
-        order = np.argsort(d, kind="stable")
-        _, first = np.unique(f[order], return_index=True)
-        sel = order[first]
-        return f[sel], pids[sel]
+        hits = self._tree(feats).query_ball_point(proj[vis][:, [0, 2]], m,
+                                                  return_sorted=False)
+        counts = np.fromiter((len(hh) for hh in hits), int, len(hits))
+        rows = np.repeat(np.arange(len(vis)), counts)
+        fidx = np.fromiter((f for hh in hits for f in hh), int, int(counts.sum()))
+        if len(rows) == 0:
+            return np.zeros(0, int), np.zeros(0, int)
+        d = hamming_pairs(desc[vis], feats.desc, rows, fidx)
+        order = np.lexsort((d, rows))
+        rows, fidx, d = rows[order], fidx[order], d[order]
+        first = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+        nxt = first + 1
+        has2 = (nxt < len(rows)) & (rows[np.minimum(nxt, len(rows) - 1)] == rows[first])
+        d2 = np.where(has2, d[np.minimum(nxt, len(rows) - 1)], 256)
+        good = (d[first] <= TH_HIGH) & (d[first] < self.s.pnp_ratio * d2)
+        r, f, dd = unique_targets(rows[first][good], fidx[first][good], d[first][good])
+        return f, point_ids[vis[r]]
+
+    def _pnp_pose(self, feats: StereoFeatures, fidx: np.ndarray,
+                  pids: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Camera pose from 2D-3D matches by RANSAC PnP (OpenCV), or None if too few agree."""
+        if len(fidx) < max(self.s.min_matches, 6):
+            return None
+        pos, _, _, _ = self.map.arrays(pids)
+        ok, rvec, tvec, inl = cv2.solvePnPRansac(
+            pos.astype(np.float64), feats.uv[fidx].astype(np.float64), self.K_cv, None,
+            iterationsCount=int(self.s.pnp_iterations),
+            reprojectionError=float(self.s.pnp_reprojection_px), confidence=0.99,
+            flags=cv2.SOLVEPNP_AP3P)
+        if not ok or inl is None or len(inl) < self.s.min_matches:
+            return None
+        T_cw = np.eye(4)
+        T_cw[:3, :3] = cv2.Rodrigues(rvec)[0]
+        T_cw[:3, 3] = tvec.ravel()
+        return np.linalg.inv(T_cw), inl.ravel()
 
     def _pose_optimisation(self, T0: np.ndarray, feats: StereoFeatures, fidx: np.ndarray,
                            pids: np.ndarray, huber: np.ndarray) -> backend.MotionOnlyResult:
@@ -312,44 +401,86 @@ class StereoSlam:
 
     # ----------------------------------------------------------------------------- tracking
 
+    def _predict(self) -> np.ndarray:
+        """Constant-velocity prediction (the last pose right after initialisation)."""
+        if self.T_prev is None:
+            return self.T_last
+        return self.T_last @ (np.linalg.inv(self.T_prev) @ self.T_last)
+
+    def _track_motion_model(self, T_pred: np.ndarray, feats: StereoFeatures,
+                            local_pts: np.ndarray, huber: np.ndarray,
+                            visible: set[int]) -> backend.MotionOnlyResult | None:
+        """Projection search around the prediction, with twice the radius when it finds too
+        few matches (ORB-SLAM2's TrackWithMotionModel), then motion-only BA."""
+        taken = np.zeros(len(feats), bool)
+        r = self.s.search_radius_px
+        fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats, r, taken)
+        if len(fidx) < 2 * self.s.min_matches:
+            fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats, 2 * r, taken)
+        visible.update(int(p) for p in vis)
+        if len(fidx) < self.s.min_matches:
+            return None
+        res = self._pose_optimisation(T_pred, feats, fidx, pids, huber)
+        return res if int(res.inliers.sum()) >= self.s.min_matches else None
+
+    def _track_pnp(self, feats: StereoFeatures, local_pts: np.ndarray,
+                   huber: np.ndarray) -> backend.MotionOnlyResult | None:
+        """The fallback that does not trust the motion prior: descriptor matches against the
+        local map, RANSAC PnP for the pose, then motion-only BA on PnP's inliers."""
+        fidx, pids = self.search_by_descriptor(self.T_last, local_pts, feats)
+        found = self._pnp_pose(feats, fidx, pids)
+        if found is None:
+            return None
+        T0, inl = found
+        res = self._pose_optimisation(T0, feats, fidx[inl], pids[inl], huber)
+        return res if int(res.inliers.sum()) >= self.s.min_matches else None
+
+    def _track_local_map(self, res: backend.MotionOnlyResult, feats: StereoFeatures,
+                         local_pts: np.ndarray, huber: np.ndarray,
+                         visible: set[int]) -> backend.MotionOnlyResult:
+        """Search the rest of the local map from the optimised pose and optimise again."""
+        fidx, pids = res.fidx[res.inliers], res.pids[res.inliers]
+        taken = np.zeros(len(feats), bool)
+        taken[fidx] = True
+        rest = np.setdiff1d(local_pts, pids)
+        f2, p2, vis2 = self.search_by_projection(res.T_wc, rest, feats,
+                                                 self.s.local_search_radius_px, taken)
+        visible.update(int(p) for p in vis2)
+        return self._pose_optimisation(res.T_wc, feats, np.concatenate([fidx, f2]),
+                                       np.concatenate([pids, p2]), huber)
+
     def _track(self, index: int, ts: float, feats: StereoFeatures, cost: np.ndarray,
                huber: np.ndarray) -> FrameLog:
         if len(feats) == 0:
             return self._lose_track(index, ts)
-        T_pred = self.T_last if self.T_prev is None else \
-            self.T_last @ (np.linalg.inv(self.T_prev) @ self.T_last)
         local_kfs = self._local_keyframes()
         local_pts = self.map.points_of(local_kfs)[-self.s.max_local_points:]
-        taken = np.zeros(len(feats), bool)
-        fidx, pids, visible = self.search_by_projection(T_pred, local_pts, feats,
-                                                        self.s.search_radius_px, taken)
-        res = None
-        if len(fidx) >= self.s.min_matches:
-            res = self._pose_optimisation(T_pred, feats, fidx, pids, huber)
-            if int(res.inliers.sum()) < self.s.min_matches:
-                res = None
-        if res is None:  # fall back to the reference keyframe
-            fidx, pids = self.search_reference_kf(feats)
-            if len(fidx) < self.s.min_matches:
-                return self._lose_track(index, ts)
-            res = self._pose_optimisation(self.T_last, feats, fidx, pids, huber)
-            if int(res.inliers.sum()) < self.s.min_matches:
-                return self._lose_track(index, ts)
-        # track the local map from the optimised pose
-        T = res.T_wc
-        fidx, pids = res.fidx[res.inliers], res.pids[res.inliers]
-        taken[:] = False
-        taken[fidx] = True
-        rest = np.setdiff1d(local_pts, pids)
-        f2, p2, vis2 = self.search_by_projection(T, rest, feats, self.s.local_search_radius_px,
-                                                 taken)
-        fidx, pids = np.concatenate([fidx, f2]), np.concatenate([pids, p2])
-        res = self._pose_optimisation(T, feats, fidx, pids, huber)
+        best, best_vis = None, set()
+        vis: set[int] = set()
+        first = self._track_motion_model(self._predict(), feats, local_pts, huber, vis)
+        if first is not None:
+            best, best_vis = self._track_local_map(first, feats, local_pts, huber, vis), vis
+        # A weak result (few inliers, or far fewer than the last frame) may be a motion
+        # prior gone wrong (e.g. far points fitting a stopped camera): try the PnP path too
+        # and keep whichever explains more features.
+        n_best = 0 if best is None else int(best.inliers.sum())
+        if n_best < max(2 * self.s.min_tracked, self.s.recheck_ratio * self.ref_tracked_last):
+            vis2: set[int] = set()
+            alt = self._track_pnp(feats, local_pts, huber)
+            if alt is not None:
+                alt = self._track_local_map(alt, feats, local_pts, huber, vis2)
+                if int(alt.inliers.sum()) > n_best:
+                    best, best_vis = alt, vis2
+        if best is None:
+            return self._lose_track(index, ts)
+        res = best
         n_in = int(res.inliers.sum())
-        for pid in np.union1d(visible, vis2):
-            self.map.points[int(pid)].n_visible += 1
+        for pid in best_vis:
+            if pid in self.map.points:
+                self.map.points[pid].n_visible += 1
         if n_in < self.s.min_tracked:
             return self._lose_track(index, ts)
+        self.ref_tracked_last = n_in
         fin, pin = res.fidx, res.pids
         for pid in pin[res.inliers]:
             self.map.points[int(pid)].n_found += 1
@@ -378,14 +509,16 @@ class StereoSlam:
         keyframe, or too few close tracked points while many new close ones could be
         added; or a maximum number of frames since the last keyframe."""
         if index - self.last_kf_frame >= self.s.kf_max_frames:
-            return n_in > 15
-        close = feats.has_stereo & (feats.depth < 35 * self.calib.baseline_m)
+            return n_in > self.s.kf_min_tracked
+        close = feats.has_stereo & (feats.depth < self.s.close_depth_baselines *
+                                    self.calib.baseline_m)
         tracked = np.zeros(len(feats), bool)
         tracked[tracked_f] = True
         n = self.s.n_features
         need_close = (np.sum(close & tracked) < self.s.kf_close_tracked_frac * n and
                       np.sum(close & ~tracked) > self.s.kf_close_new_frac * n)
-        return (n_in < self.s.kf_ref_ratio * self.ref_tracked or need_close) and n_in > 15
+        return ((n_in < self.s.kf_ref_ratio * self.ref_tracked or need_close)
+                and n_in > self.s.kf_min_tracked)
 
     def _insert_keyframe(self, index: int, feats: StereoFeatures, huber: np.ndarray,
                          tracked_f: np.ndarray, tracked_p: np.ndarray) -> None:
