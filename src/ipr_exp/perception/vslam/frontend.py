@@ -296,6 +296,9 @@ class OrbFrontend:
         denom = 2.0 * (d1 + d3 - 2.0 * d2)
         delta = np.where(np.abs(denom) > 1e-9, (d1 - d3) / np.where(denom == 0, 1, denom), 0.0)
         inner &= np.abs(delta) < 1.0
-        out = (cr - pad + (k - L) + delta).astype(np.float64)
+        # the left window sits at the rounded column; keypoints of coarser octaves have
+        # fractional columns, so the match is moved by the same fraction to keep the
+        # disparity the one SAD measured (ORB-SLAM2 works at the octave's own integer grid)
+        out = (cr - pad + (k - L) + delta).astype(np.float64) + (uvl[:, 0] - np.rint(uvl[:, 0]))
         out[~inner] = np.nan
         return out, d2
