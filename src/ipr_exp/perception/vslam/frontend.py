@@ -33,6 +33,7 @@ class FrontendConfig:
     subpixel_search: int = 5
     max_depth_baselines: float = 120.0
     stereo_ratio: float = 0.9
+    subpixel_corners: bool = True
     introspection_aware: bool = False
 
 
@@ -134,6 +135,22 @@ def unique_targets(i: np.ndarray, j: np.ndarray, d: np.ndarray) -> tuple[np.ndar
     return i[first], j[first], d[first]
 
 
+def refine_corners(gray: np.ndarray, uv: np.ndarray, max_shift_px: float = 1.0) -> np.ndarray:
+    """Sub-pixel corner positions (OpenCV's cornerSubPix, 5x5 window). FAST gives integer
+    pixels, and at low resolution their quantisation noise is what limits the pose; a
+    refinement that wanders further than ``max_shift_px`` (no corner there) is not used."""
+    if len(uv) == 0:
+        return uv
+    pts = np.ascontiguousarray(uv, np.float32).reshape(-1, 1, 2)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.01)
+    ref = cv2.cornerSubPix(gray, pts.copy(), (2, 2), (-1, -1), crit).reshape(-1, 2)
+    moved = np.linalg.norm(ref - uv, axis=1)
+    h, w = gray.shape
+    ok = (moved <= max_shift_px) & np.all(np.isfinite(ref), axis=1) & \
+        (ref[:, 0] >= 0) & (ref[:, 0] <= w - 1) & (ref[:, 1] >= 0) & (ref[:, 1] <= h - 1)
+    return np.where(ok[:, None], ref.astype(np.float64), uv)
+
+
 def cell_budgets(shape: tuple[int, int], cell_px: int, n_features: int,
                  costmap: np.ndarray | None) -> np.ndarray:
     """Per-cell feature budgets: uniform, or proportional to mean predicted reliability 1 - c."""
@@ -210,6 +227,8 @@ class OrbFrontend:
             return StereoFeatures.empty()
         keep = self._bucket(uv, resp, gl.shape, costmap)
         uv, octave, desc, resp = uv[keep], octave[keep], desc[keep], resp[keep]
+        if self.cfg.subpixel_corners:
+            uv = refine_corners(gl, uv)
         u_right = self.match_stereo(gl, gr, uv, octave, desc)
         disp = uv[:, 0] - u_right
         depth = np.full(len(uv), np.nan)
