@@ -329,11 +329,12 @@ ivslam:
     max_local_points: 2000
   labeler:
     _target_: ipr_exp.labelers.spatiotemporal.SpatioTemporalLabeler
-    min_back: 10
-    max_back: 20
+    min_back: 5
+    max_back: 10
     chi2_gate: 12.59
     info_rot: 2000.0
     info_trans: 200.0
+    info_reference_focal_px: 718.0
     min_speed_mps: 0.3
     min_rot_deg_s: 10.0
     min_seen: 3

@@ -5,6 +5,7 @@ max_back: 35
 chi2_gate: 12.59      # 95%, 6 dof
 info_rot: 2000.0
 info_trans: 200.0
+info_reference_focal_px: 718.0  # the values above are KITTI's (f ~ 718 px); scaled by (f / 718)^2
 min_speed_mps: 0.3
 min_rot_deg_s: 10.0
 min_seen: 3           # features seen fewer than 3 times are dropped

@@ -66,6 +66,12 @@ def test_frame_gate_on_constructed_poses() -> None:
     still = np.stack([np.eye(4)] * 40)
     sl = {fl.index: fl for fl in lab.label_frames(_logs(still), still, times)}
     assert sl[30].status == "motion_gate"
+    # the information follows the camera: at a quarter of KITTI's focal length the pose is
+    # 4x less precise, so the same drift scores 1/16 of the chi2 and passes the gate
+    scaled = SpatioTemporalLabeler(min_back=20, max_back=35, info_reference_focal_px=718.0)
+    assert scaled.gate(drift, 30, ref, times, 718.0)[1] == pytest.approx(dl[30].gate_chi2)
+    quarter = scaled.gate(drift, 30, ref, times, 718.0 / 4)
+    assert quarter[0] == "labelled" and quarter[1] == pytest.approx(dl[30].gate_chi2 / 16)
     # features seen fewer than 3 times are dropped
     assert len(labels[30].uv) == 5
     assert labels[30].value[1] == pytest.approx(1.0) and labels[30].value[0] == 0.0

@@ -155,7 +155,7 @@ def label(ctx: StageContext) -> None:
         kf_index = {fl.index for fl in logs if fl.keyframe and fl.event == "tracked"}
         keyframes += len(kf_index)
         shape = (seq.height, seq.width)
-        for lab in labeler.label_frames(logs, ref, seq.times):
+        for lab in labeler.label_frames(logs, ref, seq.times, seq.calib.fx):
             status_counts[lab.status] = status_counts.get(lab.status, 0) + 1
             if lab.status != "labelled":
                 continue

@@ -60,16 +60,29 @@ class SpatioTemporalLabeler:
                  chi2_gate: float = CHI2_POSE_6DOF, info_rot: float = 2e3,
                  info_trans: float = 2e2, min_speed_mps: float = 0.3,
                  min_rot_deg_s: float = 10.0, min_seen: int = 3, min_features: int = 5,
-                 dof: int = 3, gp: dict | None = None) -> None:
+                 dof: int = 3, gp: dict | None = None,
+                 info_reference_focal_px: float | None = None) -> None:
         self.min_back, self.max_back = min_back, max_back
         self.chi2_gate = chi2_gate
         self.info_rot, self.info_trans = info_rot, info_trans
+        self.info_reference_focal_px = info_reference_focal_px
         self.min_speed_mps, self.min_rot_deg_s = min_speed_mps, min_rot_deg_s
         self.min_seen, self.min_features, self.dof = min_seen, min_features, dof
         self.gp = CostmapGP(**(gp or {}))
 
+    def info_scale(self, focal_px: float | None) -> float:
+        """How much to scale the gate's information for a camera of ``focal_px``.
+
+        The original's information values were set for KITTI's camera (f ~ 718 px); a
+        visual pose is about f times less precise per pixel of noise, so its information
+        scales with f^2: a 208 px simulation camera gets 0.084 of it, KITTI itself 1.
+        """
+        if self.info_reference_focal_px is None or focal_px is None:
+            return 1.0
+        return float(focal_px / self.info_reference_focal_px) ** 2
+
     def gate(self, logs: list[FrameLog], i: int, ref_poses: np.ndarray,
-             times: np.ndarray) -> tuple[str, float]:
+             times: np.ndarray, focal_px: float | None = None) -> tuple[str, float]:
         """Chi2 gate of the relative pose to a keyframe ``min_back``-``max_back`` frames back
         (same map) against the reference, then the motion gate."""
         cur = logs[i]
@@ -81,7 +94,8 @@ class SpatioTemporalLabeler:
         j = cands[-1]
         a, b = logs[j].index, cur.index
         e = relative_pose_error(logs[j].T_wc, cur.T_wc, ref_poses[a], ref_poses[b])
-        c2 = pose_chi2(e, self.info_rot, self.info_trans)
+        k = self.info_scale(focal_px)
+        c2 = pose_chi2(e, k * self.info_rot, k * self.info_trans)
         if c2 > self.chi2_gate:
             return "pose_gate", c2
         dt = max(float(times[b] - times[a]), 1e-9)
@@ -93,12 +107,12 @@ class SpatioTemporalLabeler:
         return "labelled", c2
 
     def label_frames(self, logs: list[FrameLog], ref_poses: np.ndarray,
-                     times: np.ndarray) -> list[FrameLabel]:
+                     times: np.ndarray, focal_px: float | None = None) -> list[FrameLabel]:
         out = []
         for i, fl in enumerate(logs):
             if fl.event != "tracked" or fl.T_wc is None:
                 continue
-            status, c2 = self.gate(logs, i, ref_poses, times)
+            status, c2 = self.gate(logs, i, ref_poses, times, focal_px)
             keep = fl.n_seen >= self.min_seen
             uv, val = fl.uv[keep], normalised_chi2(fl.chi2[keep], self.dof)
             if status == "labelled" and len(uv) < self.min_features:
