@@ -357,10 +357,10 @@ ivslam:
     lr: 0.02
     momentum: 0.9
     weight_decay: 0.0001
-    epochs: 30
+    epochs: 10
     batch_size: 8
     input_width: 160
-    num_threads: 1
+    num_threads: 2
     resume: true
   holdout: null
   delta_m: 10.0

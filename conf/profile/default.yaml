@@ -19,14 +19,14 @@ ivoa:
   clustering: {max_points: 1500}
 # IV-SLAM at 320x240, 150-frame sessions (~75 m): RPE over 10 m segments (paper: 20 m on
 # longer AirSim runs); label gate 5-10 frames back (chosen on the training sessions; its
-# information scales with the focal length, see conf/labeler); 30 epochs: with 6 the net
-# never predicted a cost over 0.5 even on its training images (chosen on training fit only).
+# information scales with the focal length, see conf/labeler). Cost-map net: 10 epochs
+# over the ~420 labelled training frames (30 took 14 min for no better training fit).
 ivslam:
   delta_m: 10.0
   easy: {sessions: 2}
   labeler: {min_back: 5, max_back: 10, gp: {length_scale_px: 150.0, var_threshold: 300.0}}
-  introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 30, batch_size: 8,
-                  input_width: 160}
+  introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 10, batch_size: 8,
+                  input_width: 160, num_threads: 2}
 # Learned stereo (IPr vs MC-Dropout / Ensemble): 320x240, f*b ~ 104 px m -> 64 px reach 1.6 m.
 # F's members come from committed weights trained at a longer schedule (`make stereo-weights`:
 # 12 x 250 steps each); without them (other data or config) the experiment's schedule trains

@@ -78,3 +78,40 @@ def test_introspection_aware_budgets_follow_predicted_reliability() -> None:
     assert b[:, :2].sum() == 0 and b[:, 2:].sum() >= 240
     uniform = cell_budgets((120, 160), 40, 240, None)
     assert (uniform == uniform.flat[0]).all()
+
+
+def test_settings_follow_the_image_width() -> None:
+    """Pixel settings and counts are given at 640 px and scale with the dataset's width."""
+    base = SlamSettings()
+    kitti = base.for_width(1226)
+    assert kitti.n_features == round(1000 * 1226 / 640)
+    assert kitti.search_radius_px == pytest.approx(15.0 * 1226 / 640)
+    assert kitti.cell_px == round(40 * 1226 / 640) and kitti.patch_size == round(31 * 1226 / 640)
+    small = base.for_width(160)
+    assert small.patch_size == 11 and small.subpixel_window == 3  # floors
+    assert small.fast_threshold == base.fast_threshold and small.min_tracked == base.min_tracked
+    assert base.for_width(640) is base
+
+
+def test_a_motion_prior_gone_wrong_is_recovered_by_pnp(monkeypatch) -> None:
+    """A jump of three frames (1.5 m, the prediction 1 m off) breaks the constant-velocity
+    search; the PnP fallback on descriptor matches still finds the pose. Without it,
+    tracking is lost (or lands on a wrong pose)."""
+    frames, calib = street_frames(14, 320, 240, seed=5)
+    order = [0, 1, 2, 3, 4, 7, 8]
+
+    def run(slam: StereoSlam) -> list:
+        return [slam.process(frames[i].index, frames[i].timestamp, frames[i].left,
+                             frames[i].right) for i in order]
+
+    logs = run(StereoSlam(SlamSettings(failure_keyframes=0), calib))
+    assert [fl.event for fl in logs] == ["init"] + ["tracked"] * 6
+    align = frames[0].pose @ np.linalg.inv(logs[0].T_wc)
+    est = align @ logs[5].T_wc
+    assert np.linalg.norm(est[:3, 3] - frames[7].pose[:3, 3]) < 0.15
+    blind = StereoSlam(SlamSettings(failure_keyframes=0), calib)
+    monkeypatch.setattr(blind, "_track_pnp", lambda *a, **k: None)
+    blind_logs = run(blind)
+    if blind_logs[5].event == "tracked":  # then on a wrong pose
+        est = frames[0].pose @ np.linalg.inv(blind_logs[0].T_wc) @ blind_logs[5].T_wc
+        assert np.linalg.norm(est[:3, 3] - frames[7].pose[:3, 3]) > 0.5

@@ -37,6 +37,10 @@ from ipr_exp.sim.presets import easy_root
 log = logging.getLogger(__name__)
 
 METHODS = ("ORB-SLAM", "IV-SLAM")
+UNTRAINED_NOTE = ("the cost-map net was exported untrained (the labeler labelled no "
+                  "training frame), so IV-SLAM's thresholds are not introspective")
+#: a cost map that moves fewer features than this over c = 0.1 leaves IV-SLAM ~ ORB-SLAM
+MIN_COST_SIGNAL = 0.01
 
 
 # ------------------------------------------------------------------------------ layout
@@ -223,8 +227,7 @@ def train(ctx: StageContext) -> None:
         int(ctx.cfg.seed), labels))
     from ipr_exp.report.degenerate import record_degenerate
 
-    untrained = ["the cost-map net was exported untrained (the labeler labelled no "
-                 "training frame), so IV-SLAM's thresholds are not introspective"]
+    untrained = [UNTRAINED_NOTE]
     record_degenerate(ctx.results_dir, "slam_aggregate", [] if items else untrained)
     if not items:
         log.warning("no labelled frames: exporting the untrained cost-map net")
@@ -333,6 +336,7 @@ def evaluate(ctx: StageContext) -> None:
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         "ivslam_mean_feature_cost": float(c.mean()) if len(c) else float("nan"),
         "ivslam_frac_cost_over_0.1": float((c > 0.1).mean()) if len(c) else float("nan")})
+    _record_cost_signal(results, c)
     if effects:
         _hard_case_effects(ctx, effects, results)
     figs.per_trajectory_bars(per, results / "slam_per_trajectory.png")
@@ -342,6 +346,21 @@ def evaluate(ctx: StageContext) -> None:
     figs.ranking_curve(rank, results / "feature_ranking.png")
     for p in sorted(results.glob("slam_*")) + sorted(results.glob("feature_ranking*")):
         ctx.tracker.log_artifact(p, "ivslam")
+
+
+def _record_cost_signal(results: Path, costs: np.ndarray) -> None:
+    """Mark the IV-SLAM tables when the cost map hardly moves a threshold (next to a note
+    the train stage left about an untrained net), so equal-looking rows are read as such."""
+    from ipr_exp.report.degenerate import record_degenerate, recorded_degenerate
+
+    keep = [r for r in recorded_degenerate(results).get("slam_aggregate", [])
+            if r == UNTRAINED_NOTE]
+    frac = float((costs > 0.1).mean()) if len(costs) else 0.0
+    if frac < MIN_COST_SIGNAL:
+        keep.append(f"the cost-map net predicts a cost over 0.1 for {100 * frac:.1f}% of the "
+                    "test features, so IV-SLAM's Huber thresholds are ORB-SLAM's almost "
+                    "everywhere and the rows differ by run-to-run noise only")
+    record_degenerate(results, "slam_aggregate", keep)
 
 
 def _hard_case_effects(ctx: StageContext, runs: list[tuple[str, Sequence, StereoSlam]],

@@ -7,6 +7,7 @@ the introspection function predicts to be unreliable get fewer features.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import cv2
@@ -63,6 +64,16 @@ class StereoFeatures:
     def empty() -> StereoFeatures:
         return StereoFeatures(np.zeros((0, 2)), np.zeros(0, int), np.zeros((0, 32), np.uint8),
                               np.zeros(0), np.zeros(0), np.zeros(0, np.float32))
+
+
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _detector_pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="orb-right")
+    return _POOL
 
 
 def to_gray(img: np.ndarray) -> np.ndarray:
@@ -222,14 +233,17 @@ class OrbFrontend:
                 costmap: np.ndarray | None = None) -> StereoFeatures:
         """Bucketed left features with their sub-pixel right-image column (NaN if unmatched)."""
         gl, gr = to_gray(left), to_gray(right)
+        # OpenCV releases the GIL: the right image's ORB runs beside the left one's
+        right_kps = _detector_pool().submit(self._detect, self.orb_right, gr)
         uv, octave, desc, resp = self._detect(self.orb, gl)
         if len(uv) == 0:
+            right_kps.result()
             return StereoFeatures.empty()
         keep = self._bucket(uv, resp, gl.shape, costmap)
         uv, octave, desc, resp = uv[keep], octave[keep], desc[keep], resp[keep]
         if self.cfg.subpixel_corners:
             uv = refine_corners(gl, uv)
-        u_right = self.match_stereo(gl, gr, uv, octave, desc)
+        u_right = self.match_stereo(gl, gr, uv, octave, desc, right_kps.result())
         disp = uv[:, 0] - u_right
         depth = np.full(len(uv), np.nan)
         ok = np.isfinite(disp)
@@ -246,12 +260,14 @@ class OrbFrontend:
     # ------------------------------------------------------------------------------ stereo
 
     def match_stereo(self, gl: np.ndarray, gr: np.ndarray, uv: np.ndarray, octave: np.ndarray,
-                     desc: np.ndarray) -> np.ndarray:
+                     desc: np.ndarray,
+                     right_kps: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
         """Right-image column per left feature: best descriptor along the row band, refined
         by SAD block matching with a parabola fit (ORB-SLAM2's ComputeStereoMatches)."""
         cfg = self.cfg
         u_right = np.full(len(uv), np.nan)
-        ruv, roct, rdesc, _ = self._detect(self.orb_right, gr)
+        ruv, roct, rdesc, _ = right_kps if right_kps is not None else \
+            self._detect(self.orb_right, gr)
         if len(ruv) == 0:
             return u_right
         min_disp = max(cfg.min_disparity_px, self._fb / (cfg.max_depth_baselines

@@ -436,15 +436,17 @@ class StereoSlam:
         return res if int(res.inliers.sum()) >= self.s.min_matches else None
 
     def _track_local_map(self, res: backend.MotionOnlyResult, feats: StereoFeatures,
-                         local_pts: np.ndarray, huber: np.ndarray,
-                         visible: set[int]) -> backend.MotionOnlyResult:
-        """Search the rest of the local map from the optimised pose and optimise again."""
+                         local_pts: np.ndarray, huber: np.ndarray, visible: set[int],
+                         radius: float | None = None) -> backend.MotionOnlyResult:
+        """Search the rest of the local map from the optimised pose and optimise again
+        (with a wider ``radius`` after the PnP fallback, as ORB-SLAM2 widens it after a
+        relocalisation)."""
         fidx, pids = res.fidx[res.inliers], res.pids[res.inliers]
         taken = np.zeros(len(feats), bool)
         taken[fidx] = True
         rest = np.setdiff1d(local_pts, pids)
-        f2, p2, vis2 = self.search_by_projection(res.T_wc, rest, feats,
-                                                 self.s.local_search_radius_px, taken)
+        f2, p2, vis2 = self.search_by_projection(
+            res.T_wc, rest, feats, radius or self.s.local_search_radius_px, taken)
         visible.update(int(p) for p in vis2)
         return self._pose_optimisation(res.T_wc, feats, np.concatenate([fidx, f2]),
                                        np.concatenate([pids, p2]), huber)
@@ -468,7 +470,8 @@ class StereoSlam:
             vis2: set[int] = set()
             alt = self._track_pnp(feats, local_pts, huber)
             if alt is not None:
-                alt = self._track_local_map(alt, feats, local_pts, huber, vis2)
+                alt = self._track_local_map(alt, feats, local_pts, huber, vis2,
+                                            self.s.search_radius_px)
                 if int(alt.inliers.sum()) > n_best:
                     best, best_vis = alt, vis2
         if best is None:
