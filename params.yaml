@@ -362,6 +362,8 @@ ivslam:
     input_width: 160
     num_threads: 2
     resume: true
+    export_slope: 20.0
+    export_center: 0.5
   holdout: null
   delta_m: 10.0
   ranking_shuffles: 1000

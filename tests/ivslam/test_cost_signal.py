@@ -21,3 +21,28 @@ def test_flat_cost_map_marks_slam_tables_and_keeps_the_untrained_note(tmp_path: 
     record_degenerate(tmp_path, "slam_aggregate", [])
     _record_cost_signal(tmp_path, np.r_[np.zeros(400), np.full(100, 0.6)])
     assert "slam_aggregate" not in recorded_degenerate(tmp_path)
+
+
+def test_failure_table_names_the_tag_before_each_failure() -> None:
+    from types import SimpleNamespace
+
+    from omegaconf import OmegaConf
+
+    from ipr_exp.experiments.ivslam import failure_table
+
+    n = 10
+    poses = np.stack([np.eye(4)] * n)
+    poses[:, 2, 3] = 0.5 * np.arange(n)  # 0.5 m per frame
+    tags = np.zeros((n, 4, 4), np.uint8)
+    tags[5:8, :3] = 1 << 1  # "own_shadow" covers 3/4 of frames 5-7
+    meta = {"tag_legend": {"0": "puddles", "1": "own_shadow"}}
+    frames = [SimpleNamespace(tags=t) for t in tags]
+    seq = type("S", (), {"meta": meta, "has_tags": True, "poses": poses,
+                         "__getitem__": lambda self, i: frames[i]})()
+    runs = {("challenging", "city_s003", "ORB-SLAM"): SimpleNamespace(failures=[8, 3])}
+    cfg = OmegaConf.create({"loss_window_frames": 3, "dominant_share": 0.2})
+    tab = failure_table(runs, {("challenging", "city_s003"): seq}, cfg)
+    assert list(tab["frame"]) == [8, 3]
+    assert list(tab["dominant_tag"]) == ["own_shadow", "none"]
+    assert tab["tag_share"].iloc[0] == np.float64(0.75)
+    assert tab["distance_m"].iloc[0] == 4.0

@@ -115,3 +115,18 @@ def test_a_motion_prior_gone_wrong_is_recovered_by_pnp(monkeypatch) -> None:
     if blind_logs[5].event == "tracked":  # then on a wrong pose
         est = frames[0].pose @ np.linalg.inv(blind_logs[0].T_wc) @ blind_logs[5].T_wc
         assert np.linalg.norm(est[:3, 3] - frames[7].pose[:3, 3]) > 0.5
+
+
+def test_same_frames_give_the_same_trajectory(street: tuple) -> None:
+    """Determinism: RANSAC PnP, the threaded right-image ORB and GTSAM repeat exactly."""
+    frames, calib = street
+    order = list(range(6)) + list(range(9, 16))  # a jump, so the PnP path runs too
+    runs = []
+    for _ in range(2):
+        slam = StereoSlam(SETTINGS, calib)
+        runs.append([slam.process(frames[i].index, frames[i].timestamp, frames[i].left,
+                                  frames[i].right) for i in order])
+    for a, b in zip(*runs, strict=True):
+        assert a.event == b.event
+        assert (a.T_wc is None and b.T_wc is None) or np.array_equal(a.T_wc, b.T_wc)
+        assert np.array_equal(a.chi2, b.chi2)

@@ -336,7 +336,9 @@ def evaluate(ctx: StageContext) -> None:
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         "ivslam_mean_feature_cost": float(c.mean()) if len(c) else float("nan"),
         "ivslam_frac_cost_over_0.1": float((c > 0.1).mean()) if len(c) else float("nan")})
-    _record_cost_signal(results, c)
+    _record_cost_signal(results, c, ctx.tracker)
+    write_table(failure_table(runs, {(d, _tag(q)): q for d, q in tests},
+                              ctx.cfg.ivslam.hard_case_effects), results, "slam_failures")
     if effects:
         _hard_case_effects(ctx, effects, results)
     figs.per_trajectory_bars(per, results / "slam_per_trajectory.png")
@@ -348,7 +350,36 @@ def evaluate(ctx: StageContext) -> None:
         ctx.tracker.log_artifact(p, "ivslam")
 
 
-def _record_cost_signal(results: Path, costs: np.ndarray) -> None:
+def failure_table(runs: dict[tuple[str, str, str], StereoSlam],
+                  seqs: dict[tuple[str, str], Sequence], cfg: DictConfig) -> pd.DataFrame:
+    """One row per failure: where, after how many metres, and which hard-case tag covered
+    most of the ``loss_window_frames`` frames before it ("none" under ``dominant_share``,
+    empty for data without tags)."""
+    from ipr_exp.evaluation import hard_case_effects as hce
+
+    rows = []
+    w, share_min = int(cfg.loss_window_frames), float(cfg.dominant_share)
+    for (dataset, traj, method), slam in runs.items():
+        seq = seqs[(dataset, traj)]
+        names = hce.tag_names(seq.meta) if seq.has_tags else []
+        for f in slam.failures:
+            dist = slam_metrics.path_length(seq.poses[: f + 1]) if seq.poses is not None \
+                else float("nan")
+            row = {"method": method, "dataset": dataset, "trajectory": traj, "frame": int(f),
+                   "distance_m": dist, "dominant_tag": "", "tag_share": float("nan")}
+            if names:
+                fr = np.stack([hce.tag_shares(seq[i].tags, len(names))
+                               for i in range(max(0, f - w), max(1, f))])
+                mean = fr.mean(axis=0)
+                k = int(np.argmax(mean))
+                row["dominant_tag"] = names[k] if mean[k] >= share_min else "none"
+                row["tag_share"] = float(mean[k])
+            rows.append(row)
+    return pd.DataFrame(rows, columns=["method", "dataset", "trajectory", "frame",
+                                       "distance_m", "dominant_tag", "tag_share"])
+
+
+def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None) -> None:
     """Mark the IV-SLAM tables when the cost map hardly moves a threshold (next to a note
     the train stage left about an untrained net), so equal-looking rows are read as such."""
     from ipr_exp.report.degenerate import record_degenerate, recorded_degenerate
@@ -361,6 +392,8 @@ def _record_cost_signal(results: Path, costs: np.ndarray) -> None:
                     "test features, so IV-SLAM's Huber thresholds are ORB-SLAM's almost "
                     "everywhere and the rows differ by run-to-run noise only")
     record_degenerate(results, "slam_aggregate", keep)
+    if keep and tracker is not None:
+        tracker.set_tag("degenerate.slam_aggregate", keep[-1])  # type: ignore[attr-defined]
 
 
 def _hard_case_effects(ctx: StageContext, runs: list[tuple[str, Sequence, StereoSlam]],

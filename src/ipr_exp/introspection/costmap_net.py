@@ -37,6 +37,8 @@ class CostmapNetSettings:
     input_width: int = 320
     num_threads: int = 1
     resume: bool = True
+    export_slope: float = 20.0
+    export_center: float = 0.5
 
 
 def _dilate(features: nn.Sequential) -> None:
@@ -151,22 +153,24 @@ class CostmapDataset(torch.utils.data.Dataset):
 
 
 class ExportedCostmap(nn.Module):
-    """The deployed introspection function: eval mode, main head, sigmoid(20 (pred - 0.5))."""
+    """The deployed introspection function: eval mode, main head, sigmoid(slope (pred -
+    center)); the original's slope 20 and center 0.5 are the settings' defaults."""
 
-    def __init__(self, net: CostmapNet) -> None:
+    def __init__(self, net: CostmapNet, slope: float = 20.0, center: float = 0.5) -> None:
         super().__init__()
         self.net = net.eval()
+        self.slope, self.center = float(slope), float(center)
 
     @torch.no_grad()
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         main, _ = self.net(x)
-        return torch.sigmoid(20.0 * (main - 0.5))
+        return torch.sigmoid(self.slope * (main - self.center))
 
 
 def export(module: CostmapModule, path: Path) -> Path:
     """Write the exported weights and the settings needed to rebuild the net."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(ExportedCostmap(module.net).state_dict(), path)
+    torch.save(ExportedCostmap(module.net).state_dict(), path)  # slope/center in the .json
     path.with_suffix(".json").write_text(json.dumps(asdict(module.settings), indent=2))
     return path
 
@@ -179,7 +183,7 @@ class CostmapPredictor:
         settings = CostmapNetSettings(**json.loads(Path(path).with_suffix(".json").read_text()))
         settings.weights_path = None
         net = CostmapNet(settings.width_mult, settings.decoder_channels)
-        self.model = ExportedCostmap(net)
+        self.model = ExportedCostmap(net, settings.export_slope, settings.export_center)
         self.model.load_state_dict(torch.load(path, map_location="cpu"))
         self.model.eval()
         self.width = input_width or settings.input_width

@@ -25,6 +25,8 @@ SECTIONS: list[tuple[str, str]] = [
     ("compute_cost", "Learned stereo: compute cost of uncertainty estimation"),
     ("slam_aggregate", "IV-SLAM vs ORB-SLAM: aggregate"),
     ("slam_per_trajectory", "IV-SLAM vs ORB-SLAM: per trajectory"),
+    ("slam_failures", "IV-SLAM vs ORB-SLAM: each tracking failure and the hard case before it"),
+    ("ivslam_labels", "IV-SLAM: labeler coverage of the training keyframes"),
     ("feature_ranking", "IV-SLAM: feature ranking"),
 ]
 
@@ -39,6 +41,14 @@ SECTION_NOTES: dict[str, str] = {
     "p(failure) > 0.5; nll: mean negative log density of the depth error; ause_m / aurg_m: "
     "area between the sparsification curve and the oracle's / random removal's (m, lower / "
     "higher is better); auroc: p(failure) as a ranking of the failures.",
+    "slam_aggregate": "trans_err_pct: RPE translation RMSE over segments delta_m apart (evo, "
+    "per sub-trajectory, SE3-aligned, length-weighted), in % of delta_m; failures: tracking "
+    "losses of maps with more than 3 keyframes; mdbf_m: distance / failures. `easy` is the "
+    "easy preset (clear weather, no hard case), `challenging` the ID and OOD test sessions.",
+    "feature_ranking": "Mean ground-truth reprojection error of the top x% of ORB-SLAM's "
+    "features, ordered at random, by the cost the introspection function predicts, and "
+    "ideally; gap_closed = share of the random-to-ideal area introspection closes (0 = "
+    "random, 1 = ideal).",
     "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
     "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
     "the baselines), which is what the paper's table gives and what it is compared with; "

@@ -153,7 +153,7 @@ def refine_corners(gray: np.ndarray, uv: np.ndarray, max_shift_px: float = 1.0) 
     if len(uv) == 0:
         return uv
     pts = np.ascontiguousarray(uv, np.float32).reshape(-1, 1, 2)
-    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.01)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 10, 0.03)
     ref = cv2.cornerSubPix(gray, pts.copy(), (2, 2), (-1, -1), crit).reshape(-1, 2)
     moved = np.linalg.norm(ref - uv, axis=1)
     h, w = gray.shape
