@@ -70,13 +70,36 @@ def validate(cfg: DictConfig) -> DictConfig:
         raise ConfigError("experiment.parts: empty list; name at least one part")
     for part in merged.experiment.parts:
         check_targets(merged[str(part)], str(part))
+    from ipr_exp.sim.config import range_errors
+
+    problems = range_errors(OmegaConf.to_object(merged.sim))  # type: ignore[arg-type]
+    if problems:
+        raise ConfigError("; ".join(problems))
     root = Path(merged.dataset.root)
     if not merged.dataset.generate and not root.is_dir():
         raise ConfigError(
             f"dataset.root: '{root}' is not a folder (dataset '{merged.dataset.name}' is read, "
             "not generated: point dataset.root at your data)"
         )
+    keys = ["paths.results_dir", "paths.work_dir"] + (
+        ["paths.sim_dir"] if merged.dataset.generate else [])
+    for key in keys:
+        _check_writable(key, Path(OmegaConf.select(merged, key)))
     return merged
+
+
+def _check_writable(key: str, folder: Path) -> None:
+    """Fail at start-up, not after hours of rendering, when an output folder can't be
+    created or written (checked on the nearest existing ancestor; nothing is created)."""
+    probe = folder.absolute()
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"{key}: '{folder}' can't be created: '{probe}' is a file, not a "
+                          "folder; point it elsewhere")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"{key}: '{folder}' is not writable (no write permission on "
+                          f"'{probe}'); point it at a folder you can write")
 
 
 def _parent_run_id() -> str | None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 import yaml
-from helpers import REPO, compose_cfg
+from helpers import REPO, compose_cfg, run_cli
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
@@ -110,3 +110,32 @@ def test_real_dataset_presets_compose_and_need_a_root(tmp_path, dataset: str, fm
                                 "profile=fast"]))
     assert cfg.dataset.format == fmt and not cfg.dataset.generate
     assert cfg.dataset.root == str(tmp_path)
+
+
+def test_out_of_range_values_name_the_key_at_start_up() -> None:
+    with pytest.raises(ConfigError, match=r"sim\.frames_per_session: -5 is outside"):
+        validate(compose_cfg(["sim.frames_per_session=-5"]))
+    with pytest.raises(ConfigError, match=r"sim\.frames_per_session: 0"):
+        validate(compose_cfg(["sim.frames_per_session=0"]))
+    with pytest.raises(ConfigError, match=r"sim\.max_speed_mps: 2.0 is below"):
+        validate(compose_cfg(["sim.min_speed_mps=5", "sim.max_speed_mps=2"]))
+    with pytest.raises(ConfigError, match=r"sim\.sessions\.city: -1"):
+        validate(compose_cfg(["sim.sessions.city=-1"]))
+    validate(compose_cfg(["profile=fast"]))  # the shipped profiles pass
+
+
+def test_an_output_folder_that_cannot_be_created_fails_at_start_up(tmp_path) -> None:
+    blocker = tmp_path / "results.txt"
+    blocker.write_text("a file where a folder should be")
+    with pytest.raises(ConfigError, match="paths.results_dir: .* is a file"):
+        validate(compose_cfg([f"paths.results_dir={blocker / 'fast'}"]))
+
+
+def test_cli_stops_before_rendering_on_a_bad_value(tmp_path) -> None:
+    """The reported case: frames_per_session=-5 used to fail inside simulate and leave empty
+    session folders that a later run listed as sessions."""
+    proc = run_cli(["profile=fast", f"paths.root={tmp_path}", "sim.frames_per_session=-5"],
+                   cwd=tmp_path, check=False)
+    assert proc.returncode != 0
+    assert "sim.frames_per_session: -5 is outside" in proc.stdout + proc.stderr
+    assert not (tmp_path / "simdata").exists()

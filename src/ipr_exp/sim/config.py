@@ -135,3 +135,50 @@ def session_weather(cfg: SimConfig, index: int) -> str:
 def enabled_hard_cases(cfg: SimConfig) -> list[str]:
     """Names of the enabled hard cases, in tag-bit order."""
     return [n for n in HARD_CASE_NAMES if getattr(cfg.hard_cases, n)]
+
+
+#: (key, low, high): the range each numeric simulator setting must lie in (inclusive);
+#: checked at start-up so a bad value fails before anything is rendered
+_RANGES: tuple[tuple[str, float, float], ...] = (
+    ("width", 16, 8192), ("height", 16, 8192), ("fovy_deg", 1.0, 170.0),
+    ("baseline_m", 1e-3, 10.0), ("camera_height_m", 0.0, 100.0), ("fps", 0.1, 1000.0),
+    ("frames_per_session", 1, 10**7), ("fast_turn_every", 0, 10**6),
+    ("low_light_every", 0, 10**6), ("min_speed_mps", 0.0, 100.0),
+    ("max_speed_mps", 0.0, 100.0), ("max_yaw_rate_deg_s", 1e-3, 1000.0),
+    ("straight_weight", 0.0, 1.0), ("stop_probability", 0.0, 1.0),
+    ("start_speed_mps", 0.0, 100.0), ("texel_px_per_m", 0.0, 1e5),
+    ("max_texture_px", 16, 65536), ("lens_blur_px", 0.0, 100.0),
+    ("exposure_target", 1.0, 255.0), ("max_gain", 1.0, 100.0), ("shadow_size", 16, 16384),
+    ("msaa_samples", 0, 64), ("workers", 1, 1024), ("num_shards", 1, 10**6),
+    ("shard", 0, 10**6),
+    ("supervisory.width", 8, 8192), ("supervisory.height", 8, 8192),
+    ("supervisory.fovy_deg", 1.0, 170.0), ("supervisory.min_range_m", 0.0, 1e4),
+    ("supervisory.max_range_m", 0.0, 1e4), ("supervisory.noise_a_m", 0.0, 100.0),
+    ("supervisory.noise_b_per_m", 0.0, 100.0), ("supervisory.dropout_random", 0.0, 1.0),
+    ("supervisory.dropout_dark", 0.0, 1.0), ("supervisory.dark_albedo", 0.0, 1.0),
+    ("supervisory.dropout_reflective", 0.0, 1.0), ("supervisory.dropout_edges", 0.0, 1.0),
+    ("reference.drift_trans_m_per_sqrt_m", 0.0, 10.0),
+    ("reference.drift_yaw_rad_per_sqrt_m", 0.0, 10.0), ("reference.noise_trans_m", 0.0, 10.0),
+    ("reference.noise_rot_rad", 0.0, 10.0),
+)
+
+
+def range_errors(cfg: SimConfig) -> list[str]:
+    """Every out-of-range simulator setting, as "sim.<key>: ... " messages (empty if fine)."""
+    errors = []
+    for key, lo, hi in _RANGES:
+        value: object = cfg
+        for part in key.split("."):
+            value = getattr(value, part)
+        if not lo <= float(value) <= hi:  # type: ignore[arg-type]
+            errors.append(f"sim.{key}: {value} is outside [{lo:g}, {hi:g}]")
+    if cfg.max_speed_mps < cfg.min_speed_mps:
+        errors.append(f"sim.max_speed_mps: {cfg.max_speed_mps} is below sim.min_speed_mps "
+                      f"({cfg.min_speed_mps})")
+    if cfg.shard >= cfg.num_shards:
+        errors.append(f"sim.shard: {cfg.shard} must be below sim.num_shards ({cfg.num_shards})")
+    if cfg.supervisory.max_range_m <= cfg.supervisory.min_range_m:
+        errors.append("sim.supervisory.max_range_m: must exceed sim.supervisory.min_range_m")
+    errors += [f"sim.sessions.{env}: {n} sessions; give 0 or more"
+               for env, n in cfg.sessions.items() if int(n) < 0]
+    return errors
