@@ -162,7 +162,7 @@ class StereoSlam:
         self.ref_kf: KeyFrame | None = None
         self.last_kf_frame = -1
         self.ref_tracked = 0
-        self.ref_tracked_last = 0
+        self.last_inliers = 0
         self.last_costmap: np.ndarray | None = None
         self._hw: tuple[int, int] = (0, 0)
         self._kf_logs: dict[int, FrameLog] = {}
@@ -238,7 +238,7 @@ class StereoSlam:
             self.map.new_point(kf, int(f), p)
         self.ref_kf = kf
         self.ref_tracked = len(stereo)
-        self.ref_tracked_last = 0
+        self.last_inliers = 0
         self.last_kf_frame = index
         self.T_prev = None
         self.T_last = T
@@ -457,7 +457,8 @@ class StereoSlam:
             return self._lose_track(index, ts)
         local_kfs = self._local_keyframes()
         local_pts = self.map.points_of(local_kfs)[-self.s.max_local_points:]
-        best, best_vis = None, set()
+        best: backend.MotionOnlyResult | None = None
+        best_vis: set[int] = set()
         vis: set[int] = set()
         first = self._track_motion_model(self._predict(), feats, local_pts, huber, vis)
         if first is not None:
@@ -466,7 +467,7 @@ class StereoSlam:
         # prior gone wrong (e.g. far points fitting a stopped camera): try the PnP path too
         # and keep whichever explains more features.
         n_best = 0 if best is None else int(best.inliers.sum())
-        if n_best < max(2 * self.s.min_tracked, self.s.recheck_ratio * self.ref_tracked_last):
+        if n_best < max(2 * self.s.min_tracked, self.s.recheck_ratio * self.last_inliers):
             vis2: set[int] = set()
             alt = self._track_pnp(feats, local_pts, huber)
             if alt is not None:
@@ -483,7 +484,7 @@ class StereoSlam:
                 self.map.points[pid].n_visible += 1
         if n_in < self.s.min_tracked:
             return self._lose_track(index, ts)
-        self.ref_tracked_last = n_in
+        self.last_inliers = n_in
         fin, pin = res.fidx, res.pids
         for pid in pin[res.inliers]:
             self.map.points[int(pid)].n_found += 1
