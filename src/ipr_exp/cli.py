@@ -123,8 +123,29 @@ def run(cfg: DictConfig) -> dict[str, dict[str, str]]:
 CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
 
 
+def _user_errors() -> tuple[type[Exception], ...]:
+    """Errors a user fixes by changing a file, key or value (not bugs)."""
+    from ipr_exp.data.errors import DataError
+    from ipr_exp.training.checkpoints import CheckpointMismatchError
+
+    return ConfigError, DataError, CheckpointMismatchError
+
+
+def _in_multirun() -> bool:
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+
+
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
-    summary = run(cfg)
+    """The ``ipr-exp`` command. A user error is one logged line and exit status 2 (the
+    MLflow job is already marked FAILED); ``HYDRA_FULL_ERROR=1`` shows the traceback, and
+    sweeps keep Hydra's own handling."""
+    try:
+        summary = run(cfg)
+    except _user_errors() as err:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1" or _in_multirun():
+            raise
+        log.error("%s", err)
+        raise SystemExit(2) from None
     for stage, parts in summary.items():
         log.info("%s: %s", stage, ", ".join(f"{p}={s}" for p, s in parts.items()))

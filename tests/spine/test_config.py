@@ -136,6 +136,10 @@ def test_cli_stops_before_rendering_on_a_bad_value(tmp_path) -> None:
     session folders that a later run listed as sessions."""
     proc = run_cli(["profile=fast", f"paths.root={tmp_path}", "sim.frames_per_session=-5"],
                    cwd=tmp_path, check=False)
-    assert proc.returncode != 0
-    assert "sim.frames_per_session: -5 is outside" in proc.stdout + proc.stderr
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2  # a user error: one line, no traceback (item 7)
+    assert "sim.frames_per_session: -5 is outside" in out and "Traceback" not in out
     assert not (tmp_path / "simdata").exists()
+    full = run_cli(["profile=fast", f"paths.root={tmp_path}", "sim.frames_per_session=-5"],
+                   cwd=tmp_path, check=False, env={"HYDRA_FULL_ERROR": "1"})
+    assert full.returncode == 1 and "Traceback" in full.stdout + full.stderr
