@@ -135,11 +135,35 @@ def _in_multirun() -> bool:
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
+class _DropTips(logging.Filter):
+    """Lightning's advertising tips ("install litlogger") say nothing about the run."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.getMessage()).startswith("💡 Tip")
+
+
+def quiet_libraries() -> None:
+    """Readable logs: Lightning's lines once (its own console handlers dropped, records go
+    to Hydra's), without its tips, and evo's per-file "Trajectory saved" at warning level."""
+    import lightning  # noqa: F401  (it adds its console handlers when first imported)
+
+    for name in ("lightning.pytorch", "lightning.fabric", "lightning"):
+        lg = logging.getLogger(name)
+        for h in list(lg.handlers):
+            lg.removeHandler(h)
+        lg.propagate = True
+    rank_zero = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    if not any(isinstance(f, _DropTips) for f in rank_zero.filters):
+        rank_zero.addFilter(_DropTips())
+    logging.getLogger("evo").setLevel(logging.WARNING)
+
+
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
     """The ``ipr-exp`` command. A user error is one logged line and exit status 2 (the
     MLflow job is already marked FAILED); ``HYDRA_FULL_ERROR=1`` shows the traceback, and
     sweeps keep Hydra's own handling."""
+    quiet_libraries()
     try:
         summary = run(cfg)
     except _user_errors() as err:

@@ -114,3 +114,13 @@ def test_degenerate_tables_are_said_above_them_and_tagged(fast_run: Path) -> Non
         section = report.split(f"(`{stem}.csv`)")[0].rsplit("## ", 1)[-1]
         assert "This table is degenerate" in section and reasons[0] in section, stem
         assert any(f"degenerate.{stem}" in j.data.tags for j in jobs), stem
+
+
+def test_log_is_readable(fast_run: Path) -> None:
+    """Issue 13 item 7: no Lightning tips, no per-file trajectory lines; Lightning's own
+    lines still reach the job log (through Hydra's handlers, once)."""
+    logs = sorted(fast_run.glob("outputs/fast/*/*/cli.log"))
+    assert logs
+    text = logs[0].read_text()
+    assert "litlogger" not in text and "Trajectory saved" not in text
+    assert "lightning.pytorch" in text  # e.g. "`Trainer.fit` stopped"
