@@ -115,17 +115,13 @@ def row_band_pairs(v_left: np.ndarray, v_right: np.ndarray,
 
 def best_per_row(i: np.ndarray, j: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, ...]:
     """For each distinct row i, the candidate j with the smallest distance."""
-    if len(i) == 0:
-        return i, j, d
-    order = np.lexsort((d, i))
-    i, j, d = i[order], j[order], d[order]
-    first = np.flatnonzero(np.r_[True, i[1:] != i[:-1]])
-    return i[first], j[first], d[first]
+    return best_two_per_row(i, j, d)[:3]
 
 
 def best_two_per_row(i: np.ndarray, j: np.ndarray,
                      d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`best_per_row` plus each row's second-best distance (256 when it has only one)."""
+    """Each distinct row's best candidate and distance, plus its second-best distance (256,
+    above any Hamming distance of 256-bit descriptors, when it has only one)."""
     if len(i) == 0:
         return i, j, d, d
     order = np.lexsort((d, i))
@@ -260,14 +256,12 @@ class OrbFrontend:
     # ------------------------------------------------------------------------------ stereo
 
     def match_stereo(self, gl: np.ndarray, gr: np.ndarray, uv: np.ndarray, octave: np.ndarray,
-                     desc: np.ndarray,
-                     right_kps: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
+                     desc: np.ndarray, right_kps: tuple[np.ndarray, ...]) -> np.ndarray:
         """Right-image column per left feature: best descriptor along the row band, refined
         by SAD block matching with a parabola fit (ORB-SLAM2's ComputeStereoMatches)."""
         cfg = self.cfg
         u_right = np.full(len(uv), np.nan)
-        ruv, roct, rdesc, _ = right_kps if right_kps is not None else \
-            self._detect(self.orb_right, gr)
+        ruv, roct, rdesc, _ = right_kps  # detected beside the left image (extract)
         if len(ruv) == 0:
             return u_right
         min_disp = max(cfg.min_disparity_px, self._fb / (cfg.max_depth_baselines

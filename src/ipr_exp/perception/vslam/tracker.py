@@ -27,6 +27,7 @@ from ipr_exp.perception.vslam.frontend import (
     OrbFrontend,
     StereoFeatures,
     best_per_row,
+    best_two_per_row,
     hamming_pairs,
     unique_targets,
 )
@@ -310,11 +311,7 @@ class StereoSlam:
         p = proj[vis]
         po = pred_oct[vis].astype(int)
         r = radius * self.sigmas[po]
-        tree = self._tree(feats)
-        hits = tree.query_ball_point(p[:, [0, 2]], r, return_sorted=False)
-        counts = np.fromiter((len(hh) for hh in hits), int, len(hits))
-        rows = np.repeat(np.arange(len(vis)), counts)
-        fidx = np.fromiter((f for hh in hits for f in hh), int, int(counts.sum()))
+        rows, fidx = self._candidates(feats, p[:, [0, 2]], r)
         keep = (np.abs(po[rows] - feats.octave[fidx]) <= 1) & ~taken[fidx]
         has_r = feats.has_stereo[fidx]
         keep &= ~has_r | (np.abs(p[rows, 1] - np.where(has_r, feats.u_right[fidx], 0.0))
@@ -327,6 +324,14 @@ class StereoSlam:
         good = d <= TH_HIGH
         rows, fidx, d = unique_targets(rows[good], fidx[good], d[good])
         return fidx, point_ids[vis[rows]], point_ids[vis]
+
+    def _candidates(self, feats: StereoFeatures, uv: np.ndarray,
+                    radius: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """All (row of ``uv``, feature index) pairs within ``radius`` of each other."""
+        hits = self._tree(feats).query_ball_point(uv, radius, return_sorted=False)
+        counts = np.fromiter((len(hh) for hh in hits), int, len(hits))
+        rows = np.repeat(np.arange(len(uv)), counts)
+        return rows, np.fromiter((f for hh in hits for f in hh), int, int(counts.sum()))
 
     def _tree(self, feats: StereoFeatures) -> cKDTree:
         if getattr(self, "_tree_for", None) is not feats:
@@ -350,22 +355,13 @@ class StereoSlam:
                              (proj[:, 2] > -m) & (proj[:, 2] < h + m))
         if len(vis) == 0:
             return np.zeros(0, int), np.zeros(0, int)
-        hits = self._tree(feats).query_ball_point(proj[vis][:, [0, 2]], m,
-                                                  return_sorted=False)
-        counts = np.fromiter((len(hh) for hh in hits), int, len(hits))
-        rows = np.repeat(np.arange(len(vis)), counts)
-        fidx = np.fromiter((f for hh in hits for f in hh), int, int(counts.sum()))
+        rows, fidx = self._candidates(feats, proj[vis][:, [0, 2]], m)
         if len(rows) == 0:
             return np.zeros(0, int), np.zeros(0, int)
         d = hamming_pairs(desc[vis], feats.desc, rows, fidx)
-        order = np.lexsort((d, rows))
-        rows, fidx, d = rows[order], fidx[order], d[order]
-        first = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
-        nxt = first + 1
-        has2 = (nxt < len(rows)) & (rows[np.minimum(nxt, len(rows) - 1)] == rows[first])
-        d2 = np.where(has2, d[np.minimum(nxt, len(rows) - 1)], 256)
-        good = (d[first] <= TH_HIGH) & (d[first] < self.s.pnp_ratio * d2)
-        r, f, dd = unique_targets(rows[first][good], fidx[first][good], d[first][good])
+        rows, fidx, d, d2 = best_two_per_row(rows, fidx, d)
+        good = (d <= TH_HIGH) & (d < self.s.pnp_ratio * d2)
+        r, f, _ = unique_targets(rows[good], fidx[good], d[good])
         return f, point_ids[vis[r]]
 
     def _pnp_pose(self, feats: StereoFeatures, fidx: np.ndarray,
