@@ -151,7 +151,10 @@ ivoa:
     min_valid_frac: 0.5
   introspection:
     _target_: ipr_exp.introspection.patch_classifier.PatchClassifier
-    input_size: 16
+    input_size: 32
+    context: 3.0
+    coords: true
+    hflip: false
     width_mult: 0.25
     hidden:
     - 512

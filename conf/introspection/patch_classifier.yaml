@@ -1,7 +1,13 @@
 # Introspection function I_F of the IVOA experiments: AlexNet-structured patch classifier
 # (trained from scratch) whose class probabilities give the piecewise error distribution.
 _target_: ipr_exp.introspection.patch_classifier.PatchClassifier
-input_size: 16
+# The network reads a window `context` patches wide around each patch (1 = the patch alone,
+# as the original), resized to input_size, plus its image position (`coords`). No mirror
+# augmentation with positions: SGBM's blind band is at the left border only.
+input_size: 32
+context: 3.0
+coords: true
+hflip: false
 width_mult: 0.25
 hidden: [512, 128]
 dropout: 0.5

@@ -17,11 +17,25 @@ def _check_results(results: Path) -> None:
     assert set(df["class"]) == {"TP", "TN", "FP", "FN", "macro avg"}
     assert set(df["split"]) == {"ID", "OOD"}
     assert df[["precision", "recall", "f1"]].apply(lambda c: c.between(0, 1)).all().all()
-    for png in ("ivoa_confusion.png", "ivoa_qualitative.png"):
+    gt = df[df["reference"] == "ground_truth"]
+    assert {"auroc", "ap", "nll", "nll_infinite"} <= set(df)
+    assert gt[["auroc", "ap"]].dropna().apply(lambda c: c.between(0, 1)).all().all()
+    assert (gt.loc[gt["class"] == "macro avg", "nll_infinite"] >= 0).all()
+    obst = pd.read_csv(results / "ivoa_obstacle_errors.csv")
+    assert set(obst["method"]) == {"SGBM", "SGBM + introspection"}
+    assert {"false_per_100m", "missed_per_100m", "drop_fp_at", "flag_fn_at"} <= set(obst)
+    raw = obst[obst["method"] == "SGBM"].set_index("split")
+    # The raw counts are the classification table's FP / FN support.
+    for split in raw.index:
+        sup = gt[gt["split"] == split].set_index("class")["support"]
+        assert raw.loc[split, "false_obstacles"] == sup["FP"]
+        assert raw.loc[split, "missed_obstacles"] == sup["FN"]
+    for png in ("ivoa_confusion.png", "ivoa_qualitative.png", "ivoa_precision_recall.png"):
         assert (results / png).stat().st_size > 1000
     report = (results / "REPORT.md").read_text()
     assert "Introspective stereo depth (IVOA): patch classification" in report
     assert "ivoa_confusion.png" in report
+    assert "obstacle errors before and after acting on introspection" in report
     if (results / "error_clusters.csv").exists():
         clusters = pd.read_csv(results / "error_clusters.csv")
         assert {"cluster", "size", "dominant_source", "purity"} <= set(clusters)

@@ -101,3 +101,31 @@ def test_no_patches_is_a_clear_error(tmp_path: Path) -> None:
         _model().fit(np.zeros((0, 9, 9, 3), np.uint8), np.zeros(0), tmp_path)
     with pytest.raises(RuntimeError, match="fit"):
         _model().predict_proba(np.zeros((1, 9, 9, 3), np.uint8))
+
+
+def test_learns_what_only_the_patch_position_tells(tmp_path: Path) -> None:
+    """Identical-looking patches whose class depends on where they are (SGBM's blind band
+    at the left border): learnable with the position planes, not without."""
+    rng = np.random.default_rng(3)
+    n = 1200
+    centres = rng.random((n, 2)).astype(np.float32)
+    y = np.where(centres[:, 0] < 0.3, 3, 1)  # FN left of 30 % of the width, TN elsewhere
+    x = rng.integers(90, 110, (n, 9, 9, 3)).astype(np.uint8)
+    accs = {}
+    for coords in (True, False):
+        m = PatchClassifier(input_size=16, width_mult=0.25, hidden=[64, 32], epochs=4,
+                            samples_per_epoch=1200, batch_size=32, coords=coords, hflip=False)
+        m.fit(x[:900], y[:900], tmp_path / f"c{coords}", seed=0, centres=centres[:900])
+        pred = m.predict_proba(x[900:], centres[900:]).argmax(1)
+        accs[coords] = float((pred == y[900:]).mean())
+    assert accs[True] >= 0.9
+    assert accs[False] <= 0.75
+
+
+def test_position_planes_need_centres(tmp_path: Path) -> None:
+    x, y = _toy(64)
+    m = PatchClassifier(input_size=16, width_mult=0.25, hidden=[16, 8], epochs=1,
+                        samples_per_epoch=64, coords=True)
+    m.fit(x, y, tmp_path, centres=np.full((64, 2), 0.5, np.float32))
+    with pytest.raises(ValueError, match=r"centres must be \(3, 2\)"):
+        m.predict_proba(x[:3], np.zeros((2, 2), np.float32))

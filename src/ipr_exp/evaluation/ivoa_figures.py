@@ -43,6 +43,37 @@ def confusion_figure(confusions: dict[str, tuple[np.ndarray, np.ndarray]], path:
     return path
 
 
+def precision_recall_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]],
+                            path: Path) -> Path:
+    """Precision-recall of p(FP) and p(FN), one vs rest, one panel per split.
+
+    The dotted line of each class is its prevalence: the precision of guessing.
+    """
+    from sklearn.metrics import average_precision_score, precision_recall_curve
+
+    n = max(1, len(curves))
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)
+    for ax, (name, (yt, probs)) in zip(axes[0], curves.items(), strict=False):
+        for c in (CLASSES.index("FP"), CLASSES.index("FN")):
+            pos = yt == c
+            if not pos.any() or pos.all():
+                continue
+            prec, rec, _ = precision_recall_curve(pos, probs[:, c])
+            ap = average_precision_score(pos, probs[:, c])
+            ax.plot(rec, prec, color=COLOURS[c], label=f"{CLASSES[c]} (AP {ap:.2f})")
+            ax.axhline(pos.mean(), color=COLOURS[c], ls=":", lw=1)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("recall")
+        ax.set_ylabel("precision")
+        ax.set_title(name)
+        ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def _overlay(image: np.ndarray, pred: np.ndarray, grid: Any) -> np.ndarray:
     """Colour the stride-sized centre cell of each patch by its predicted class."""
     out = image.astype(np.float32) / 255.0

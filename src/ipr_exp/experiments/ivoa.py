@@ -32,6 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.splits import resolve_splits
+from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point
 from ipr_exp.introspection.patch_classifier import PatchClassifier
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorLabeler
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
@@ -41,6 +42,8 @@ from ipr_exp.report.tables import write_table
 log = logging.getLogger(__name__)
 
 EVAL_SPLITS = {"id_test": "ID", "ood_test": "OOD"}
+#: Where the train stage leaves the operating point chosen on held-out training frames.
+OPERATING_POINT = "operating_point.json"
 
 
 # ------------------------------------------------------------------------------ helpers
@@ -189,14 +192,15 @@ def label(ctx: StageContext) -> None:
 # ------------------------------------------------------------------------------ patches
 
 
-def _patches(ctx: StageContext, split: str, seqs: list[Any],
+def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassifier,
              val_fraction: float = 0.0) -> dict[str, np.ndarray]:
-    """Left-image patches with their supervisory labels, for every labelled frame.
+    """Network inputs of every labelled patch, with its supervisory label and distances.
 
     ``val`` marks the patches of the last ``val_fraction`` of each session's frames: held
-    out to monitor training (never used to tune on test sessions).
+    out to monitor training and to choose the operating point (never test sessions).
     """
-    crops, labels, val = [], [], []
+    out: dict[str, list[np.ndarray]] = {k: [] for k in ("x", "c", "y", "val", "pred_obs",
+                                                         "ref_obs")}
     for seq in seqs:
         lab = np.load(_require(_file(ctx, "label", split, seq), "label"))
         w, h, size, stride = (int(v) for v in lab["grid"])
@@ -206,14 +210,20 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any],
         for j, i in enumerate(lab["frames"]):
             y = lab["labels"][j]
             keep = y != UNKNOWN
-            crops.append(grid.crops(seq[int(i)].left)[keep])
-            labels.append(y[keep])
-            val.append(np.full(int(keep.sum()), j >= first_val))
-    if not crops:
-        return {"x": np.zeros((0, 1, 1, 3), np.uint8), "y": np.zeros(0, np.int64),
-                "val": np.zeros(0, bool)}
-    return {"x": np.concatenate(crops), "y": np.concatenate(labels).astype(np.int64),
-            "val": np.concatenate(val)}
+            x, c = model.frame_inputs(seq[int(i)].left, grid)
+            out["x"].append(x[keep])
+            out["c"].append(c[keep])
+            out["y"].append(y[keep])
+            out["val"].append(np.full(int(keep.sum()), j >= first_val))
+            out["pred_obs"].append(np.isfinite(lab["pred_dist"][j])[keep])
+            out["ref_obs"].append(np.isfinite(lab["ref_dist"][j])[keep])
+    if not out["x"]:
+        return {"x": np.zeros((0, 1, 1, 3), np.uint8), "c": np.zeros((0, 2), np.float32),
+                "y": np.zeros(0, np.int64), "val": np.zeros(0, bool),
+                "pred_obs": np.zeros(0, bool), "ref_obs": np.zeros(0, bool)}
+    data = {k: np.concatenate(v) for k, v in out.items()}
+    data["y"] = data["y"].astype(np.int64)
+    return data
 
 
 def _ckpt_dir(ctx: StageContext) -> Path:
@@ -230,6 +240,22 @@ def _fingerprint(ctx: StageContext, y: np.ndarray) -> str:
     return h.hexdigest()[:16]
 
 
+def _choose_operating_point(model: PatchClassifier, data: dict[str, np.ndarray],
+                            ckpt_dir: Path) -> OperatingPoint:
+    """Thresholds for acting on introspection, chosen on the held-out training frames."""
+    val = data["val"]
+    if not val.any():
+        log.warning("ivoa train: no held-out training frames (ivoa.val_fraction); the "
+                    "obstacle map is never corrected")
+        op = OperatingPoint()
+    else:
+        probs = model.predict_proba(data["x"][val], data["c"][val])
+        op = choose_operating_point(data["y"][val], data["pred_obs"][val],
+                                    data["ref_obs"][val], probs)
+    (ckpt_dir / OPERATING_POINT).write_text(json.dumps(op.to_dict(), indent=2) + "\n")
+    return op
+
+
 # ------------------------------------------------------------------------------ train
 
 
@@ -240,9 +266,9 @@ def train(ctx: StageContext) -> None:
     seqs = _splits(ctx).get("train", [])
     if not seqs:
         raise DataError("dataset.train: no training sessions for the patch classifier")
-    data = _patches(ctx, "train", seqs, float(settings.get("val_fraction", 0.1)))
-    x, y, val_mask = data["x"], data["y"], data["val"]
     model: PatchClassifier = instantiate(cfg.ivoa.introspection)
+    data = _patches(ctx, "train", seqs, model, float(settings.get("val_fraction", 0.1)))
+    x, c, y, val_mask = data["x"], data["c"], data["y"], data["val"]
     ckpt_dir = _ckpt_dir(ctx)
     fp = _fingerprint(ctx, y)
     stamp = ckpt_dir / "fingerprint.txt"
@@ -255,9 +281,13 @@ def train(ctx: StageContext) -> None:
 
     start = time.perf_counter()
     model.fit(x[~val_mask], y[~val_mask], ckpt_dir, seed=int(cfg.seed),
-              logger=lightning_logger(ctx.tracker), val=(x[val_mask], y[val_mask]))
+              logger=lightning_logger(ctx.tracker), centres=c[~val_mask],
+              val=(x[val_mask], y[val_mask], c[val_mask]))
+    op = _choose_operating_point(model, data, ckpt_dir)
     counts = np.bincount(y[~val_mask], minlength=len(CLASSES))
     ctx.tracker.log_metrics({"train_seconds": time.perf_counter() - start,
+                             "operating_point_drop_fp_at": op.drop_fp_at,
+                             "operating_point_flag_fn_at": op.flag_fn_at,
                              "train_patches": float((~val_mask).sum()),
                              "val_patches": float(val_mask.sum()),
                              **{f"train_{c}": float(n) for c, n in zip(CLASSES, counts,
@@ -267,34 +297,100 @@ def train(ctx: StageContext) -> None:
 # ------------------------------------------------------------------------------ evaluate
 
 
-def _classification_rows(y_true: np.ndarray, y_pred: np.ndarray, split: str,
-                         reference: str) -> list[dict[str, Any]]:
+def _classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
+                         reference: str, nll: np.ndarray | None = None,
+                         nll_inf: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """Per-class precision / recall / F1 of the argmax, AUROC / AP of the class
+    probability (one vs rest) and the mean NLL of the patches of each true class."""
     from sklearn.metrics import precision_recall_fscore_support
 
+    from ipr_exp.evaluation.ivoa_metrics import ranking_scores
+
+    y_pred = probs.argmax(1)
     labels = list(range(len(CLASSES)))
     p, r, f, s = precision_recall_fscore_support(y_true, y_pred, labels=labels, zero_division=0)
-    rows = [{"split": split, "reference": reference, "class": c, "precision": p[k],
-             "recall": r[k], "f1": f[k], "support": int(s[k])} for k, c in enumerate(CLASSES)]
+    rank = ranking_scores(y_true, probs)
+    rows = []
+    for k, c in enumerate(CLASSES):
+        row = {"split": split, "reference": reference, "class": c, "precision": p[k],
+               "recall": r[k], "f1": f[k], "support": int(s[k]), "auroc": rank[c]["auroc"],
+               "ap": rank[c]["ap"]}
+        if nll is not None:
+            m = (y_true == k) & np.isfinite(nll)
+            row["nll"] = float(nll[m].mean()) if m.any() else float("nan")
+            row["nll_infinite"] = int(((y_true == k) & nll_inf).sum())
+        rows.append(row)
     pm, rm, fm, _ = precision_recall_fscore_support(y_true, y_pred, labels=labels,
                                                     average="macro", zero_division=0)
-    rows.append({"split": split, "reference": reference, "class": "macro avg", "precision": pm,
-                 "recall": rm, "f1": fm, "support": int(len(y_true))})
+    macro = {"split": split, "reference": reference, "class": "macro avg", "precision": pm,
+             "recall": rm, "f1": fm, "support": int(len(y_true)),
+             "auroc": float(np.nanmean([rank[c]["auroc"] for c in CLASSES])),
+             "ap": float(np.nanmean([rank[c]["ap"] for c in CLASSES]))}
+    if nll is not None:
+        fin = np.isfinite(nll)
+        macro["nll"] = float(nll[fin].mean()) if fin.any() else float("nan")
+        macro["nll_infinite"] = int(nll_inf.sum())
+    rows.append(macro)
     return rows
 
 
+def _operating_point(ctx: StageContext) -> OperatingPoint:
+    path = _ckpt_dir(ctx) / OPERATING_POINT
+    if not path.exists():
+        log.warning("ivoa evaluate: %s missing (rerun the train stage); the obstacle map is "
+                    "not corrected", path.name)
+        return OperatingPoint()
+    try:
+        return OperatingPoint(**json.loads(path.read_text()))
+    except (ValueError, TypeError) as e:
+        raise DataError(f"{path.name}: not an operating point ({e}) ({path})") from e
+
+
+def _driven_m(seq: Any, frames: np.ndarray) -> float:
+    """Distance driven over the scored frames (NaN without poses)."""
+    poses = getattr(seq, "poses", None)
+    if poses is None or len(frames) < 2:
+        return float("nan")
+    xyz = np.asarray(poses)[np.asarray(frames, int), :3, 3]
+    return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+class _SplitScores:
+    """What evaluate accumulates over the frames of one split."""
+
+    def __init__(self) -> None:
+        self.truth: list[np.ndarray] = []
+        self.probs: list[np.ndarray] = []
+        self.sup: list[np.ndarray] = []
+        self.sup_probs: list[np.ndarray] = []
+        self.nll: list[np.ndarray] = []
+        self.pred_obs: list[np.ndarray] = []
+        self.ref_obs: list[np.ndarray] = []
+        self.distance_m = 0.0
+
+    def cat(self, name: str) -> np.ndarray:
+        return np.concatenate(getattr(self, name))
+
+
 def evaluate(ctx: StageContext) -> None:
-    """ID / OOD classification, confusion matrix, qualitative figure, error clusters."""
+    """ID / OOD classification, ranking, NLL, obstacle errors, figures, error clusters."""
     from ipr_exp.evaluation import ivoa_figures as figs
     from ipr_exp.evaluation.clustering import cluster_failures
+    from ipr_exp.evaluation.ivoa_metrics import patch_nll
+    from ipr_exp.evaluation.obstacle_errors import count_errors, per_100m
 
     cfg = ctx.cfg
     settings = _settings(cfg)
     model: PatchClassifier = instantiate(cfg.ivoa.introspection)
     model.load(_require(_ckpt_dir(ctx) / "last.ckpt", "train"))
+    op = _operating_point(ctx)
+    tol_m, tol_frac = float(cfg.ivoa.labeler.tolerance_m), float(cfg.ivoa.labeler.tolerance_frac)
     splits = _splits(ctx)
     rows: list[dict[str, Any]] = []
+    obstacle_rows: list[dict[str, Any]] = []
     metrics: dict[str, float] = {}
     confusions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     qualitative: list[dict[str, Any]] = []
     fail: dict[str, list[Any]] = {"emb": [], "x": [], "tags": [], "pred": [], "true": [],
                                   "split": []}
@@ -304,7 +400,7 @@ def evaluate(ctx: StageContext) -> None:
         seqs = splits.get(split, [])
         if not seqs:
             continue
-        y_gt, y_sup, y_hat, nll = [], [], [], []
+        acc = _SplitScores()
         best: dict[str, Any] | None = None
         for seq in seqs:
             lab = np.load(_require(_file(ctx, "label", split, seq), "label"))
@@ -313,30 +409,32 @@ def evaluate(ctx: StageContext) -> None:
             grid = PatchGrid(w, h, size, stride)
             tag_names = [str(t) for t in lab["tag_names"]]
             has_gt = "labels_gt" in lab.files
+            acc.distance_m += _driven_m(seq, lab["frames"])
             for j, i in enumerate(lab["frames"]):
                 frame = seq[int(i)]
-                crops = grid.crops(frame.left)
+                crops, centres = model.frame_inputs(frame.left, grid)
                 t0 = time.perf_counter()
-                probs = model.predict_proba(crops)
+                probs = model.predict_proba(crops, centres)
                 infer_ms.append((time.perf_counter() - t0) * 1000)
                 pred = probs.argmax(1)
                 truth = lab["labels_gt"][j] if has_gt else lab["labels"][j]
+                ref_d = lab["gt_dist"][j] if has_gt else lab["ref_dist"][j]
                 known = truth != UNKNOWN
                 sup = lab["labels"][j]
-                y_gt.append(truth[known])
-                y_hat.append(pred[known])
                 ks = sup != UNKNOWN
-                y_sup.append(np.stack([sup[ks], pred[ks]]))
-                # NLL of the obstacle-distance error where both F and the truth see one.
-                ref_d = lab["gt_dist"][j] if has_gt else lab["ref_dist"][j]
-                both = np.isfinite(lab["pred_dist"][j]) & np.isfinite(ref_d)
-                if both.any():
-                    dist = model.error_distribution(probs[both])
-                    nll.append(dist.nll(lab["pred_dist"][j][both] - ref_d[both]))
+                acc.truth.append(truth[known])
+                acc.probs.append(probs[known])
+                acc.sup.append(sup[ks])
+                acc.sup_probs.append(probs[ks])
+                acc.pred_obs.append(np.isfinite(lab["pred_dist"][j])[known])
+                acc.ref_obs.append(np.isfinite(ref_d)[known])
+                # NLL of every labelled patch, the bins at the labels' own tolerance.
+                acc.nll.append(patch_nll(probs[known], truth[known], ref_d[known], tol_m,
+                                         tol_frac, model.r_max_m))
                 failed = np.flatnonzero(known & np.isin(pred, (FP, FN)))
                 if len(failed):
-                    fail["emb"].append(model.embed(crops[failed]))
-                    fail["x"].append(crops[failed])
+                    fail["emb"].append(model.embed(crops[failed], centres[failed]))
+                    fail["x"].append(grid.crops(frame.left)[failed])
                     fail["tags"].append(lab["tag_frac"][j][failed].astype(np.float32))
                     fail["pred"].append(pred[failed])
                     fail["true"].append(truth[failed])
@@ -347,31 +445,52 @@ def evaluate(ctx: StageContext) -> None:
                     best = {"score": score, "image": frame.left, "pred": pred, "grid": grid,
                             "truth": truth, "split": name, "title": f"{seq.name}#{int(i)}",
                             "obstacles": det.grid(per["depth"][j], seq.calib.K)}
-        yt, yp = np.concatenate(y_gt), np.concatenate(y_hat)
-        rows += _classification_rows(yt, yp, name, "ground_truth" if has_gt else "supervisory")
-        ys = np.concatenate(y_sup, axis=1)
+        reference = "ground_truth" if has_gt else "supervisory"
+        yt, pt, nll = acc.cat("truth"), acc.cat("probs"), acc.cat("nll")
+        rows += _classification_rows(yt, pt, name, reference, nll, ~np.isfinite(nll))
         if has_gt:
-            rows += _classification_rows(ys[0], ys[1], name, "supervisory")
-        confusions[name] = (yt, yp)
+            rows += _classification_rows(acc.cat("sup"), acc.cat("sup_probs"), name,
+                                         "supervisory")
+        confusions[name] = (yt, pt.argmax(1))
+        curves[name] = (yt, pt)
         if best is not None:
             qualitative.append(best)
-        macro = [r for r in rows if r["split"] == name and r["class"] == "macro avg"][0]
+        pred_obs, ref_obs = acc.cat("pred_obs"), acc.cat("ref_obs")
+        for method, counts in (("SGBM", count_errors(yt, pred_obs, ref_obs)),
+                               ("SGBM + introspection",
+                                count_errors(yt, pred_obs, ref_obs, pt, op))):
+            obstacle_rows.append({
+                "split": name, "reference": reference, "method": method,
+                "false_obstacles": counts["false_obstacles"],
+                "missed_obstacles": counts["missed_obstacles"],
+                "false_per_100m": per_100m(counts["false_obstacles"], acc.distance_m),
+                "missed_per_100m": per_100m(counts["missed_obstacles"], acc.distance_m),
+                "errors_per_100m": per_100m(counts["false_obstacles"]
+                                            + counts["missed_obstacles"], acc.distance_m),
+                "distance_m": acc.distance_m, "patches": counts["patches"],
+                "drop_fp_at": op.drop_fp_at if method != "SGBM" else float("nan"),
+                "flag_fn_at": op.flag_fn_at if method != "SGBM" else float("nan")})
         key = name.lower()
+        mine = [r for r in rows if r["split"] == name and r["reference"] == reference]
+        macro = [r for r in mine if r["class"] == "macro avg"][0]
         metrics[f"ivoa_{key}_macro_f1"] = float(macro["f1"])
-        for r in rows:
-            if r["split"] == name and r["reference"] == macro["reference"] and \
-                    r["class"] in ("FP", "FN"):
-                metrics[f"ivoa_{key}_{r['class']}_f1"] = float(r["f1"])
-        if nll:
-            v = np.concatenate(nll)
-            metrics[f"ivoa_{key}_nll"] = float(np.mean(v[np.isfinite(v)])) if \
-                np.isfinite(v).any() else float("nan")
+        for r in mine:
+            if r["class"] in ("FP", "FN"):
+                for col in ("f1", "auroc", "ap"):
+                    metrics[f"ivoa_{key}_{r['class']}_{col}"] = float(r[col])
+        metrics[f"ivoa_{key}_nll"] = float(macro["nll"])
+        metrics[f"ivoa_{key}_nll_infinite"] = float(macro["nll_infinite"])
+        raw, after = obstacle_rows[-2], obstacle_rows[-1]
+        metrics[f"ivoa_{key}_errors_per_100m_raw"] = raw["errors_per_100m"]
+        metrics[f"ivoa_{key}_errors_per_100m_introspection"] = after["errors_per_100m"]
     if not rows:
         raise DataError("ivoa evaluate: dataset has neither id_test nor ood_test sessions")
     table = write_table(pd.DataFrame(rows), ctx.results_dir, "ivoa_classification")
+    otable = write_table(pd.DataFrame(obstacle_rows), ctx.results_dir, "ivoa_obstacle_errors")
     metrics["ivoa_infer_ms_per_frame"] = float(np.mean(infer_ms)) if infer_ms else 0.0
-    paths = [table, table.with_suffix(".md"),
+    paths = [table, table.with_suffix(".md"), otable, otable.with_suffix(".md"),
              figs.confusion_figure(confusions, ctx.results_dir / "ivoa_confusion.png"),
+             figs.precision_recall_figure(curves, ctx.results_dir / "ivoa_precision_recall.png"),
              figs.qualitative_figure(qualitative, ctx.results_dir / "ivoa_qualitative.png")]
     clus = settings.get("clustering", {}) or {}
     if fail["emb"]:

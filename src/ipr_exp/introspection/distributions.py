@@ -106,13 +106,18 @@ class Piecewise(ErrorDistribution):
     """
 
     def __init__(self, theta_FP: Array, theta_T: Array, theta_FN: Array,  # noqa: N803
-                 alpha: float, r_max: float) -> None:
-        if not 0 < alpha < r_max:
-            raise ValueError(f"Piecewise: need 0 < alpha < r_max, got {alpha}, {r_max}")
-        t = _is_torch(theta_FP, theta_T, theta_FN)
+                 alpha: Array, r_max: float) -> None:
+        t = _is_torch(theta_FP, theta_T, theta_FN, alpha)
+        a = np.asarray(alpha.detach().cpu() if isinstance(alpha, torch.Tensor) else alpha,
+                       dtype=np.float64)
+        if not ((a > 0) & (a < r_max)).all():
+            raise ValueError(f"Piecewise: need 0 < alpha < r_max, got alpha in "
+                             f"[{a.min()}, {a.max()}], r_max {r_max}")
         self.theta_FP, self.theta_T, self.theta_FN = (
             _as(theta_FP, t), _as(theta_T, t), _as(theta_FN, t))
-        self.alpha, self.r_max = float(alpha), float(r_max)
+        # alpha may vary per estimate (the labels' tolerance max(0.5 m, 0.1 * depth)).
+        self.alpha = float(a) if a.ndim == 0 else _as(alpha, t)
+        self.r_max = float(r_max)
         for name, v in (("theta_FP", self.theta_FP), ("theta_T", self.theta_T),
                         ("theta_FN", self.theta_FN)):
             if (v < 0).any():
@@ -125,7 +130,7 @@ class Piecewise(ErrorDistribution):
 
     @classmethod
     def from_probs(cls, p_tp: Array, p_tn: Array, p_fp: Array, p_fn: Array,
-                   alpha: float, r_max: float) -> Piecewise:
+                   alpha: Array, r_max: float) -> Piecewise:
         """Build from the classifier's class probabilities (paper's parameterisation)."""
         return cls(theta_FP=p_fp / (r_max - alpha), theta_T=(p_tp + p_tn) / (2 * alpha),
                    theta_FN=p_fn / (r_max - alpha), alpha=alpha, r_max=r_max)

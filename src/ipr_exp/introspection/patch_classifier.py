@@ -36,13 +36,13 @@ _ALEXNET_CHANNELS = (64, 192, 384, 256, 256)
 
 def build_alexnet(input_size: int = 32, width_mult: float = 0.25,
                   hidden: Sequence[int] = (2048, 256), dropout: float = 0.5,
-                  num_classes: int = len(CLASSES)) -> AlexNet:
+                  num_classes: int = len(CLASSES), in_channels: int = 3) -> AlexNet:
     """torchvision AlexNet with features scaled to ``input_size`` patches and IVOA's head."""
     c = [max(4, int(round(ch * width_mult))) for ch in _ALEXNET_CHANNELS]
     model = AlexNet(num_classes=num_classes, dropout=dropout)
     # AlexNet's 11x11/4 stem suits 224 px; at patch scale a 5x5/1 stem keeps the detail.
     model.features = nn.Sequential(
-        nn.Conv2d(3, c[0], kernel_size=5, stride=1, padding=2), nn.ReLU(inplace=True),
+        nn.Conv2d(in_channels, c[0], kernel_size=5, stride=1, padding=2), nn.ReLU(inplace=True),
         nn.MaxPool2d(kernel_size=3, stride=2),
         nn.Conv2d(c[0], c[1], kernel_size=5, padding=2), nn.ReLU(inplace=True),
         nn.MaxPool2d(kernel_size=3, stride=2),
@@ -52,7 +52,7 @@ def build_alexnet(input_size: int = 32, width_mult: float = 0.25,
         nn.MaxPool2d(kernel_size=3, stride=2),
     )
     with torch.no_grad():
-        side = model.features(torch.zeros(1, 3, input_size, input_size)).shape[-1]
+        side = model.features(torch.zeros(1, in_channels, input_size, input_size)).shape[-1]
     if side < 1:
         raise ValueError(f"patch_classifier.input_size={input_size} is too small")
     model.avgpool = nn.AdaptiveAvgPool2d((side, side))
@@ -109,23 +109,44 @@ class InverseFrequencySampler(Sampler[int]):
         yield from torch.multinomial(self.weights, self.num_samples, True, generator=g).tolist()
 
 
+def coord_planes(centres: torch.Tensor, size: int) -> torch.Tensor:
+    """(N, 2, size, size) planes holding each patch's centre in [-1, 1] (CoordConv).
+
+    Where a patch sits in the image says much about what F sees there (road at a known
+    range below the horizon, SGBM's blind band at the left border), which the pixels of
+    a small patch alone cannot tell.
+    """
+    c = centres.float().mul(2.0).sub(1.0)
+    return c[:, :, None, None].expand(-1, -1, size, size)
+
+
 class PatchClassifierModule(L.LightningModule):
     """Lightning wrapper: cross-entropy on the four classes, SGD with momentum."""
 
     def __init__(self, input_size: int = 32, width_mult: float = 0.25,
                  hidden: Sequence[int] = (2048, 256), dropout: float = 0.5, lr: float = 0.005,
-                 momentum: float = 0.9, weight_decay: float = 0.0, seed: int = 0) -> None:
+                 momentum: float = 0.9, weight_decay: float = 0.0, seed: int = 0,
+                 coords: bool = False, hflip: bool = True) -> None:
         super().__init__()
         self.save_hyperparameters()
-        self.net = build_alexnet(input_size, width_mult, list(hidden), dropout)
+        self.net = build_alexnet(input_size, width_mult, list(hidden), dropout,
+                                 in_channels=5 if coords else 3)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x)
+    def inputs(self, x: torch.Tensor, centres: torch.Tensor | None) -> torch.Tensor:
+        """Network input from float patches in [-1, 1] and their centres."""
+        if not self.hparams.coords:
+            return x
+        if centres is None:
+            raise ValueError("patch_classifier.coords: the patch centres are needed")
+        return torch.cat([x, coord_planes(centres, x.shape[-1]).to(x.dtype)], dim=1)
 
-    def embed(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, centres: torch.Tensor | None = None) -> torch.Tensor:
+        return self.net(self.inputs(x, centres))
+
+    def embed(self, x: torch.Tensor, centres: torch.Tensor | None = None) -> torch.Tensor:
         """The penultimate (h2) activations: the embedding used to cluster failures."""
         net = self.net
-        z = torch.flatten(net.avgpool(net.features(x)), 1)
+        z = torch.flatten(net.avgpool(net.features(self.inputs(x, centres))), 1)
         return net.classifier[:-1](z)
 
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
@@ -133,13 +154,16 @@ class PatchClassifierModule(L.LightningModule):
         # bit-identical to an uninterrupted one whatever else consumed the global RNG.
         torch.manual_seed(int(self.hparams.seed) * 1_000_003 + int(self.global_step))
 
-    def _step(self, batch: tuple[torch.Tensor, torch.Tensor], stage: str) -> torch.Tensor:
-        x, y = batch
+    def _step(self, batch: tuple[torch.Tensor, ...], stage: str) -> torch.Tensor:
+        x, centres, y = batch
         x = x.float().div(127.5).sub(1.0)
-        if stage == "train":
+        centres = centres.clone()
+        if stage == "train" and self.hparams.hflip:
+            # A mirrored patch is a patch at the mirrored position.
             flip = torch.rand(x.shape[0]) < 0.5
             x = torch.where(flip[:, None, None, None], x.flip(-1), x)
-        logits = self(x)
+            centres[:, 0] = torch.where(flip, 1.0 - centres[:, 0], centres[:, 0])
+        logits = self(x, centres)
         loss = Fn.cross_entropy(logits, y)
         acc = (logits.argmax(1) == y).float().mean()
         self.log(f"{stage}_loss", loss, on_epoch=True, on_step=False, prog_bar=False)
@@ -161,8 +185,11 @@ class PatchClassifierModule(L.LightningModule):
 class PatchClassifier:
     """I_F = IPr(SGBM): config, training, inference and the piecewise error distribution.
 
-    ``alpha_m`` and ``r_max_m`` are the paper's constant error threshold and the depth
-    estimator's maximum range, used to turn class probabilities into densities.
+    ``context`` is the side of the window the network sees, in patch sizes (1 = the
+    patch alone, as the original); ``coords`` adds the patch's image position as two
+    input planes. ``alpha_m`` and ``r_max_m`` are the paper's constant error threshold
+    and the depth estimator's maximum range, used to turn class probabilities into
+    densities.
     """
 
     def __init__(self, input_size: int = 32, width_mult: float = 0.25,
@@ -170,7 +197,11 @@ class PatchClassifier:
                  momentum: float = 0.9, weight_decay: float = 0.0, batch_size: int = 64,
                  epochs: int = 10, samples_per_epoch: int = 0, alpha_m: float = 0.5,
                  r_max_m: float = 10.0, infer_batch_size: int = 1024,
-                 num_threads: int = 1) -> None:
+                 num_threads: int = 1, context: float = 1.0, coords: bool = False,
+                 hflip: bool = True) -> None:
+        if context < 1.0:
+            raise ValueError(f"patch_classifier.context must be >= 1 (patch sizes), got "
+                             f"{context}")
         self.input_size, self.width_mult = int(input_size), float(width_mult)
         self.hidden, self.dropout = [int(h) for h in hidden], float(dropout)
         self.lr, self.momentum, self.weight_decay = float(lr), float(momentum), float(weight_decay)
@@ -181,13 +212,21 @@ class PatchClassifier:
         # One thread by default: on a shared 2-core machine, two torch threads fighting other
         # jobs were 10x slower per step than one (measured; see BENCHMARKS.md).
         self.num_threads = int(num_threads)
+        self.context, self.coords, self.hflip = float(context), bool(coords), bool(hflip)
         self.module: PatchClassifierModule | None = None
+
+    # -- inputs ------------------------------------------------------------------------------
+
+    def frame_inputs(self, image: np.ndarray, grid: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(windows, centres) of every patch of one left image, as the network reads them."""
+        return grid.crops(image, self.context), grid.centres()
 
     # -- training ----------------------------------------------------------------------------
 
     def new_module(self, seed: int) -> PatchClassifierModule:
         return PatchClassifierModule(self.input_size, self.width_mult, self.hidden, self.dropout,
-                                     self.lr, self.momentum, self.weight_decay, seed)
+                                     self.lr, self.momentum, self.weight_decay, seed,
+                                     self.coords, self.hflip)
 
     def prepare(self, patches: np.ndarray) -> torch.Tensor:
         """Resize once to the network input and keep uint8 (N, 3, S, S): small in memory."""
@@ -199,10 +238,23 @@ class PatchClassifier:
             return torch.zeros((0, 3, self.input_size, self.input_size), dtype=torch.uint8)
         return torch.cat(out)
 
+    @staticmethod
+    def _centres(centres: np.ndarray | None, n: int) -> torch.Tensor:
+        if centres is None:
+            return torch.full((n, 2), 0.5)
+        c = torch.as_tensor(np.asarray(centres, np.float32))
+        if c.shape != (n, 2):
+            raise ValueError(f"patch_classifier: centres must be ({n}, 2), got "
+                             f"{tuple(c.shape)}")
+        return c
+
     def fit(self, patches: np.ndarray, labels: np.ndarray, ckpt_dir: Path, seed: int = 0,
-            logger: Any = False, val: tuple[np.ndarray, np.ndarray] | None = None
-            ) -> PatchClassifierModule:
-        """Train (or resume from ``ckpt_dir/last.ckpt``) with inverse-frequency sampling."""
+            logger: Any = False, val: tuple[np.ndarray, ...] | None = None,
+            centres: np.ndarray | None = None) -> PatchClassifierModule:
+        """Train (or resume from ``ckpt_dir/last.ckpt``) with inverse-frequency sampling.
+
+        ``val`` is (patches, labels[, centres]) of held-out training frames.
+        """
         labels = np.asarray(labels, dtype=np.int64)
         if len(labels) == 0:
             raise ValueError("patch_classifier: no labelled patches to train on")
@@ -215,11 +267,14 @@ class PatchClassifier:
         torch.use_deterministic_algorithms(True)
         x = self.prepare(patches)
         sampler = InverseFrequencySampler(labels, seed, self.samples_per_epoch or None)
-        train_dl = DataLoader(TensorDataset(x, torch.as_tensor(labels)),
+        train_dl = DataLoader(TensorDataset(x, self._centres(centres, len(labels)),
+                                            torch.as_tensor(labels)),
                               batch_size=self.batch_size, sampler=sampler, num_workers=0)
         val_dl = None
         if val is not None and len(val[1]):
+            vc = val[2] if len(val) > 2 else None
             val_dl = DataLoader(TensorDataset(self.prepare(val[0]),
+                                              self._centres(vc, len(val[1])),
                                               torch.as_tensor(np.asarray(val[1], np.int64))),
                                 batch_size=self.infer_batch_size, shuffle=False)
         ckpt_dir = Path(ckpt_dir)
@@ -245,25 +300,28 @@ class PatchClassifier:
 
     # -- inference ---------------------------------------------------------------------------
 
-    def _batches(self, patches: np.ndarray, fn: Any) -> np.ndarray:
+    def _batches(self, patches: np.ndarray, centres: np.ndarray | None, fn: Any) -> np.ndarray:
         if self.module is None:
             raise RuntimeError("patch_classifier: fit() or load() first")
         if self.num_threads > 0:
             torch.set_num_threads(self.num_threads)
+        c = self._centres(centres, len(patches))
         outs = []
         with torch.inference_mode():
             for i in range(0, len(patches), self.infer_batch_size):
-                outs.append(fn(to_input(patches[i:i + self.infer_batch_size],
-                                        self.input_size)).float().numpy())
+                sl = slice(i, i + self.infer_batch_size)
+                outs.append(fn(to_input(patches[sl], self.input_size), c[sl]).float().numpy())
         return np.concatenate(outs) if outs else np.zeros((0, 0), np.float32)
 
-    def predict_proba(self, patches: np.ndarray) -> np.ndarray:
+    def predict_proba(self, patches: np.ndarray, centres: np.ndarray | None = None
+                      ) -> np.ndarray:
         """(N, 4) class probabilities in CLASSES order for uint8 (N, s, s, 3) patches."""
-        return self._batches(patches, lambda x: torch.softmax(self.module(x), dim=1))
+        return self._batches(patches, centres,
+                             lambda x, c: torch.softmax(self.module(x, c), dim=1))
 
-    def embed(self, patches: np.ndarray) -> np.ndarray:
+    def embed(self, patches: np.ndarray, centres: np.ndarray | None = None) -> np.ndarray:
         """(N, h2) embeddings for clustering predicted failures."""
-        return self._batches(patches, lambda x: self.module.embed(x))
+        return self._batches(patches, centres, lambda x, c: self.module.embed(x, c))
 
     def error_distribution(self, probs: np.ndarray) -> Piecewise:
         """The paper's piecewise error distribution from class probabilities."""

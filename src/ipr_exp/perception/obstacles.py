@@ -74,13 +74,37 @@ class PatchGrid:
         r, c = self.shape
         return w[:r, :c].reshape(r * c, -1)
 
-    def crops(self, image: np.ndarray) -> np.ndarray:
-        """(P, size, size, C) image patches."""
+    def context_size(self, context: float) -> int:
+        """Side of the window ``context`` times the patch, centred on it (same parity)."""
+        side = max(self.size, int(round(self.size * float(context))))
+        return side + ((side - self.size) % 2)
+
+    def crops(self, image: np.ndarray, context: float = 1.0) -> np.ndarray:
+        """(P, s, s, C) image patches; ``context`` > 1 widens each to a centred window.
+
+        The window shows what surrounds the patch (the road below a reflection, the wall
+        beside a texture-less patch); at the image border it is reflect-padded.
+        """
+        if image.shape[:2] != (self.height, self.width):
+            raise ValueError(f"image is {image.shape[1]}x{image.shape[0]} but the patch "
+                             f"grid is for {self.width}x{self.height}")
+        side = self.context_size(context)
+        pad = (side - self.size) // 2
+        if pad:
+            widths = ((pad, pad), (pad, pad)) + ((0, 0),) * (image.ndim - 2)
+            image = np.pad(image, widths, mode="reflect" if min(image.shape[:2]) > pad
+                           else "edge")
         r, c = self.shape
         w = np.lib.stride_tricks.sliding_window_view(
-            image, (self.size, self.size), axis=(0, 1))[::self.stride, ::self.stride][:r, :c]
+            image, (side, side), axis=(0, 1))[::self.stride, ::self.stride][:r, :c]
         # sliding_window_view puts the window axes last: (r, c, C, s, s)
         return np.ascontiguousarray(w.reshape(r * c, *w.shape[2:]).transpose(0, 2, 3, 1))
+
+    def centres(self) -> np.ndarray:
+        """(P, 2) float32 patch centres as fractions of the image width and height."""
+        b = self.boxes.astype(np.float32)
+        return np.stack([(b[:, 0] + b[:, 2]) / 2 / self.width,
+                         (b[:, 1] + b[:, 3]) / 2 / self.height], axis=1)
 
 
 def check_depth(depth: np.ndarray, shape: tuple[int, int], what: str) -> np.ndarray:

@@ -17,6 +17,8 @@ SECTIONS: list[tuple[str, str]] = [
     ("dataset_summary", "Dataset"),
     ("hard_case_effects", "Hard cases: how much each one hurts each perception function"),
     ("ivoa_classification", "Introspective stereo depth (IVOA): patch classification"),
+    ("ivoa_obstacle_errors", "Introspective stereo depth: obstacle errors before and after "
+     "acting on introspection"),
     ("error_clusters", "Introspective stereo depth: clusters of predicted failures"),
     ("stereo_accuracy", "Stereo accuracy"),
     ("perception_accuracy", "Learned stereo: accuracy of the perception functions themselves"),
@@ -33,6 +35,18 @@ SECTIONS: list[tuple[str, str]] = [
 
 #: what a reader needs to know to read a table (shown above it)
 SECTION_NOTES: dict[str, str] = {
+    "ivoa_classification": "Per patch of the left image. precision / recall / F1 of the "
+    "argmax class; auroc / ap: the class probability as a one-vs-rest ranking (AP of a "
+    "guess = the class's share of the support); nll: mean negative log density of the "
+    "piecewise error distribution over the patches of that true class (macro row: all "
+    "labelled patches), its central piece as wide as the label's tolerance max(0.5 m, "
+    "0.1 x distance); nll_infinite: patches whose piece got probability 0 (left out of "
+    "the mean).",
+    "ivoa_obstacle_errors": "False obstacles (label FP) and missed obstacles (label FN) "
+    "per 100 m driven on the test sessions. `SGBM + introspection` drops an SGBM obstacle "
+    "where p(FP) >= drop_fp_at and flags an obstacle-free patch where p(FN) >= "
+    "flag_fn_at; both thresholds are chosen on held-out frames of the training sessions "
+    "(1.01 = never act).",
     "perception_accuracy": "Pooled over the evaluated pixels (ground truth within the "
     "failure-prediction range). bad-k: share of pixels whose estimate is missing or off by "
     "more than k px (missing counted as bad, as Middlebury does); failure_rate: |depth "

@@ -1,0 +1,79 @@
+"""How well the depth introspection function ranks and scores the patches it classifies.
+
+Two measures beside the class-wise precision / recall / F1 of ``ivoa_classification.csv``:
+
+- ranking quality per failure class (FP, FN): AUROC and average precision, one-vs-rest on
+  the predicted class probability (scikit-learn), which do not depend on a decision rule;
+- the NLL of the piecewise error distribution on every labelled patch, with the bin
+  edges at the labels' own tolerance ``max(tolerance_m, tolerance_frac * reference
+  distance)``, so the distribution is scored on exactly the event the label records.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ipr_exp.introspection.distributions import Piecewise
+from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP
+
+
+def ranking_scores(y_true: np.ndarray, probs: np.ndarray) -> dict[str, dict[str, float]]:
+    """AUROC and average precision of ``probs[:, c]`` for each class c, one vs rest.
+
+    NaN where the class is absent or is the only class present (both scores undefined).
+    """
+    from sklearn.metrics import average_precision_score, roc_auc_score
+
+    y_true = np.asarray(y_true)
+    out: dict[str, dict[str, float]] = {}
+    for c, name in enumerate(CLASSES):
+        pos = y_true == c
+        if pos.all() or not pos.any():
+            out[name] = {"auroc": float("nan"), "ap": float("nan")}
+            continue
+        out[name] = {"auroc": float(roc_auc_score(pos, probs[:, c])),
+                     "ap": float(average_precision_score(pos, probs[:, c]))}
+    return out
+
+
+def label_tolerance(ref_dist: np.ndarray, tolerance_m: float,
+                    tolerance_frac: float) -> np.ndarray:
+    """The labeler's TP band half-width per patch: max(tol_m, frac * reference distance)."""
+    ref = np.asarray(ref_dist, dtype=np.float64)
+    return np.maximum(tolerance_m, tolerance_frac * np.where(np.isfinite(ref), ref, 0.0))
+
+
+def label_errors(labels: np.ndarray, alpha: np.ndarray, r_max: float) -> np.ndarray:
+    """A signed error inside the piece of the distribution each label stands for.
+
+    TP and TN sit in the central piece (error 0), FP in the negative tail and FN in the
+    positive tail (their midpoints). A patch seen by only one side has no metric error,
+    but its label still says which piece the error fell in; that is what is scored.
+    """
+    labels = np.asarray(labels)
+    mid = (np.asarray(alpha, dtype=np.float64) + r_max) / 2.0
+    x = np.zeros(labels.shape, dtype=np.float64)
+    x = np.where(labels == FP, -mid, x)
+    return np.where(labels == FN, mid, x)
+
+
+def patch_nll(probs: np.ndarray, labels: np.ndarray, ref_dist: np.ndarray,
+              tolerance_m: float, tolerance_frac: float, r_max: float) -> np.ndarray:
+    """Piecewise NLL of each labelled patch (inf where the predicted piece has mass 0, NaN
+    for unlabelled patches), the central piece as wide as the label's tolerance band."""
+    labels = np.asarray(labels)
+    out = np.full(labels.shape, np.nan)
+    keep = np.isin(labels, (TP, TN, FP, FN))
+    if not keep.any():
+        return out
+    p = np.asarray(probs, dtype=np.float64)[keep]
+    # The band cannot be wider than the tails allow (only matters past 5 * r_max).
+    alpha = np.minimum(label_tolerance(np.asarray(ref_dist)[keep], tolerance_m,
+                                       tolerance_frac), 0.5 * r_max)
+    dist = Piecewise.from_probs(p[:, TP], p[:, TN], p[:, FP], p[:, FN], alpha=alpha,
+                                r_max=r_max)
+    out[keep] = np.asarray(dist.nll(label_errors(labels[keep], alpha, r_max)))
+    return out
+
+
+__all__ = ["label_errors", "label_tolerance", "patch_nll", "ranking_scores"]

@@ -1,0 +1,89 @@
+"""What depth introspection buys obstacle avoidance (the IVOA paper's point).
+
+A patch of the left image is an obstacle for F when F's depth shows one within range
+(``pred_dist`` finite). Errors at the task level, per patch, against a reference:
+
+- a *false obstacle* is an F obstacle the reference contradicts (label FP: nothing there,
+  or F sees it too close);
+- a *missed obstacle* is a reference obstacle F does not report at the right distance
+  (label FN: F sees nothing there, or sees it too far).
+
+Acting on introspection with an operating point ``(drop_fp_at, flag_fn_at)``: an F
+obstacle whose p(FP) >= ``drop_fp_at`` is dropped (so it can no longer be false, but a
+real obstacle dropped is now missed); a patch where F sees no obstacle and p(FN) >=
+``flag_fn_at`` is flagged as an obstacle (a real one is no longer missed; a flag on free
+space is a false obstacle). The operating point is chosen on held-out frames of the
+training sessions, against the supervisory labels, never on test sessions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ipr_exp.labelers.cross_sensor import FN, FP
+
+#: Thresholds searched when choosing the operating point (1.0 + = never act).
+GRID = tuple(np.round(np.arange(0.05, 1.0, 0.05), 2).tolist()) + (1.01,)
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Probability thresholds at which F's obstacle map is corrected."""
+
+    drop_fp_at: float = 1.01
+    flag_fn_at: float = 1.01
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def count_errors(labels: np.ndarray, pred_obstacle: np.ndarray, ref_obstacle: np.ndarray,
+                 probs: np.ndarray | None = None, op: OperatingPoint | None = None
+                 ) -> dict[str, int]:
+    """False and missed obstacle patches, raw (``op`` None) or after acting on ``probs``."""
+    labels = np.asarray(labels)
+    known = labels >= 0
+    labels, pred = labels[known], np.asarray(pred_obstacle, bool)[known]
+    ref = np.asarray(ref_obstacle, bool)[known]
+    if op is None or probs is None:
+        return {"false_obstacles": int((labels == FP).sum()),
+                "missed_obstacles": int((labels == FN).sum()), "patches": int(len(labels))}
+    p = np.asarray(probs)[known]
+    dropped = pred & (p[:, FP] >= op.drop_fp_at)
+    kept = pred & ~dropped
+    flagged = ~pred & (p[:, FN] >= op.flag_fn_at)
+    false = int((kept & (labels == FP)).sum() + (flagged & ~ref).sum())
+    # A reference obstacle is missed unless F keeps it at an acceptable (TP) or too-close
+    # (FP, already counted as false) distance, or a flag covers it.
+    covered = (kept & (labels != FN)) | flagged
+    missed = int((ref & ~covered).sum())
+    return {"false_obstacles": false, "missed_obstacles": missed, "patches": int(len(labels))}
+
+
+def choose_operating_point(labels: np.ndarray, pred_obstacle: np.ndarray,
+                           ref_obstacle: np.ndarray, probs: np.ndarray,
+                           grid: tuple[float, ...] = GRID) -> OperatingPoint:
+    """The thresholds that minimise false + missed obstacles on the given (training) patches.
+
+    The two actions touch disjoint patches (F obstacle / no F obstacle), so each threshold
+    is chosen on its own; ties go to the more cautious (higher) threshold.
+    """
+    best: dict[str, float] = {}
+    for name in ("drop_fp_at", "flag_fn_at"):
+        scores = []
+        for t in grid:
+            op = OperatingPoint(**{name: t})
+            e = count_errors(labels, pred_obstacle, ref_obstacle, probs, op)
+            scores.append((e["false_obstacles"] + e["missed_obstacles"], -t))
+        best[name] = -min(scores)[1]
+    return OperatingPoint(**best)
+
+
+def per_100m(count: int, distance_m: float) -> float:
+    """Events per 100 m driven (NaN when no distance was driven)."""
+    return 100.0 * count / distance_m if distance_m > 0 else float("nan")
+
+
+__all__ = ["GRID", "OperatingPoint", "choose_operating_point", "count_errors", "per_100m"]

@@ -1,0 +1,93 @@
+"""Ranking scores, the labelled-patch NLL and the obstacle errors, on hand-built cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ipr_exp.evaluation.ivoa_metrics import label_tolerance, patch_nll, ranking_scores
+from ipr_exp.evaluation.obstacle_errors import (
+    OperatingPoint,
+    choose_operating_point,
+    count_errors,
+    per_100m,
+)
+from ipr_exp.labelers.cross_sensor import FN, FP, TN, TP
+
+
+def _probs(rows: list[list[float]]) -> np.ndarray:
+    return np.asarray(rows, dtype=np.float64)
+
+
+def test_ranking_scores_one_vs_rest() -> None:
+    y = np.array([FP, FP, TN, TN, FN, TP])
+    # p(FP) ranks both FPs on top; p(FN) ranks the FN last of all.
+    p = _probs([[0, 0.05, 0.9, 0.05], [0, 0.15, 0.8, 0.05], [0, 0.65, 0.3, 0.05],
+                [0, 0.75, 0.2, 0.05], [0.1, 0.8, 0.1, 0.0], [0.5, 0.1, 0.0, 0.4]])
+    r = ranking_scores(y, p)
+    assert r["FP"]["auroc"] == pytest.approx(1.0) and r["FP"]["ap"] == pytest.approx(1.0)
+    assert r["FN"]["auroc"] == pytest.approx(0.0)
+    assert r["FN"]["ap"] == pytest.approx(1 / 6)  # the only FN is ranked last of six
+    assert math.isnan(ranking_scores(np.array([TN, TN]), p[:2])["FP"]["auroc"])
+
+
+def test_nll_uses_the_labels_tolerance() -> None:
+    """The issue's case: a TP at 7.3 m seen at 8.0 m (inside max(0.5, 0.73) m), p = 0.97.
+    With a fixed 0.5 m bin this scored 6.86; in the label's own band it is likely."""
+    p = _probs([[0.97, 0.0, 0.02, 0.01]])
+    nll = patch_nll(p, np.array([TP]), np.array([7.3]), 0.5, 0.1, 10.0)
+    assert label_tolerance(np.array([7.3]), 0.5, 0.1)[0] == pytest.approx(0.73)
+    assert nll[0] == pytest.approx(-math.log(0.97 / (2 * 0.73)))
+    assert nll[0] < 1.0
+
+
+def test_nll_scores_every_labelled_patch_and_reports_infinite() -> None:
+    """FP / FN patches seen by one side only are scored in their tail; a piece with no
+    probability is infinite (counted, not averaged); unlabelled patches are NaN."""
+    p = _probs([[0.1, 0.6, 0.3, 0.0], [0.1, 0.6, 0.3, 0.0], [0.1, 0.6, 0.3, 0.0],
+                [0.25, 0.25, 0.25, 0.25]])
+    labels = np.array([FP, FN, TN, -1])
+    ref = np.array([np.nan, 4.0, np.nan, np.nan])
+    nll = patch_nll(p, labels, ref, 0.5, 0.1, 10.0)
+    assert nll[0] == pytest.approx(-math.log(0.3 / (10.0 - 0.5)))
+    assert np.isinf(nll[1])
+    assert nll[2] == pytest.approx(-math.log(0.7 / 1.0))
+    assert np.isnan(nll[3])
+
+
+def test_obstacle_errors_before_and_after_introspection() -> None:
+    # patch: 0 FP ghost (SGBM obstacle, nothing there), 1 TP, 2 FN missed (SGBM sees
+    # nothing), 3 TN, 4 FN too far (SGBM sees it farther), 5 TN.
+    labels = np.array([FP, TP, FN, TN, FN, TN])
+    pred = np.array([True, True, False, False, True, False])
+    ref = np.array([False, True, True, False, True, False])
+    p = _probs([[0, 0, 0.9, 0.1], [0.9, 0, 0.1, 0], [0, 0.2, 0, 0.8], [0, 0.9, 0, 0.1],
+                [0.5, 0, 0, 0.5], [0, 0.3, 0, 0.7]])
+    raw = count_errors(labels, pred, ref)
+    assert (raw["false_obstacles"], raw["missed_obstacles"]) == (1, 2)
+    after = count_errors(labels, pred, ref, p, OperatingPoint(drop_fp_at=0.5, flag_fn_at=0.5))
+    # ghost dropped; FN 2 flagged (fixed); TN 5 flagged (a new false obstacle); the
+    # too-far FN stays missed.
+    assert (after["false_obstacles"], after["missed_obstacles"]) == (1, 1)
+    # Dropping everything SGBM sees turns its true obstacle into a miss.
+    drop_all = count_errors(labels, pred, ref, p, OperatingPoint(drop_fp_at=0.0))
+    assert (drop_all["false_obstacles"], drop_all["missed_obstacles"]) == (0, 3)
+    never = count_errors(labels, pred, ref, p, OperatingPoint())
+    assert never == raw
+
+
+def test_operating_point_minimises_errors_on_the_given_patches() -> None:
+    labels = np.array([FP, TP, FN, TN, FN, TN])
+    pred = np.array([True, True, False, False, True, False])
+    ref = np.array([False, True, True, False, True, False])
+    p = _probs([[0, 0, 0.9, 0.1], [0.9, 0, 0.1, 0], [0, 0.2, 0, 0.8], [0, 0.9, 0, 0.1],
+                [0.5, 0, 0, 0.5], [0, 0.3, 0, 0.7]])
+    op = choose_operating_point(labels, pred, ref, p)
+    assert 0.1 < op.drop_fp_at <= 0.9  # drops the ghost, keeps the true obstacle
+    assert 0.7 < op.flag_fn_at <= 0.8  # flags FN 2 (0.8) but not TN 5 (0.7)
+    e = count_errors(labels, pred, ref, p, op)
+    assert (e["false_obstacles"], e["missed_obstacles"]) == (0, 1)  # the too-far FN stays
+    assert per_100m(3, 150.0) == pytest.approx(2.0)
+    assert math.isnan(per_100m(3, 0.0))
