@@ -148,13 +148,14 @@ ivoa:
     reference: supervisory
     tolerance_m: 0.5
     tolerance_frac: 0.1
-    min_valid_frac: 0.5
+    min_valid_frac: 0.4
   introspection:
     _target_: ipr_exp.introspection.patch_classifier.PatchClassifier
     input_size: 32
     context: 3.0
     coords: true
     hflip: false
+    stem_stride: 2
     width_mult: 0.25
     hidden:
     - 512
@@ -169,7 +170,7 @@ ivoa:
     alpha_m: 0.5
     r_max_m: 10.0
     infer_batch_size: 1024
-    num_threads: 1
+    num_threads: 2
   hard_case_effects:
     failure_threshold_m: 1.0
     bad_px: 2.0

@@ -54,7 +54,7 @@ def main() -> None:
         t0 = time.perf_counter()
         sgbm(left, right, calib)
         t1 = time.perf_counter()
-        model.predict_proba(grid.crops(left))
+        model.predict_proba(*model.frame_inputs(left, grid))
         t2 = time.perf_counter()
         if k >= 3:  # warm-up
             t_sgbm.append((t1 - t0) * 1000)

@@ -4,10 +4,13 @@ _target_: ipr_exp.introspection.patch_classifier.PatchClassifier
 # The network reads a window `context` patches wide around each patch (1 = the patch alone,
 # as the original), resized to input_size, plus its image position (`coords`). No mirror
 # augmentation with positions: SGBM's blind band is at the left border only.
+# stem_stride 2 keeps the 32 px input's detail in the first convolution at the cost of a
+# 16 px network (BENCHMARKS.md: SGBM + classifier per 640x480 frame).
 input_size: 32
 context: 3.0
 coords: true
 hflip: false
+stem_stride: 2
 width_mult: 0.25
 hidden: [512, 128]
 dropout: 0.5

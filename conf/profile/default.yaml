@@ -15,7 +15,7 @@ sim:
   sessions: {city: 5, neighborhood: 2}
 ivoa:
   max_frames_per_session: 150
-  introspection: {epochs: 8, samples_per_epoch: 20000}
+  introspection: {epochs: 8, samples_per_epoch: 20000, num_threads: 2}
   clustering: {max_points: 1500}
 # IV-SLAM at 320x240, 150-frame sessions (~75 m): RPE over 10 m segments (paper: 20 m on
 # longer AirSim runs); label gate 5-10 frames back (chosen on the training sessions; its

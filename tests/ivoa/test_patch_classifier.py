@@ -129,3 +129,52 @@ def test_position_planes_need_centres(tmp_path: Path) -> None:
     m.fit(x, y, tmp_path, centres=np.full((64, 2), 0.5, np.float32))
     with pytest.raises(ValueError, match=r"centres must be \(3, 2\)"):
         m.predict_proba(x[:3], np.zeros((2, 2), np.float32))
+
+
+def test_calibration_gives_back_the_class_prior_when_it_lowers_held_out_nll() -> None:
+    """Balanced sampling makes raw probabilities uniform-ish; on held-out labels that are
+    97 % TN the Bayes correction (power 1) is the best, and restores the prior exactly."""
+    m = PatchClassifier()
+    counts = np.array([10, 970, 10, 10])
+    labels = np.array([1] * 97 + [0, 2, 3])
+    raw = np.full((100, 4), 0.25, np.float32)
+    rule = m.calibrate(raw, labels, counts)
+    assert rule["prior_power"] == 1.0
+    np.testing.assert_allclose(m._restore_prior(raw), np.tile(counts / counts.sum(), (100, 1)),
+                               rtol=1e-5)
+    restored = PatchClassifier()
+    restored.set_calibration(rule)
+    np.testing.assert_allclose(restored._restore_prior(raw), m._restore_prior(raw))
+
+
+def test_calibration_keeps_sharp_correct_probabilities() -> None:
+    """Where the raw probabilities already pick the rare classes right, giving the prior
+    back only hurts, so the calibration leaves them alone (power 0)."""
+    m = PatchClassifier()
+    labels = np.array([2] * 50 + [1] * 50)
+    raw = np.where(np.arange(4)[None, :] == labels[:, None], 0.97, 0.01).astype(np.float32)
+    assert m.calibrate(raw, labels, np.array([10, 970, 10, 10]))["prior_power"] == 0.0
+    np.testing.assert_array_equal(m._restore_prior(raw), raw)
+
+
+def test_frame_inputs_are_the_patches_and_their_context() -> None:
+    """Cut from the resized image, the windows equal the patches at context 1 and input
+    size = patch size, and the area-resized context crops at context 3."""
+    from ipr_exp.perception.obstacles import PatchGrid
+
+    img = np.random.default_rng(0).integers(0, 255, (72, 96, 3)).astype(np.uint8)
+    grid = PatchGrid(96, 72, 12, 9)  # corners on multiples of 3: exact 1/3 scaling
+    same = PatchClassifier(input_size=12, context=1.0)
+    x, c = same.frame_inputs(img, grid)
+    np.testing.assert_array_equal(x, grid.crops(img))
+    np.testing.assert_allclose(c[0], [6 / 96, 6 / 72])
+    wide = PatchClassifier(input_size=12, context=3.0)
+    xw, _ = wide.frame_inputs(img, grid)
+    ref = torch.nn.functional.interpolate(
+        torch.as_tensor(grid.crops(img, 3.0)).permute(0, 3, 1, 2).float(), size=(12, 12),
+        mode="area").permute(0, 2, 3, 1).numpy()
+    assert xw.shape == (len(grid), 12, 12, 3)
+    b = grid.boxes
+    inside = (b[:, 0] >= 12) & (b[:, 1] >= 12) & (b[:, 2] <= 96 - 12) & (b[:, 3] <= 72 - 12)
+    assert inside.sum() > 10
+    assert np.abs(xw[inside].astype(float) - ref[inside]).max() <= 1.0  # uint8 rounding

@@ -42,8 +42,11 @@ from ipr_exp.report.tables import write_table
 log = logging.getLogger(__name__)
 
 EVAL_SPLITS = {"id_test": "ID", "ood_test": "OOD"}
-#: Where the train stage leaves the operating point chosen on held-out training frames.
-OPERATING_POINT = "operating_point.json"
+#: Error source of patches in SGBM's blind band; listed before the simulator's hard-case
+#: tags, so it wins a tie with a frame-wide tag such as low_light.
+BLIND_BAND = "sgbm_blind_band"
+#: Where the train stage leaves the decision rule chosen on held-out training frames.
+DECISION_RULE = "decision_rule.json"
 
 
 # ------------------------------------------------------------------------------ helpers
@@ -240,20 +243,25 @@ def _fingerprint(ctx: StageContext, y: np.ndarray) -> str:
     return h.hexdigest()[:16]
 
 
-def _choose_operating_point(model: PatchClassifier, data: dict[str, np.ndarray],
-                            ckpt_dir: Path) -> OperatingPoint:
-    """Thresholds for acting on introspection, chosen on the held-out training frames."""
+def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray],
+               ckpt_dir: Path) -> tuple[dict[str, Any], OperatingPoint]:
+    """The decision rule, chosen on the held-out training frames: the class prior given
+    back to the probabilities (by NLL), then the thresholds for acting on them."""
     val = data["val"]
+    counts = np.bincount(data["y"][~val], minlength=len(CLASSES))
     if not val.any():
-        log.warning("ivoa train: no held-out training frames (ivoa.val_fraction); the "
-                    "obstacle map is never corrected")
-        op = OperatingPoint()
+        log.warning("ivoa train: no held-out training frames (ivoa.val_fraction); "
+                    "probabilities stay uncalibrated and the obstacle map is never corrected")
+        calib, op = model.calibration(), OperatingPoint()
     else:
+        raw = model.predict_proba(data["x"][val], data["c"][val], calibrated=False)
+        calib = model.calibrate(raw, data["y"][val], counts)
         probs = model.predict_proba(data["x"][val], data["c"][val])
         op = choose_operating_point(data["y"][val], data["pred_obs"][val],
                                     data["ref_obs"][val], probs)
-    (ckpt_dir / OPERATING_POINT).write_text(json.dumps(op.to_dict(), indent=2) + "\n")
-    return op
+    out = {"calibration": calib, "operating_point": op.to_dict()}
+    (ckpt_dir / DECISION_RULE).write_text(json.dumps(out, indent=2) + "\n")
+    return calib, op
 
 
 # ------------------------------------------------------------------------------ train
@@ -283,9 +291,10 @@ def train(ctx: StageContext) -> None:
     model.fit(x[~val_mask], y[~val_mask], ckpt_dir, seed=int(cfg.seed),
               logger=lightning_logger(ctx.tracker), centres=c[~val_mask],
               val=(x[val_mask], y[val_mask], c[val_mask]))
-    op = _choose_operating_point(model, data, ckpt_dir)
+    calib, op = _calibrate(model, data, ckpt_dir)
     counts = np.bincount(y[~val_mask], minlength=len(CLASSES))
     ctx.tracker.log_metrics({"train_seconds": time.perf_counter() - start,
+                             "prior_power": float(calib["prior_power"]),
                              "operating_point_drop_fp_at": op.drop_fp_at,
                              "operating_point_flag_fn_at": op.flag_fn_at,
                              "train_patches": float((~val_mask).sum()),
@@ -334,16 +343,27 @@ def _classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
     return rows
 
 
-def _operating_point(ctx: StageContext) -> OperatingPoint:
-    path = _ckpt_dir(ctx) / OPERATING_POINT
+def _decision_rule(ctx: StageContext, model: PatchClassifier) -> OperatingPoint:
+    """Restore the calibration into ``model``; return the operating point."""
+    path = _ckpt_dir(ctx) / DECISION_RULE
     if not path.exists():
-        log.warning("ivoa evaluate: %s missing (rerun the train stage); the obstacle map is "
-                    "not corrected", path.name)
+        log.warning("ivoa evaluate: %s missing (rerun the train stage); probabilities are "
+                    "uncalibrated and the obstacle map is not corrected", path.name)
         return OperatingPoint()
     try:
-        return OperatingPoint(**json.loads(path.read_text()))
-    except (ValueError, TypeError) as e:
-        raise DataError(f"{path.name}: not an operating point ({e}) ({path})") from e
+        rule = json.loads(path.read_text())
+        model.set_calibration(rule["calibration"])
+        return OperatingPoint(**rule["operating_point"])
+    except (ValueError, TypeError, KeyError) as e:
+        raise DataError(f"{path.name}: not a decision rule ({e}) ({path})") from e
+
+
+def _blind_band_frac(grid: PatchGrid, num_disparities: int) -> np.ndarray:
+    """Share of each patch inside SGBM's blind band: the left ``num_disparities`` columns,
+    where it searches no disparity and so never sees an obstacle (a sure FN source)."""
+    b = grid.boxes
+    inside = np.clip(num_disparities - b[:, 0], 0, b[:, 2] - b[:, 0])
+    return (inside / (b[:, 2] - b[:, 0])).astype(np.float32)
 
 
 def _driven_m(seq: Any, frames: np.ndarray) -> float:
@@ -383,7 +403,8 @@ def evaluate(ctx: StageContext) -> None:
     settings = _settings(cfg)
     model: PatchClassifier = instantiate(cfg.ivoa.introspection)
     model.load(_require(_ckpt_dir(ctx) / "last.ckpt", "train"))
-    op = _operating_point(ctx)
+    op = _decision_rule(ctx, model)
+    sgbm = instantiate(cfg.ivoa.perception)
     tol_m, tol_frac = float(cfg.ivoa.labeler.tolerance_m), float(cfg.ivoa.labeler.tolerance_frac)
     splits = _splits(ctx)
     rows: list[dict[str, Any]] = []
@@ -407,7 +428,8 @@ def evaluate(ctx: StageContext) -> None:
             per = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
             w, h, size, stride = (int(v) for v in lab["grid"])
             grid = PatchGrid(w, h, size, stride)
-            tag_names = [str(t) for t in lab["tag_names"]]
+            tag_names = [BLIND_BAND] + [str(t) for t in lab["tag_names"]]
+            band = _blind_band_frac(grid, sgbm.range_for(seq.calib, w))
             has_gt = "labels_gt" in lab.files
             acc.distance_m += _driven_m(seq, lab["frames"])
             for j, i in enumerate(lab["frames"]):
@@ -435,7 +457,9 @@ def evaluate(ctx: StageContext) -> None:
                 if len(failed):
                     fail["emb"].append(model.embed(crops[failed], centres[failed]))
                     fail["x"].append(grid.crops(frame.left)[failed])
-                    fail["tags"].append(lab["tag_frac"][j][failed].astype(np.float32))
+                    fail["tags"].append(np.concatenate(
+                        [band[failed, None], lab["tag_frac"][j][failed].astype(np.float32)],
+                        axis=1))
                     fail["pred"].append(pred[failed])
                     fail["true"].append(truth[failed])
                     fail["split"].append(np.full(len(failed), name))
@@ -447,7 +471,7 @@ def evaluate(ctx: StageContext) -> None:
                             "obstacles": det.grid(per["depth"][j], seq.calib.K)}
         reference = "ground_truth" if has_gt else "supervisory"
         yt, pt, nll = acc.cat("truth"), acc.cat("probs"), acc.cat("nll")
-        rows += _classification_rows(yt, pt, name, reference, nll, ~np.isfinite(nll))
+        rows += _classification_rows(yt, pt, name, reference, nll, np.isinf(nll))
         if has_gt:
             rows += _classification_rows(acc.cat("sup"), acc.cat("sup_probs"), name,
                                          "supervisory")

@@ -32,17 +32,21 @@ from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP
 log = logging.getLogger(__name__)
 
 _ALEXNET_CHANNELS = (64, 192, 384, 256, 256)
+#: How much of the training class prior the calibration may restore (0 = none).
+PRIOR_POWERS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
 def build_alexnet(input_size: int = 32, width_mult: float = 0.25,
                   hidden: Sequence[int] = (2048, 256), dropout: float = 0.5,
-                  num_classes: int = len(CLASSES), in_channels: int = 3) -> AlexNet:
+                  num_classes: int = len(CLASSES), in_channels: int = 3,
+                  stem_stride: int = 1) -> AlexNet:
     """torchvision AlexNet with features scaled to ``input_size`` patches and IVOA's head."""
     c = [max(4, int(round(ch * width_mult))) for ch in _ALEXNET_CHANNELS]
     model = AlexNet(num_classes=num_classes, dropout=dropout)
     # AlexNet's 11x11/4 stem suits 224 px; at patch scale a 5x5/1 stem keeps the detail.
     model.features = nn.Sequential(
-        nn.Conv2d(in_channels, c[0], kernel_size=5, stride=1, padding=2), nn.ReLU(inplace=True),
+        nn.Conv2d(in_channels, c[0], kernel_size=5, stride=stem_stride, padding=2),
+        nn.ReLU(inplace=True),
         nn.MaxPool2d(kernel_size=3, stride=2),
         nn.Conv2d(c[0], c[1], kernel_size=5, padding=2), nn.ReLU(inplace=True),
         nn.MaxPool2d(kernel_size=3, stride=2),
@@ -126,11 +130,11 @@ class PatchClassifierModule(L.LightningModule):
     def __init__(self, input_size: int = 32, width_mult: float = 0.25,
                  hidden: Sequence[int] = (2048, 256), dropout: float = 0.5, lr: float = 0.005,
                  momentum: float = 0.9, weight_decay: float = 0.0, seed: int = 0,
-                 coords: bool = False, hflip: bool = True) -> None:
+                 coords: bool = False, hflip: bool = True, stem_stride: int = 1) -> None:
         super().__init__()
         self.save_hyperparameters()
         self.net = build_alexnet(input_size, width_mult, list(hidden), dropout,
-                                 in_channels=5 if coords else 3)
+                                 in_channels=5 if coords else 3, stem_stride=stem_stride)
 
     def inputs(self, x: torch.Tensor, centres: torch.Tensor | None) -> torch.Tensor:
         """Network input from float patches in [-1, 1] and their centres."""
@@ -198,7 +202,7 @@ class PatchClassifier:
                  epochs: int = 10, samples_per_epoch: int = 0, alpha_m: float = 0.5,
                  r_max_m: float = 10.0, infer_batch_size: int = 1024,
                  num_threads: int = 1, context: float = 1.0, coords: bool = False,
-                 hflip: bool = True) -> None:
+                 hflip: bool = True, stem_stride: int = 1) -> None:
         if context < 1.0:
             raise ValueError(f"patch_classifier.context must be >= 1 (patch sizes), got "
                              f"{context}")
@@ -213,20 +217,46 @@ class PatchClassifier:
         # jobs were 10x slower per step than one (measured; see BENCHMARKS.md).
         self.num_threads = int(num_threads)
         self.context, self.coords, self.hflip = float(context), bool(coords), bool(hflip)
+        self.stem_stride = int(stem_stride)
         self.module: PatchClassifierModule | None = None
+        self.class_prior: np.ndarray | None = None
+        self.prior_power = 0.0
 
     # -- inputs ------------------------------------------------------------------------------
 
     def frame_inputs(self, image: np.ndarray, grid: Any) -> tuple[np.ndarray, np.ndarray]:
-        """(windows, centres) of every patch of one left image, as the network reads them."""
-        return grid.crops(image, self.context), grid.centres()
+        """(windows, centres) of every patch of one left image, as the network reads them.
+
+        The image is resized once so that a context window spans ``input_size`` pixels,
+        then every window is cut from it: the same input as cropping each window and
+        resizing it, at a fraction of the cost (the per-frame budget is 100 ms).
+        """
+        import cv2
+
+        side = grid.context_size(self.context)
+        scale = self.input_size / side
+        if image.shape[:2] != (grid.height, grid.width):
+            raise ValueError(f"image is {image.shape[1]}x{image.shape[0]} but the patch "
+                             f"grid is for {grid.width}x{grid.height}")
+        small = cv2.resize(np.ascontiguousarray(image), None, fx=scale, fy=scale,
+                           interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+        s = self.input_size
+        pad = s  # a window never reaches farther than its own side past the border
+        small = np.pad(small, ((pad, pad), (pad, pad)) + ((0, 0),) * (small.ndim - 2),
+                       mode="reflect" if min(small.shape[:2]) > pad else "edge")
+        c = grid.centres()
+        u0 = np.round(c[:, 0] * grid.width * scale - s / 2).astype(int) + pad
+        v0 = np.round(c[:, 1] * grid.height * scale - s / 2).astype(int) + pad
+        offs = np.arange(s)
+        windows = small[(v0[:, None] + offs)[:, :, None], (u0[:, None] + offs)[:, None, :]]
+        return np.ascontiguousarray(windows), c
 
     # -- training ----------------------------------------------------------------------------
 
     def new_module(self, seed: int) -> PatchClassifierModule:
         return PatchClassifierModule(self.input_size, self.width_mult, self.hidden, self.dropout,
                                      self.lr, self.momentum, self.weight_decay, seed,
-                                     self.coords, self.hflip)
+                                     self.coords, self.hflip, self.stem_stride)
 
     def prepare(self, patches: np.ndarray) -> torch.Tensor:
         """Resize once to the network input and keep uint8 (N, 3, S, S): small in memory."""
@@ -313,11 +343,60 @@ class PatchClassifier:
                 outs.append(fn(to_input(patches[sl], self.input_size), c[sl]).float().numpy())
         return np.concatenate(outs) if outs else np.zeros((0, 0), np.float32)
 
-    def predict_proba(self, patches: np.ndarray, centres: np.ndarray | None = None
-                      ) -> np.ndarray:
-        """(N, 4) class probabilities in CLASSES order for uint8 (N, s, s, 3) patches."""
-        return self._batches(patches, centres,
-                             lambda x, c: torch.softmax(self.module(x, c), dim=1))
+    def predict_proba(self, patches: np.ndarray, centres: np.ndarray | None = None,
+                      calibrated: bool = True) -> np.ndarray:
+        """(N, 4) class probabilities in CLASSES order for uint8 (N, s, s, 3) patches.
+
+        ``calibrated``: with the class prior restored as :meth:`calibrate` chose (no
+        change before it ran).
+        """
+        p = self._batches(patches, centres,
+                          lambda x, c: torch.softmax(self.module(x, c), dim=1))
+        return self._restore_prior(p) if calibrated else p
+
+    # -- calibration -------------------------------------------------------------------------
+
+    def _restore_prior(self, probs: np.ndarray, power: float | None = None) -> np.ndarray:
+        power = self.prior_power if power is None else power
+        if self.class_prior is None or power == 0 or not len(probs):
+            return probs
+        p = probs.astype(np.float64) * self.class_prior[None, :] ** power
+        return (p / p.sum(axis=1, keepdims=True)).astype(np.float32)
+
+    def calibrate(self, probs: np.ndarray, labels: np.ndarray,
+                  class_counts: np.ndarray) -> dict[str, Any]:
+        """Choose how much of the training class prior to give back, by held-out NLL.
+
+        Inverse-frequency sampling trains the network as if the four classes were equally
+        common, so its raw probabilities overstate the rare failure classes (and the
+        argmax floods them). Multiplying by prior**a and renormalising is the Bayes
+        correction for a = 1; ``a`` is chosen from PRIOR_POWERS on held-out training
+        frames (raw ``probs``, their ``labels``), never on test sessions.
+        """
+        counts = np.maximum(np.asarray(class_counts, np.float64), 1.0)
+        self.class_prior = counts / counts.sum()
+        labels = np.asarray(labels, np.int64)
+        nll = {}
+        for a in PRIOR_POWERS:
+            p = self._restore_prior(np.asarray(probs), a)
+            nll[a] = float(-np.log(np.clip(p[np.arange(len(labels)), labels], 1e-12, None))
+                           .mean()) if len(labels) else float("nan")
+        finite = {a: v for a, v in nll.items() if np.isfinite(v)}
+        self.prior_power = min(finite, key=finite.get) if finite else 0.0
+        return self.calibration()
+
+    def calibration(self) -> dict[str, Any]:
+        """What :meth:`set_calibration` restores (JSON-ready)."""
+        return {"class_prior": None if self.class_prior is None else
+                self.class_prior.tolist(), "prior_power": self.prior_power}
+
+    def set_calibration(self, calibration: dict[str, Any]) -> None:
+        prior = calibration.get("class_prior")
+        self.class_prior = None if prior is None else np.asarray(prior, np.float64)
+        if self.class_prior is not None and self.class_prior.shape != (len(CLASSES),):
+            raise ValueError(f"calibration: class_prior needs {len(CLASSES)} values, got "
+                             f"{self.class_prior.tolist()}")
+        self.prior_power = float(calibration.get("prior_power", 0.0))
 
     def embed(self, patches: np.ndarray, centres: np.ndarray | None = None) -> np.ndarray:
         """(N, h2) embeddings for clustering predicted failures."""
