@@ -15,6 +15,7 @@ import hashlib
 import json
 import logging
 import os
+import socket
 import subprocess
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -30,6 +31,62 @@ log = logging.getLogger(__name__)
 
 PARENT_RUN_FILE = "mlflow_parent_run_id"
 _MAX_PARAM_LEN = 6000
+#: Tags naming the process that owns a run, so a later job can tell it is gone.
+HOST_TAG, PID_TAG, END_REASON_TAG = "host", "pid", "end_reason"
+#: Worst first: what a sweep run ends with when its jobs ended differently.
+_STATUS_ORDER = ("FAILED", "KILLED", "FINISHED")
+
+
+def owner_tags() -> dict[str, str]:
+    """This process, as the tags of the runs it opens."""
+    return {HOST_TAG: socket.gethostname(), PID_TAG: str(os.getpid())}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def end_orphaned_runs(client: MlflowClient, experiment_id: str) -> list[str]:
+    """Mark KILLED every RUNNING run whose owning process on this host is gone.
+
+    A job killed with SIGKILL (or a machine that lost power) cannot end its own runs; the
+    next job on the same store does, with an ``end_reason`` tag. Runs of other hosts, of
+    live processes and without owner tags are left alone.
+    """
+    host = socket.gethostname()
+    ended = []
+    runs = client.search_runs([experiment_id], filter_string="attributes.status = 'RUNNING'",
+                              max_results=5000)
+    # Sweep runs last: they end with the worst status of their (by then ended) jobs.
+    for run in sorted(runs, key=lambda r: r.data.tags.get("run_kind") == "sweep"):
+        tags = run.data.tags
+        pid = tags.get(PID_TAG, "")
+        if tags.get(HOST_TAG) != host or not pid.isdigit() or _alive(int(pid)):
+            continue
+        status = "KILLED"
+        if tags.get("run_kind") == "sweep":
+            jobs = client.search_runs(
+                [experiment_id], filter_string=f"tags.`mlflow.parentRunId` = '{run.info.run_id}'")
+            status = worst_status([status] + [j.info.status for j in jobs])
+        client.set_tag(run.info.run_id, END_REASON_TAG,
+                       f"process {pid} on {host} was gone when a later job started")
+        client.set_terminated(run.info.run_id, status=status)
+        ended.append(run.info.run_id)
+    if ended:
+        log.warning("MLflow: marked %d run(s) of killed jobs KILLED", len(ended))
+    return ended
+
+
+def worst_status(statuses: list[str]) -> str:
+    """FAILED over KILLED over FINISHED; a job still RUNNING when its sweep ends failed."""
+    ended = [s if s in _STATUS_ORDER else "FAILED" for s in statuses]
+    return min(ended, key=_STATUS_ORDER.index) if ended else "FINISHED"
 
 
 def ensure_experiment(tracking_uri: str, experiment_name: str,
@@ -119,8 +176,10 @@ class Tracker:
         exp_id = ensure_experiment(self.uri, self.cfg.mlflow.experiment_name,
                                    self.cfg.mlflow.artifact_location)
         mlflow.set_experiment(experiment_id=exp_id)
+        end_orphaned_runs(MlflowClient(self.uri), exp_id)
         commit, dirty = git_info(Path(self.cfg.paths.root))
         tags = {
+            **owner_tags(),
             "experiment": str(self.cfg.experiment.name),
             "profile": str(self.cfg.profile.name),
             "seed": str(self.cfg.seed),
@@ -144,8 +203,8 @@ class Tracker:
         if not self.enabled:
             yield
             return
-        with mlflow.start_run(run_name=name, nested=True, tags={"stage": name,
-                                                                 "run_kind": "stage"}):
+        with mlflow.start_run(run_name=name, nested=True,
+                              tags={"stage": name, "run_kind": "stage", **owner_tags()}):
             yield
 
     def set_tag(self, key: str, value: str, job_level: bool = True) -> None:
@@ -198,11 +257,12 @@ class MlflowSweepCallback(Callback):
         exp_id = ensure_experiment(uri, config.mlflow.experiment_name,
                                    config.mlflow.artifact_location)
         client = MlflowClient(uri)
+        end_orphaned_runs(client, exp_id)
         sweep_dir = Path(config.hydra.sweep.dir)
         run = client.create_run(
             exp_id,
             run_name=f"sweep/{config.experiment.name}/{config.profile.name}",
-            tags={"run_kind": "sweep", "profile": str(config.profile.name),
+            tags={"run_kind": "sweep", "profile": str(config.profile.name), **owner_tags(),
                   "sweep_dir": sweep_dir.name,
                   "overrides": json.dumps(list(config.hydra.overrides.task))},
         )
@@ -219,5 +279,4 @@ class MlflowSweepCallback(Callback):
         children = client.search_runs(
             [run.info.experiment_id], filter_string=f"tags.`mlflow.parentRunId` = '{run_id}'"
         )
-        failed = any(c.info.status != "FINISHED" for c in children)
-        client.set_terminated(run_id, status="FAILED" if failed else "FINISHED")
+        client.set_terminated(run_id, status=worst_status([c.info.status for c in children]))

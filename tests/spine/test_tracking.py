@@ -80,3 +80,84 @@ def test_disabled_tracker_writes_nothing(tmp_path: Path) -> None:
     with tracker.job(), tracker.stage("report"):
         tracker.log_metrics({"x": 1})
     assert not (tmp_path / "mlflow.db").exists()
+
+
+_HOLD_RUNS = """
+import sys, time
+from pathlib import Path
+sys.path.insert(0, {tests!r})
+from helpers import compose_cfg
+from ipr_exp.cli import validate
+from ipr_exp.tracking import Tracker
+cfg = validate(compose_cfg(["paths.root={root}", "profile=fast"]))
+tracker = Tracker(cfg)
+with tracker.job():
+    with tracker.stage("simulate"):
+        print("ready", flush=True)
+        time.sleep(600)
+"""
+
+
+def test_runs_of_a_killed_job_are_ended_by_the_next_job(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """kill -9 leaves the job and stage runs RUNNING; the next job on the store marks them
+    KILLED with the reason, and leaves runs of live processes alone."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    # mlflow.set_tracking_uri (earlier tests) exports the URI; this test wants its own store.
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    script = _HOLD_RUNS.format(tests=str(Path(__file__).resolve().parents[1]), root=tmp_path)
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                            env=dict(os.environ))
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        cfg = _cfg(tmp_path)
+        client = MlflowClient(str(cfg.mlflow.tracking_uri))
+        exp = client.get_experiment_by_name(cfg.mlflow.experiment_name)
+        running = client.search_runs([exp.experiment_id])
+        assert {r.info.status for r in running} == {"RUNNING"} and len(running) == 2
+        with Tracker(cfg).job():  # the holder is alive: nothing is ended
+            pass
+        assert all(client.get_run(r.info.run_id).info.status == "RUNNING" for r in running)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    with Tracker(cfg).job():
+        pass
+    for r in running:
+        run = client.get_run(r.info.run_id)
+        assert run.info.status == "KILLED"
+        assert f"process {proc.pid}" in run.data.tags["end_reason"]
+
+
+def test_sweep_status_is_its_worst_job() -> None:
+    from ipr_exp.tracking import worst_status
+
+    assert worst_status(["FINISHED", "KILLED", "FINISHED"]) == "KILLED"
+    assert worst_status(["KILLED", "FAILED"]) == "FAILED"
+    assert worst_status(["FINISHED", "RUNNING"]) == "FAILED"
+    assert worst_status([]) == "FINISHED"
+
+
+def test_an_aborted_sweep_ends_with_its_worst_job(tmp_path: Path) -> None:
+    """A sweep whose process died after a job failed is ended FAILED, not KILLED."""
+    import socket
+    import subprocess
+    import sys
+
+    from ipr_exp.tracking import end_orphaned_runs, ensure_experiment
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    exp = ensure_experiment(uri, "ipr-exp")
+    client = MlflowClient(uri)
+    owner = {"host": socket.gethostname(), "pid": dead}
+    sweep = client.create_run(exp, tags={"run_kind": "sweep", **owner})
+    job = client.create_run(exp, tags={"mlflow.parentRunId": sweep.info.run_id, **owner})
+    client.set_terminated(job.info.run_id, status="FAILED")
+    assert end_orphaned_runs(client, exp) == [sweep.info.run_id]
+    assert client.get_run(sweep.info.run_id).info.status == "FAILED"
