@@ -91,3 +91,20 @@ def test_operating_point_minimises_errors_on_the_given_patches() -> None:
     assert (e["false_obstacles"], e["missed_obstacles"]) == (0, 1)  # the too-far FN stays
     assert per_100m(3, 150.0) == pytest.approx(2.0)
     assert math.isnan(per_100m(3, 0.0))
+
+
+def test_label_persistence_tells_fixed_causes_from_noise() -> None:
+    from ipr_exp.evaluation.label_persistence import persistence_rows
+
+    fixed = np.full((20, 10), TN)
+    fixed[:, 3] = FN  # the same cell every frame (a blind band)
+    rng = np.random.default_rng(0)
+    noisy = np.where(rng.random((20, 10)) < 0.1, FP, TN)  # a ghost anywhere, any frame
+    noisy[0, 0] = -1  # unlabelled patches are skipped
+    rows = {r["class"]: r for r in persistence_rows([fixed, noisy], "ID")}
+    assert rows["FN"]["persistence"] == pytest.approx(1.0)
+    assert rows["FN"]["cell_oracle_f1"] == pytest.approx(1.0)
+    assert rows["FP"]["persistence"] < 0.3
+    assert rows["FP"]["cell_oracle_f1"] < 0.5
+    assert rows["FN"]["patches"] == 20 and rows["FP"]["share"] == pytest.approx(
+        (noisy == FP).sum() / 399)

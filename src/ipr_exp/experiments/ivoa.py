@@ -397,6 +397,7 @@ def evaluate(ctx: StageContext) -> None:
     from ipr_exp.evaluation import ivoa_figures as figs
     from ipr_exp.evaluation.clustering import cluster_failures
     from ipr_exp.evaluation.ivoa_metrics import patch_nll
+    from ipr_exp.evaluation.label_persistence import persistence_rows
     from ipr_exp.evaluation.obstacle_errors import count_errors, per_100m
 
     cfg = ctx.cfg
@@ -409,6 +410,7 @@ def evaluate(ctx: StageContext) -> None:
     splits = _splits(ctx)
     rows: list[dict[str, Any]] = []
     obstacle_rows: list[dict[str, Any]] = []
+    persistence: list[dict[str, Any]] = []
     metrics: dict[str, float] = {}
     confusions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -423,8 +425,11 @@ def evaluate(ctx: StageContext) -> None:
             continue
         acc = _SplitScores()
         best: dict[str, Any] | None = None
+        session_labels: list[np.ndarray] = []
         for seq in seqs:
             lab = np.load(_require(_file(ctx, "label", split, seq), "label"))
+            session_labels.append(lab["labels_gt"] if "labels_gt" in lab.files
+                                  else lab["labels"])
             per = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
             w, h, size, stride = (int(v) for v in lab["grid"])
             grid = PatchGrid(w, h, size, stride)
@@ -470,6 +475,8 @@ def evaluate(ctx: StageContext) -> None:
                             "truth": truth, "split": name, "title": f"{seq.name}#{int(i)}",
                             "obstacles": det.grid(per["depth"][j], seq.calib.K)}
         reference = "ground_truth" if has_gt else "supervisory"
+        persistence += [{**r, "reference": reference}
+                        for r in persistence_rows(session_labels, name)]
         yt, pt, nll = acc.cat("truth"), acc.cat("probs"), acc.cat("nll")
         rows += _classification_rows(yt, pt, name, reference, nll, np.isinf(nll))
         if has_gt:
@@ -511,8 +518,10 @@ def evaluate(ctx: StageContext) -> None:
         raise DataError("ivoa evaluate: dataset has neither id_test nor ood_test sessions")
     table = write_table(pd.DataFrame(rows), ctx.results_dir, "ivoa_classification")
     otable = write_table(pd.DataFrame(obstacle_rows), ctx.results_dir, "ivoa_obstacle_errors")
+    ptable = write_table(pd.DataFrame(persistence), ctx.results_dir, "ivoa_label_persistence")
     metrics["ivoa_infer_ms_per_frame"] = float(np.mean(infer_ms)) if infer_ms else 0.0
-    paths = [table, table.with_suffix(".md"), otable, otable.with_suffix(".md"),
+    paths = [table, table.with_suffix(".md"), otable, otable.with_suffix(".md"), ptable,
+             ptable.with_suffix(".md"),
              figs.confusion_figure(confusions, ctx.results_dir / "ivoa_confusion.png"),
              figs.precision_recall_figure(curves, ctx.results_dir / "ivoa_precision_recall.png"),
              figs.qualitative_figure(qualitative, ctx.results_dir / "ivoa_qualitative.png")]

@@ -63,8 +63,16 @@ def degenerate_notes(results_dir: Path) -> list[str]:
             if "reference" in ivoa else ivoa
         for (split, cls), g in ref.groupby(["split", "class"], sort=False):
             if cls in ("FP", "FN") and float(g["f1"].iloc[0]) < MIN_CLASS_F1:
+                rank = ""
+                if "ap" in g and "support" in g:
+                    total = float(ref.loc[(ref["split"] == split) & (ref["class"] != "macro avg"),
+                                          "support"].sum())
+                    rank = (f" (its probability ranks them at AP {float(g['ap'].iloc[0]):.2f} "
+                            f"against a prevalence of {float(g['support'].iloc[0]) / total:.3f})"
+                            if total else "")
                 notes.append(f"`ivoa_classification` ({split}): class {cls} F1 "
-                             f"{float(g['f1'].iloc[0]):.2f}; the classifier does not find it.")
+                             f"{float(g['f1'].iloc[0]):.2f}; the classifier does not find "
+                             f"it{rank}.")
     hce = _read(results_dir, "hard_case_effects")
     if hce is not None and len(hce):
         ref = hce[(hce["tag"] == "untagged_textured") & (hce["metric"] == "bad_2")]

@@ -19,6 +19,8 @@ SECTIONS: list[tuple[str, str]] = [
     ("ivoa_classification", "Introspective stereo depth (IVOA): patch classification"),
     ("ivoa_obstacle_errors", "Introspective stereo depth: obstacle errors before and after "
      "acting on introspection"),
+    ("ivoa_label_persistence", "Introspective stereo depth: how predictable the labels are "
+     "from where they occur"),
     ("error_clusters", "Introspective stereo depth: clusters of predicted failures"),
     ("stereo_accuracy", "Stereo accuracy"),
     ("perception_accuracy", "Learned stereo: accuracy of the perception functions themselves"),
@@ -42,6 +44,12 @@ SECTION_NOTES: dict[str, str] = {
     "labelled patches), its central piece as wide as the label's tolerance max(0.5 m, "
     "0.1 x distance); nll_infinite: patches whose piece got probability 0 (left out of "
     "the mean).",
+    "ivoa_label_persistence": "Per failure class on the test sessions: its share of the "
+    "labelled patches; persistence = P(the same grid cell has it in the next frame | it has "
+    "it now); cell_oracle_f1 = F1 of predicting it wherever its rate on that very session "
+    "is above the best threshold (fitted on what it scores: optimistic). A failure that "
+    "jumps from cell to cell is driven by noise, not by something in view, and no "
+    "classifier of the image finds it reliably.",
     "ivoa_obstacle_errors": "False obstacles (label FP) and missed obstacles (label FN) "
     "per 100 m driven on the test sessions. `SGBM + introspection` drops an SGBM obstacle "
     "where p(FP) >= drop_fp_at and flags an obstacle-free patch where p(FN) >= "
