@@ -17,5 +17,6 @@ from helpers import run_cli
 def fast_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One real ``ipr-exp experiment=paper profile=fast`` run; returns its project root."""
     root = tmp_path_factory.mktemp("fast_run")
-    run_cli(["experiment=paper", "profile=fast", f"paths.root={root}"], cwd=root)
+    proc = run_cli(["experiment=paper", "profile=fast", f"paths.root={root}"], cwd=root)
+    (root / "console.txt").write_text(proc.stdout + proc.stderr)
     return root

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -124,3 +125,7 @@ def test_log_is_readable(fast_run: Path) -> None:
     text = logs[0].read_text()
     assert "litlogger" not in text and "Trajectory saved" not in text
     assert "lightning.pytorch" in text  # e.g. "`Trainer.fit` stopped"
+    # Off a terminal, progress is plain log lines, not a bar redrawn with carriage returns.
+    console = (fast_run / "console.txt").read_text()
+    assert "\r" not in console and "\r" not in text
+    assert re.search(r"sim shard 0/1: \d+/\d+ frame", text)

@@ -30,7 +30,6 @@ import pandas as pd
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 
 from ipr_exp.baselines.calibration import fit_sigma_h
 from ipr_exp.baselines.ensemble import Ensemble
@@ -71,6 +70,7 @@ from ipr_exp.perception.stereo_weights import (
     why_not_usable,
 )
 from ipr_exp.pipeline import StageContext
+from ipr_exp.progress import progress
 from ipr_exp.report.degenerate import failure_table_reasons, record_degenerate
 from ipr_exp.report.tables import write_table
 from ipr_exp.tracking import git_info, lightning_logger
@@ -381,8 +381,7 @@ def run_perception(net: GANetLike, frames: dict, batch: int = 2,
                    desc: str = "F") -> dict[str, np.ndarray]:
     """F's disparity and depth for every frame."""
     out: dict[str, list] = {"f_disp": [], "f_depth": []}
-    for sl in tqdm(_batches(len(frames["left"]), batch), desc=desc, unit="batch",
-                   mininterval=5.0):
+    for sl in progress(_batches(len(frames["left"]), batch), desc, "batch"):
         left, right, fxb = _tensors(frames, sl)
         disp = net.eval()(left, right)
         out["f_disp"].append(disp)
@@ -397,8 +396,7 @@ def run_baselines(mc: MCDropout, ens: Ensemble, frames: dict, batch: int = 2,
     """MC-Dropout and Ensemble depth moments (mean, variance of the means) per frame;
     ``members`` (one per Ensemble member) accumulate each member's own accuracy."""
     out: dict[str, list] = {k: [] for k in ("mc_mean", "mc_var", "ens_mean", "ens_var")}
-    for sl in tqdm(_batches(len(frames["left"]), batch), desc=desc, unit="batch",
-                   mininterval=5.0):
+    for sl in progress(_batches(len(frames["left"]), batch), desc, "batch"):
         left, right, fxb = _tensors(frames, sl)
         for key, method in (("mc", mc), ("ens", ens)):
             disp, mu, var = method.samples_and_moments(left, right, 1.0)

@@ -190,7 +190,7 @@ def generate_dataset(cfg: SimConfig, root: Path, seed: int, progress: bool = Tru
 
     Complete sessions are skipped; inside incomplete ones only frames with missing files are
     rendered. Returns the session folders of this shard, in job order."""
-    from tqdm import tqdm
+    from ipr_exp.progress import Progress
 
     cfg = _as_simconfig(cfg)
     root = Path(root)
@@ -211,8 +211,8 @@ def generate_dataset(cfg: SimConfig, root: Path, seed: int, progress: bool = Tru
     bounds = np.linspace(0, n, n_chunks + 1).astype(int)
     tasks = [(sdir, env, index, int(a), int(b)) for sdir, env, index in pending
              for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
-    bar = tqdm(total=n * len(pending), unit="frame", disable=not progress,
-               desc=f"sim shard {cfg.shard}/{cfg.num_shards}")
+    bar = Progress(n * len(pending), f"sim shard {cfg.shard}/{cfg.num_shards}", "frame",
+                   enabled=progress)
     # Even one worker renders in a spawned process: the caller never holds a GL context
     # (importing triton, e.g. through torchvision, after an EGL context segfaults).
     try:
