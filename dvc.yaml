@@ -1,13 +1,22 @@
 # The paper's experiments as DVC stages. Parameters come from params.yaml, which is
 # conf/ composed (make params; `dvc exp run -S key=value` re-composes it with Hydra).
 # Paths follow the profile in params.yaml (profile.name), default: profile=default.
+# The part and report stages depend on the whole package: each runs the pipeline, config,
+# tracking and report code besides its own modules, and a hand-kept list went stale.
 stages:
   simulate:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params stages=[simulate]
-    deps:
+    deps:  # what rendering imports (the whole package would re-render after any edit)
       - src/ipr_exp/sim
       - src/ipr_exp/data
       - src/ipr_exp/stages/simulate.py
+      - src/ipr_exp/pipeline.py
+      - src/ipr_exp/config.py
+      - src/ipr_exp/cli.py
+      - src/ipr_exp/tracking.py
+      - src/ipr_exp/progress.py
+      - src/ipr_exp/report
+      - src/ipr_exp/training/checkpoints.py
     params:
       - seed
       - sim
@@ -33,14 +42,7 @@ stages:
       stages=[perceive,label,train,evaluate]
     deps:
       - simdata/${profile.name}
-      - src/ipr_exp/experiments/ivoa.py
-      - src/ipr_exp/evaluation/hard_case_effects.py
-      - src/ipr_exp/perception/sgbm.py
-      - src/ipr_exp/perception/obstacles.py
-      - src/ipr_exp/labelers/cross_sensor.py
-      - src/ipr_exp/introspection
-      - src/ipr_exp/evaluation/clustering.py
-      - src/ipr_exp/evaluation/ivoa_figures.py
+      - src/ipr_exp
     params:
       - seed
       - dataset
@@ -51,6 +53,14 @@ stages:
           cache: false
       - results/${profile.name}/ivoa_classification.md:
           cache: false
+      - results/${profile.name}/ivoa_obstacle_errors.csv:
+          cache: false
+      - results/${profile.name}/ivoa_obstacle_errors.md:
+          cache: false
+      - results/${profile.name}/ivoa_label_persistence.csv:
+          cache: false
+      - results/${profile.name}/ivoa_label_persistence.md:
+          cache: false
     metrics:
       - results/${profile.name}/ivoa_metrics.json:
           cache: false
@@ -58,6 +68,8 @@ stages:
       - results/${profile.name}/ivoa_confusion.png:
           cache: false
       - results/${profile.name}/ivoa_qualitative.png:
+          cache: false
+      - results/${profile.name}/ivoa_precision_recall.png:
           cache: false
   stereo_uncertainty:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params experiment.parts=[stereo_uncertainty]
@@ -108,15 +120,7 @@ stages:
     deps:
       - simdata/${profile.name}
       - simdata/${profile.name}_easy
-      - src/ipr_exp/experiments/ivslam.py
-      - src/ipr_exp/evaluation/hard_case_effects.py
-      - src/ipr_exp/experiments/ivslam_figures.py
-      - src/ipr_exp/perception/vslam
-      - src/ipr_exp/labelers/spatiotemporal.py
-      - src/ipr_exp/labelers/costmap_gp.py
-      - src/ipr_exp/introspection
-      - src/ipr_exp/evaluation/slam_metrics.py
-      - src/ipr_exp/evaluation/feature_ranking.py
+      - src/ipr_exp
     params:
       - seed
       - dataset
@@ -152,8 +156,7 @@ stages:
   report:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params stages=[report]
     deps:
-      - src/ipr_exp/stages/report.py
-      - src/ipr_exp/report
+      - src/ipr_exp
       - results/${profile.name}/dataset_summary.csv
       - results/${profile.name}/ivoa_classification.csv
       - results/${profile.name}/failure_prediction_id.csv

@@ -61,6 +61,21 @@ def test_repro_builds_then_skips(project: Path) -> None:
     assert "up to date" in status
 
 
+def test_editing_a_loader_makes_the_stages_that_use_it_stale(project: Path) -> None:
+    """Issue 13 item 5: a loader edit used to leave cached results 'up to date'."""
+    loader = project / "src" / "ipr_exp" / "data" / "sequence.py"
+    original = loader.read_text()
+    try:
+        loader.write_text(original + "\n# an edit\n")
+        out = _sh([DVC, "status", "dvc.yaml"], project)
+        for stage in ("simulate:", "ivoa:", "stereo_uncertainty:", "ivslam:"):
+            assert stage in out, out
+        assert "changed deps" in out and "src/ipr_exp" in out
+    finally:
+        loader.write_text(original)
+    assert "up to date" in _sh([DVC, "status", "dvc.yaml"], project)
+
+
 def test_push_and_pull_through_the_local_remote(project: Path) -> None:
     _sh([DVC, "push", "dvc.yaml"], project)
     assert any((project / "dvcstore").rglob("*"))
