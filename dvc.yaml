@@ -15,6 +15,7 @@ stages:
       - src/ipr_exp/cli.py
       - src/ipr_exp/tracking.py
       - src/ipr_exp/progress.py
+      - src/ipr_exp/writer_lock.py
       - src/ipr_exp/report
       - src/ipr_exp/training/checkpoints.py
     params:

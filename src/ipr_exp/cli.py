@@ -17,6 +17,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from ipr_exp.config import Config, register_configs
 from ipr_exp.pipeline import run_pipeline
 from ipr_exp.tracking import Tracker, parent_run_from_sweep
+from ipr_exp.writer_lock import LockHeldError, writer_lock
 
 log = logging.getLogger(__name__)
 register_configs()
@@ -115,7 +116,8 @@ def run(cfg: DictConfig) -> dict[str, dict[str, str]]:
     """Validate, open the MLflow job run, run the stages."""
     cfg = validate(cfg)
     tracker = Tracker(cfg)
-    with tracker.job(parent_run_id=_parent_run_id()):
+    with writer_lock(Path(cfg.paths.root), str(cfg.profile.name), wait=_in_multirun()), \
+            tracker.job(parent_run_id=_parent_run_id()):
         return run_pipeline(cfg, tracker)
 
 
@@ -128,7 +130,7 @@ def _user_errors() -> tuple[type[Exception], ...]:
     from ipr_exp.data.errors import DataError
     from ipr_exp.training.checkpoints import CheckpointMismatchError
 
-    return ConfigError, DataError, CheckpointMismatchError
+    return ConfigError, DataError, CheckpointMismatchError, LockHeldError
 
 
 def _in_multirun() -> bool:

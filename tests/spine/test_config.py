@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import yaml
 from helpers import REPO, compose_cfg, run_cli
@@ -143,3 +145,36 @@ def test_cli_stops_before_rendering_on_a_bad_value(tmp_path) -> None:
     full = run_cli(["profile=fast", f"paths.root={tmp_path}", "sim.frames_per_session=-5"],
                    cwd=tmp_path, check=False, env={"HYDRA_FULL_ERROR": "1"})
     assert full.returncode == 1 and "Traceback" in full.stdout + full.stderr
+
+
+def test_a_second_job_on_the_same_folder_stops_naming_the_holder(tmp_path: Path) -> None:
+    """Issue 13 item 2: while another process holds the folder's lock for the profile, a
+    run stops at once with exit status 2 and says who holds it; another profile runs."""
+    import subprocess
+    import sys
+
+    holder = (
+        "import sys, time\n"
+        "from pathlib import Path\n"
+        "from ipr_exp.writer_lock import writer_lock\n"
+        f"with writer_lock(Path({str(tmp_path)!r}), 'fast', wait=False):\n"
+        "    print('ready', flush=True)\n"
+        "    time.sleep(600)\n")
+    proc = subprocess.Popen([sys.executable, "-c", holder, "my-long-job"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        second = run_cli(["profile=fast", f"paths.root={tmp_path}", "stages=[report]",
+                          "mlflow.enabled=false"], cwd=tmp_path, check=False)
+        assert second.returncode == 2
+        err = second.stdout + second.stderr
+        assert "another job is writing profile 'fast'" in err
+        assert f"pid {proc.pid}" in err and "my-long-job" in err
+        assert "Traceback" not in err
+    finally:
+        proc.kill()
+        proc.wait()
+    # The lock dies with its holder (kill -9 included): the next run proceeds.
+    again = run_cli(["profile=fast", f"paths.root={tmp_path}", "stages=[report]",
+                     "mlflow.enabled=false"], cwd=tmp_path, check=False)
+    assert again.returncode == 0, again.stderr
