@@ -15,7 +15,8 @@ hydra:
   job:
     chdir: false
   run:
-    dir: ${paths.root}/outputs/${profile.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    # microseconds: two jobs started in the same second get their own folder and log
+    dir: ${paths.root}/outputs/${profile.name}/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
   sweep:
     dir: ${paths.root}/multirun/${profile.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra:job.num}

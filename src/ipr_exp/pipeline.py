@@ -13,6 +13,7 @@ import importlib
 import importlib.util
 import json
 import logging
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -68,11 +69,18 @@ def ordered_stages(stages: list[str]) -> list[str]:
     return [s for s in STAGE_ORDER if s in wanted]
 
 
+def _write_atomic(path: Path, text: str) -> None:
+    """Readers (the report, a second terminal) never see a half-written file."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def _update_status(results_dir: Path, stage: str, part: str, state: str, seconds: float) -> None:
     path = results_dir / STATUS_FILE
     status = json.loads(path.read_text()) if path.exists() else {}
     status.setdefault(stage, {})[part] = {"state": state, "seconds": round(seconds, 2)}
-    path.write_text(json.dumps(status, indent=2, sort_keys=True))
+    _write_atomic(path, json.dumps(status, indent=2, sort_keys=True))
 
 
 def _update_metrics(results_dir: Path, part: str, stage: str,
@@ -81,7 +89,7 @@ def _update_metrics(results_dir: Path, part: str, stage: str,
     path = results_dir / f"{part}_metrics.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data[stage] = {k: v for k, v in sorted(metrics.items()) if v == v}  # NaN is not JSON
-    path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    _write_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]:
@@ -108,6 +116,7 @@ def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]
             run_name = stage if part is None else f"{part}/{stage}"
             start = time.perf_counter()
             log.info("stage %s", run_name)
+            _update_status(results_dir, stage, key, "running", 0.0)
             try:
                 with tracker.stage(run_name):
                     fn(ctx)

@@ -34,6 +34,10 @@ def test_runs_part_stages_in_order_and_records_status(tmp_path: Path,
     def fake_evaluate(ctx: pipeline.StageContext) -> None:
         calls.append(f"{ctx.part}:evaluate")
         assert (ctx.part_work_dir() / "model.txt").read_text() == "trained"
+        # A stage in progress is "running" on disk, not absent (issue 13, item 2).
+        now = json.loads((ctx.results_dir / "pipeline_status.json").read_text())
+        assert now["evaluate"]["ivoa"]["state"] == "running"
+        assert not list(ctx.results_dir.glob(".*.tmp"))  # written by rename
 
     registry = {"ivoa": {"train": fake_train, "evaluate": fake_evaluate}}
     monkeypatch.setattr(pipeline, "part_stages", lambda part: registry.get(part, {}))
