@@ -57,14 +57,19 @@ def test_nll_scores_every_labelled_patch_and_reports_infinite() -> None:
     assert np.isnan(nll[3])
 
 
-def test_obstacle_errors_before_and_after_introspection() -> None:
-    # patch: 0 FP ghost (SGBM obstacle, nothing there), 1 TP, 2 FN missed (SGBM sees
-    # nothing), 3 TN, 4 FN too far (SGBM sees it farther), 5 TN.
+def _obstacle_case() -> tuple[np.ndarray, ...]:
+    """patch: 0 FP ghost (SGBM obstacle, nothing there), 1 TP, 2 FN missed (SGBM sees
+    nothing), 3 TN, 4 FN too far (SGBM sees it farther), 5 TN; with class probabilities."""
     labels = np.array([FP, TP, FN, TN, FN, TN])
     pred = np.array([True, True, False, False, True, False])
     ref = np.array([False, True, True, False, True, False])
     p = _probs([[0, 0, 0.9, 0.1], [0.9, 0, 0.1, 0], [0, 0.2, 0, 0.8], [0, 0.9, 0, 0.1],
                 [0.5, 0, 0, 0.5], [0, 0.3, 0, 0.7]])
+    return labels, pred, ref, p
+
+
+def test_obstacle_errors_before_and_after_introspection() -> None:
+    labels, pred, ref, p = _obstacle_case()
     raw = count_errors(labels, pred, ref)
     assert (raw["false_obstacles"], raw["missed_obstacles"]) == (1, 2)
     after = count_errors(labels, pred, ref, p, OperatingPoint(drop_fp_at=0.5, flag_fn_at=0.5))
@@ -79,11 +84,7 @@ def test_obstacle_errors_before_and_after_introspection() -> None:
 
 
 def test_operating_point_minimises_errors_on_the_given_patches() -> None:
-    labels = np.array([FP, TP, FN, TN, FN, TN])
-    pred = np.array([True, True, False, False, True, False])
-    ref = np.array([False, True, True, False, True, False])
-    p = _probs([[0, 0, 0.9, 0.1], [0.9, 0, 0.1, 0], [0, 0.2, 0, 0.8], [0, 0.9, 0, 0.1],
-                [0.5, 0, 0, 0.5], [0, 0.3, 0, 0.7]])
+    labels, pred, ref, p = _obstacle_case()
     op = choose_operating_point(labels, pred, ref, p)
     assert 0.1 < op.drop_fp_at <= 0.9  # drops the ghost, keeps the true obstacle
     assert 0.7 < op.flag_fn_at <= 0.8  # flags FN 2 (0.8) but not TN 5 (0.7)
