@@ -5,6 +5,7 @@ from __future__ import annotations
 import inspect
 import logging
 import os
+from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -116,9 +117,16 @@ def run(cfg: DictConfig) -> dict[str, dict[str, str]]:
     """Validate, open the MLflow job run, run the stages."""
     cfg = validate(cfg)
     tracker = Tracker(cfg)
-    with writer_lock(Path(cfg.paths.root), str(cfg.profile.name), wait=_in_multirun()), \
-            tracker.job(parent_run_id=_parent_run_id()):
+    with _folder_lock(cfg), tracker.job(parent_run_id=_parent_run_id()):
         return run_pipeline(cfg, tracker)
+
+
+def _folder_lock(cfg: DictConfig) -> AbstractContextManager[None]:
+    """The project folder's writer lock, except for simulator shards: they render disjoint
+    sessions of one dataset and are meant to run side by side."""
+    if int(cfg.sim.num_shards) > 1 and [str(s) for s in cfg.stages] == ["simulate"]:
+        return nullcontext()
+    return writer_lock(Path(cfg.paths.root), str(cfg.profile.name), wait=_in_multirun())
 
 
 #: the project's conf/ tree (the package is installed editable from the project root)

@@ -174,7 +174,8 @@ def test_a_second_job_on_the_same_folder_stops_naming_the_holder(tmp_path: Path)
     finally:
         proc.kill()
         proc.wait()
-    # The lock dies with its holder (kill -9 included): the next run proceeds.
-    again = run_cli(["profile=fast", f"paths.root={tmp_path}", "stages=[report]",
-                     "mlflow.enabled=false"], cwd=tmp_path, check=False)
-    assert again.returncode == 0, again.stderr
+    # The lock dies with its holder (kill -9 included): the next job takes it at once.
+    from ipr_exp.writer_lock import writer_lock
+
+    with writer_lock(tmp_path, "fast", wait=False):
+        pass
