@@ -14,6 +14,7 @@ from ipr_exp.evaluation.obstacle_errors import (
     count_errors,
     per_100m,
 )
+from ipr_exp.introspection.patch_classifier import PatchClassifier
 from ipr_exp.labelers.cross_sensor import FN, FP, TN, TP
 
 
@@ -33,12 +34,19 @@ def test_ranking_scores_one_vs_rest() -> None:
     assert math.isnan(ranking_scores(np.array([TN, TN]), p[:2])["FP"]["auroc"])
 
 
+def _nll(p: np.ndarray, labels: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """patch_nll of the classifier's distribution at the labels' tolerance (0.5 m, 10 %)."""
+    alpha = label_tolerance(ref, 0.5, 0.1, 10.0)
+    dist = PatchClassifier(alpha_m=0.5, r_max_m=10.0).error_distribution(p, alpha)
+    return patch_nll(dist, labels)
+
+
 def test_nll_uses_the_labels_tolerance() -> None:
     """The issue's case: a TP at 7.3 m seen at 8.0 m (inside max(0.5, 0.73) m), p = 0.97.
     With a fixed 0.5 m bin this scored 6.86; in the label's own band it is likely."""
     p = _probs([[0.97, 0.0, 0.02, 0.01]])
-    nll = patch_nll(p, np.array([TP]), np.array([7.3]), 0.5, 0.1, 10.0)
-    assert label_tolerance(np.array([7.3]), 0.5, 0.1)[0] == pytest.approx(0.73)
+    nll = _nll(p, np.array([TP]), np.array([7.3]))
+    assert label_tolerance(np.array([7.3]), 0.5, 0.1, 10.0)[0] == pytest.approx(0.73)
     assert nll[0] == pytest.approx(-math.log(0.97 / (2 * 0.73)))
     assert nll[0] < 1.0
 
@@ -50,7 +58,7 @@ def test_nll_scores_every_labelled_patch_and_reports_infinite() -> None:
                 [0.25, 0.25, 0.25, 0.25]])
     labels = np.array([FP, FN, TN, -1])
     ref = np.array([np.nan, 4.0, np.nan, np.nan])
-    nll = patch_nll(p, labels, ref, 0.5, 0.1, 10.0)
+    nll = _nll(p, labels, ref)
     assert nll[0] == pytest.approx(-math.log(0.3 / (10.0 - 0.5)))
     assert np.isinf(nll[1])
     assert nll[2] == pytest.approx(-math.log(0.7 / 1.0))

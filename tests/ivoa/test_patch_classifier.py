@@ -170,8 +170,11 @@ def test_frame_inputs_are_the_patches_and_their_context() -> None:
     np.testing.assert_allclose(c[0], [6 / 96, 6 / 72])
     wide = PatchClassifier(input_size=12, context=3.0)
     xw, _ = wide.frame_inputs(img, grid)
+    # The 36 px windows around the patches, cut from the reflect-padded image.
+    padded = np.pad(img, ((12, 12), (12, 12), (0, 0)), mode="reflect")
+    windows = PatchGrid(96 + 24, 72 + 24, 36, 9).crops(padded)
     ref = torch.nn.functional.interpolate(
-        torch.as_tensor(grid.crops(img, 3.0)).permute(0, 3, 1, 2).float(), size=(12, 12),
+        torch.as_tensor(windows).permute(0, 3, 1, 2).float(), size=(12, 12),
         mode="area").permute(0, 2, 3, 1).numpy()
     assert xw.shape == (len(grid), 12, 12, 3)
     b = grid.boxes

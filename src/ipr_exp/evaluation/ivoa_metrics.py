@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ipr_exp.introspection.distributions import Piecewise
-from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP
+from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP, tolerance
 
 
 def ranking_scores(y_true: np.ndarray, probs: np.ndarray) -> dict[str, dict[str, float]]:
@@ -36,11 +36,11 @@ def ranking_scores(y_true: np.ndarray, probs: np.ndarray) -> dict[str, dict[str,
     return out
 
 
-def label_tolerance(ref_dist: np.ndarray, tolerance_m: float,
-                    tolerance_frac: float) -> np.ndarray:
-    """The labeler's TP band half-width per patch: max(tol_m, frac * reference distance)."""
-    ref = np.asarray(ref_dist, dtype=np.float64)
-    return np.maximum(tolerance_m, tolerance_frac * np.where(np.isfinite(ref), ref, 0.0))
+def label_tolerance(ref_dist: np.ndarray, tolerance_m: float, tolerance_frac: float,
+                    r_max: float) -> np.ndarray:
+    """The labeler's TP band half-width per patch, as the central piece's half-width (no
+    wider than the tails allow, which only matters past 5 x r_max)."""
+    return np.minimum(tolerance(ref_dist, tolerance_m, tolerance_frac), 0.5 * r_max)
 
 
 def label_errors(labels: np.ndarray, alpha: np.ndarray, r_max: float) -> np.ndarray:
@@ -57,23 +57,15 @@ def label_errors(labels: np.ndarray, alpha: np.ndarray, r_max: float) -> np.ndar
     return np.where(labels == FN, mid, x)
 
 
-def patch_nll(probs: np.ndarray, labels: np.ndarray, ref_dist: np.ndarray,
-              tolerance_m: float, tolerance_frac: float, r_max: float) -> np.ndarray:
-    """Piecewise NLL of each labelled patch (inf where the predicted piece has mass 0, NaN
-    for unlabelled patches), the central piece as wide as the label's tolerance band."""
+def patch_nll(dist: Piecewise, labels: np.ndarray) -> np.ndarray:
+    """Piecewise NLL of each labelled patch under ``dist`` (one distribution per patch,
+    its central piece as wide as the label's tolerance): inf where the piece the label
+    names has probability 0, NaN for unlabelled patches."""
     labels = np.asarray(labels)
-    out = np.full(labels.shape, np.nan)
     keep = np.isin(labels, (TP, TN, FP, FN))
-    if not keep.any():
-        return out
-    p = np.asarray(probs, dtype=np.float64)[keep]
-    # The band cannot be wider than the tails allow (only matters past 5 * r_max).
-    alpha = np.minimum(label_tolerance(np.asarray(ref_dist)[keep], tolerance_m,
-                                       tolerance_frac), 0.5 * r_max)
-    dist = Piecewise.from_probs(p[:, TP], p[:, TN], p[:, FP], p[:, FN], alpha=alpha,
-                                r_max=r_max)
-    out[keep] = np.asarray(dist.nll(label_errors(labels[keep], alpha, r_max)))
-    return out
+    alpha = np.broadcast_to(np.asarray(dist.alpha, dtype=np.float64), labels.shape)
+    x = label_errors(np.where(keep, labels, TN), alpha, dist.r_max)
+    return np.where(keep, np.asarray(dist.nll(x), dtype=np.float64), np.nan)
 
 
 __all__ = ["label_errors", "label_tolerance", "patch_nll", "ranking_scores"]

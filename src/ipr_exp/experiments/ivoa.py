@@ -396,7 +396,7 @@ def evaluate(ctx: StageContext) -> None:
     """ID / OOD classification, ranking, NLL, obstacle errors, figures, error clusters."""
     from ipr_exp.evaluation import ivoa_figures as figs
     from ipr_exp.evaluation.clustering import cluster_failures
-    from ipr_exp.evaluation.ivoa_metrics import patch_nll
+    from ipr_exp.evaluation.ivoa_metrics import label_tolerance, patch_nll
     from ipr_exp.evaluation.label_persistence import persistence_rows
     from ipr_exp.evaluation.obstacle_errors import count_errors, per_100m
 
@@ -456,8 +456,9 @@ def evaluate(ctx: StageContext) -> None:
                 acc.pred_obs.append(np.isfinite(lab["pred_dist"][j])[known])
                 acc.ref_obs.append(np.isfinite(ref_d)[known])
                 # NLL of every labelled patch, the bins at the labels' own tolerance.
-                acc.nll.append(patch_nll(probs[known], truth[known], ref_d[known], tol_m,
-                                         tol_frac, model.r_max_m))
+                alpha = label_tolerance(ref_d[known], tol_m, tol_frac, model.r_max_m)
+                acc.nll.append(patch_nll(model.error_distribution(probs[known], alpha),
+                                         truth[known]))
                 failed = np.flatnonzero(known & np.isin(pred, (FP, FN)))
                 if len(failed):
                     fail["emb"].append(model.embed(crops[failed], centres[failed]))

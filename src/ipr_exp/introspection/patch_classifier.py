@@ -402,8 +402,10 @@ class PatchClassifier:
         """(N, h2) embeddings for clustering predicted failures."""
         return self._batches(patches, centres, lambda x, c: self.module.embed(x, c))
 
-    def error_distribution(self, probs: np.ndarray) -> Piecewise:
-        """The paper's piecewise error distribution from class probabilities."""
+    def error_distribution(self, probs: np.ndarray, alpha: Any = None) -> Piecewise:
+        """The paper's piecewise error distribution from class probabilities; ``alpha``
+        (per patch, e.g. the labels' tolerance) replaces the constant ``alpha_m``."""
         p = np.asarray(probs, dtype=np.float64)
         return Piecewise.from_probs(p[..., TP], p[..., TN], p[..., FP], p[..., FN],
-                                    alpha=self.alpha_m, r_max=self.r_max_m)
+                                    alpha=self.alpha_m if alpha is None else alpha,
+                                    r_max=self.r_max_m)

@@ -42,6 +42,14 @@ class PatchLabels:
     ref_valid: np.ndarray    # (P,) float32 fraction of valid reference pixels
 
 
+def tolerance(ref_dist: np.ndarray, tolerance_m: float = 0.5,
+              tolerance_frac: float = 0.1) -> np.ndarray:
+    """Half-width of the TP band per patch: max(tolerance_m, tolerance_frac * reference
+    distance); a patch without a reference obstacle gets tolerance_m."""
+    ref = np.asarray(ref_dist, dtype=np.float64)
+    return np.maximum(tolerance_m, tolerance_frac * np.where(np.isfinite(ref), ref, 0.0))
+
+
 def classify(pred_dist: np.ndarray, ref_dist: np.ndarray, tolerance_m: float = 0.5,
              tolerance_frac: float = 0.1) -> np.ndarray:
     """TP / TN / FP / FN from per-patch obstacle distances (NaN = no obstacle)."""
@@ -51,7 +59,7 @@ def classify(pred_dist: np.ndarray, ref_dist: np.ndarray, tolerance_m: float = 0
     out[p & ~r] = FP
     out[~p & r] = FN
     both = p & r
-    thr = np.maximum(tolerance_m, tolerance_frac * np.where(r, ref_dist, 0.0))
+    thr = tolerance(ref_dist, tolerance_m, tolerance_frac)
     diff = np.where(both, ref_dist - pred_dist, 0.0)
     out[both] = TP
     out[both & (diff > thr)] = FP

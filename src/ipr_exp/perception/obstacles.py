@@ -79,24 +79,14 @@ class PatchGrid:
         side = max(self.size, int(round(self.size * float(context))))
         return side + ((side - self.size) % 2)
 
-    def crops(self, image: np.ndarray, context: float = 1.0) -> np.ndarray:
-        """(P, s, s, C) image patches; ``context`` > 1 widens each to a centred window.
-
-        The window shows what surrounds the patch (the road below a reflection, the wall
-        beside a texture-less patch); at the image border it is reflect-padded.
-        """
+    def crops(self, image: np.ndarray) -> np.ndarray:
+        """(P, size, size, C) image patches."""
         if image.shape[:2] != (self.height, self.width):
             raise ValueError(f"image is {image.shape[1]}x{image.shape[0]} but the patch "
                              f"grid is for {self.width}x{self.height}")
-        side = self.context_size(context)
-        pad = (side - self.size) // 2
-        if pad:
-            widths = ((pad, pad), (pad, pad)) + ((0, 0),) * (image.ndim - 2)
-            image = np.pad(image, widths, mode="reflect" if min(image.shape[:2]) > pad
-                           else "edge")
         r, c = self.shape
         w = np.lib.stride_tricks.sliding_window_view(
-            image, (side, side), axis=(0, 1))[::self.stride, ::self.stride][:r, :c]
+            image, (self.size, self.size), axis=(0, 1))[::self.stride, ::self.stride][:r, :c]
         # sliding_window_view puts the window axes last: (r, c, C, s, s)
         return np.ascontiguousarray(w.reshape(r * c, *w.shape[2:]).transpose(0, 2, 3, 1))
 
