@@ -256,7 +256,7 @@ def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray],
     else:
         raw = model.predict_proba(data["x"][val], data["c"][val], calibrated=False)
         calib = model.calibrate(raw, data["y"][val], counts)
-        probs = model.predict_proba(data["x"][val], data["c"][val])
+        probs = model.calibrated(raw)
         op = choose_operating_point(data["y"][val], data["pred_obs"][val],
                                     data["ref_obs"][val], probs)
     out = {"calibration": calib, "operating_point": op.to_dict()}

@@ -352,7 +352,7 @@ class PatchClassifier:
         """
         p = self._batches(patches, centres,
                           lambda x, c: torch.softmax(self.module(x, c), dim=1))
-        return self._restore_prior(p) if calibrated else p
+        return self.calibrated(p) if calibrated else p
 
     # -- calibration -------------------------------------------------------------------------
 
@@ -362,6 +362,10 @@ class PatchClassifier:
             return probs
         p = probs.astype(np.float64) * self.class_prior[None, :] ** power
         return (p / p.sum(axis=1, keepdims=True)).astype(np.float32)
+
+    def calibrated(self, probs: np.ndarray) -> np.ndarray:
+        """Raw class probabilities with the class prior restored as calibrated."""
+        return self._restore_prior(probs)
 
     def calibrate(self, probs: np.ndarray, labels: np.ndarray,
                   class_counts: np.ndarray) -> dict[str, Any]:
