@@ -3,6 +3,8 @@
 # Paths follow the profile in params.yaml (profile.name), default: profile=default.
 # The part and report stages depend on the whole package: each runs the pipeline, config,
 # tracking and report code besides its own modules, and a hand-kept list went stale.
+# simdata/<profile>/ holds every dataset the profile renders, one folder per simulator
+# config and seed (seed<seed>-<hash>, and the easy preset's easy-seed<seed>-<hash>).
 stages:
   simulate:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params stages=[simulate]
@@ -16,6 +18,8 @@ stages:
       - src/ipr_exp/tracking.py
       - src/ipr_exp/progress.py
       - src/ipr_exp/writer_lock.py
+      - src/ipr_exp/atomic_io.py
+      - src/ipr_exp/config_ranges.py
       - src/ipr_exp/report
       - src/ipr_exp/training/checkpoints.py
     params:
@@ -25,7 +29,6 @@ stages:
       - ivslam.easy
     outs:
       - simdata/${profile.name}
-      - simdata/${profile.name}_easy
       - results/${profile.name}/dataset_summary.md:
           cache: false
     metrics:
@@ -120,7 +123,6 @@ stages:
       stages=[perceive,label,train,evaluate]
     deps:
       - simdata/${profile.name}
-      - simdata/${profile.name}_easy
       - src/ipr_exp
     params:
       - seed

@@ -2,8 +2,8 @@ paths:
   root: .
   data_dir: ${paths.root}/data
   sim_dir: ${paths.root}/simdata
-  results_dir: ${paths.root}/results/${profile.name}
-  work_dir: ${paths.root}/intermediate/${profile.name}
+  results_dir: ${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}
+  work_dir: ${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}
 mlflow:
   tracking_uri: ${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root}/mlflow.db}
   experiment_name: ipr-exp
@@ -12,7 +12,7 @@ mlflow:
 dataset:
   name: sim
   format: sim
-  root: ${paths.sim_dir}/${profile.name}
+  root: ${paths.sim_dir}/${profile.name}/${sim_dataset:${sim},${seed}}
   generate: true
   train: ${profile.sim_splits.train}
   id_test: ${profile.sim_splits.id_test}

@@ -22,6 +22,13 @@ def compose_cfg(overrides: list[str] | None = None, hydra_cfg: bool = False) -> 
         return compose("config", overrides=overrides or [], return_hydra_config=hydra_cfg)
 
 
+def sim_data(root: Path, profile: str = "fast", seed: int = 0) -> Path:
+    """The simulated dataset a run at ``profile`` and ``seed`` rendered under ``root``
+    (``simdata/<profile>/seed<seed>-<config hash>``)."""
+    (folder,) = (root / "simdata" / profile).glob(f"seed{seed}-*")
+    return folder
+
+
 def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None,
             check: bool = True) -> subprocess.CompletedProcess[str]:
     """Run the real console script (through ``python -m``, same venv)."""

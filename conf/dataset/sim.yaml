@@ -1,7 +1,8 @@
 # The embedded simulated dataset: City for training and ID tests, Neighborhood held out (OOD).
 name: sim
 format: sim
-root: ${paths.sim_dir}/${profile.name}
+# one folder per distinct simulator config and seed (seed<seed>-<hash>), reused when it matches
+root: ${paths.sim_dir}/${profile.name}/${sim_dataset:${sim},${seed}}
 generate: true
 # the profile decides which sessions exist, so it also decides the splits
 train: ${profile.sim_splits.train}

@@ -14,7 +14,7 @@ from enum import StrEnum
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, OmegaConf
 
 from ipr_exp.sim.config import SimConfig
 
@@ -56,8 +56,9 @@ class PathsConfig:
     data_dir: str = "${paths.root}/data"
     #: datasets our simulator renders (a DVC stage output, so not under data/)
     sim_dir: str = "${paths.root}/simdata"
-    results_dir: str = "${paths.root}/results/${profile.name}"
-    work_dir: str = "${paths.root}/intermediate/${profile.name}"
+    #: results of the simulated data here, of any other dataset in a subfolder named for it
+    results_dir: str = "${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}"
+    work_dir: str = "${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}"
 
 
 @dataclass
@@ -80,7 +81,7 @@ class DatasetConfig:
 
     name: str = "sim"
     format: DatasetFormat = DatasetFormat.sim
-    root: str = "${paths.sim_dir}/${profile.name}"
+    root: str = "${paths.sim_dir}/${profile.name}/${sim_dataset:${sim},${seed}}"
     generate: bool = True
     train: list[str] = field(default_factory=lambda: ["city/*"])
     id_test: list[str] = field(default_factory=list)
@@ -122,7 +123,25 @@ class Config:
     stereo_accuracy: dict[str, Any] = field(default_factory=dict)
 
 
+def _sim_dataset(sim: Any, seed: Any) -> str:
+    from ipr_exp.sim.generator import dataset_folder
+
+    return dataset_folder(sim, int(seed))
+
+
+def _dataset_subdir(name: Any) -> str:
+    """Results of the simulated data sit in ``results/<profile>/``; every other dataset
+    gets its own subfolder, so tables of different data never overwrite each other."""
+    return "" if str(name) == "sim" else f"/{name}"
+
+
 def register_configs() -> None:
-    """Register the schema so ``conf/config.yaml`` can list it first in its defaults."""
+    """Register the schema so ``conf/config.yaml`` can list it first in its defaults, and
+    the resolvers its paths use (``${sim_dataset:${sim},${seed}}``: the simulated
+    dataset's folder, one per distinct simulator config and seed)."""
     cs = ConfigStore.instance()
     cs.store(name="schema", node=Config)
+    if not OmegaConf.has_resolver("sim_dataset"):
+        OmegaConf.register_new_resolver("sim_dataset", _sim_dataset)
+    if not OmegaConf.has_resolver("dataset_subdir"):
+        OmegaConf.register_new_resolver("dataset_subdir", _dataset_subdir)

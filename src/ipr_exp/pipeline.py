@@ -13,7 +13,6 @@ import importlib
 import importlib.util
 import json
 import logging
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,8 +20,17 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
+from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.config import STAGE_ORDER
-from ipr_exp.tracking import Tracker
+from ipr_exp.report.provenance import (
+    Stamp,
+    config_hash,
+    now,
+    snapshot,
+    stamp_files,
+    written_since,
+)
+from ipr_exp.tracking import Tracker, data_hash, git_info
 
 log = logging.getLogger(__name__)
 
@@ -69,18 +77,11 @@ def ordered_stages(stages: list[str]) -> list[str]:
     return [s for s in STAGE_ORDER if s in wanted]
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """Readers (the report, a second terminal) never see a half-written file."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def _update_status(results_dir: Path, stage: str, part: str, state: str, seconds: float) -> None:
     path = results_dir / STATUS_FILE
     status = json.loads(path.read_text()) if path.exists() else {}
     status.setdefault(stage, {})[part] = {"state": state, "seconds": round(seconds, 2)}
-    _write_atomic(path, json.dumps(status, indent=2, sort_keys=True))
+    atomic_write_text(path, json.dumps(status, indent=2, sort_keys=True))
 
 
 def _update_metrics(results_dir: Path, part: str, stage: str,
@@ -89,7 +90,30 @@ def _update_metrics(results_dir: Path, part: str, stage: str,
     path = results_dir / f"{part}_metrics.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data[stage] = {k: v for k, v in sorted(metrics.items()) if v == v}  # NaN is not JSON
-    _write_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+class _Provenance:
+    """Stamps what each stage wrote (``provenance.json``); the data hash is taken once
+    per job, again after ``simulate`` (which may have written the data)."""
+
+    def __init__(self, cfg: DictConfig, tracker: Tracker) -> None:
+        self.cfg, self.tracker = cfg, tracker
+        self.commit, self.dirty = git_info(Path(cfg.paths.root))
+        self._data_hash: str | None = None
+
+    def stamp(self, results_dir: Path, stage: str, part: str | None,
+              before: dict[str, tuple[int, int]]) -> None:
+        files = written_since(results_dir, before)
+        if self._data_hash is None or stage == "simulate":
+            self._data_hash = data_hash(Path(self.cfg.dataset.root))
+        stamp = Stamp(stage=stage if part is None else f"{part}/{stage}",
+                      dataset=str(self.cfg.dataset.name), data_root=str(self.cfg.dataset.root),
+                      data_hash=self._data_hash, config_hash=config_hash(self.cfg, part),
+                      git_commit=self.commit, git_dirty=self.dirty,
+                      mlflow_run=self.tracker.job_run_id or "", written=now())
+        stamp_files(results_dir, files, stamp)
+        self.tracker.set_tag("config_hash", stamp.config_hash, job_level=False)
 
 
 def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]:
@@ -100,6 +124,7 @@ def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]
     work_dir.mkdir(parents=True, exist_ok=True)
     parts = [str(p) for p in cfg.experiment.parts]
     summary: dict[str, dict[str, str]] = {}
+    provenance = _Provenance(cfg, tracker)
     for stage in ordered_stages(list(cfg.stages)):
         jobs = [(None, shared_stage(stage))] if stage in SHARED_STAGES else [
             (part, part_stages(part).get(stage)) for part in parts
@@ -115,16 +140,19 @@ def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]
                                Path(cfg.dataset.root), part=part)
             run_name = stage if part is None else f"{part}/{stage}"
             start = time.perf_counter()
+            before = snapshot(results_dir)
             log.info("stage %s", run_name)
             _update_status(results_dir, stage, key, "running", 0.0)
             try:
                 with tracker.stage(run_name):
                     fn(ctx)
+                    if part is not None:
+                        _update_metrics(results_dir, part, stage, tracker.stage_metrics)
+                    if stage != "report":
+                        provenance.stamp(results_dir, stage, part, before)
             except BaseException:
                 _update_status(results_dir, stage, key, "failed", time.perf_counter() - start)
                 raise
             _update_status(results_dir, stage, key, "done", time.perf_counter() - start)
-            if part is not None:
-                _update_metrics(results_dir, part, stage, tracker.stage_metrics)
             summary.setdefault(stage, {})[key] = "done"
     return summary

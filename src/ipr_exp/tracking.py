@@ -18,7 +18,7 @@ import os
 import socket
 import subprocess
 from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -89,9 +89,27 @@ def worst_status(statuses: list[str]) -> str:
     return min(ended, key=_STATUS_ORDER.index) if ended else "FINISHED"
 
 
+def _store_lock(tracking_uri: str) -> AbstractContextManager[object]:
+    """A lock beside a SQLite store: two jobs creating a new store at once would both run
+    its schema migration, and one died on 'table ... already exists'."""
+    if not tracking_uri.startswith("sqlite:///"):
+        return nullcontext()
+    from filelock import FileLock
+
+    db = Path(tracking_uri[len("sqlite:///"):])
+    db.parent.mkdir(parents=True, exist_ok=True)
+    return FileLock(str(db) + ".lock")
+
+
 def ensure_experiment(tracking_uri: str, experiment_name: str,
                       artifact_location: str | None = None) -> str:
     """Create the store (schema) and the experiment if needed; return the experiment id."""
+    with _store_lock(tracking_uri):
+        return _ensure_experiment(tracking_uri, experiment_name, artifact_location)
+
+
+def _ensure_experiment(tracking_uri: str, experiment_name: str,
+                       artifact_location: str | None) -> str:
     client = MlflowClient(tracking_uri)
     exp = client.get_experiment_by_name(experiment_name)
     if exp is not None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -28,7 +29,7 @@ def test_every_experiment_and_profile_composes(experiment: str, profile: str) ->
     assert [str(p.value) for p in cfg.experiment.parts] == EXPERIMENTS[experiment]
     assert cfg.profile.name == profile
     assert (cfg.sim.width, cfg.sim.height) == PROFILES[profile]
-    assert cfg.dataset.root.endswith(f"simdata/{profile}")
+    assert re.search(f"simdata/{profile}/seed0-[0-9a-f]{{8}}$", cfg.dataset.root)
     assert cfg.paths.results_dir.endswith(f"results/{profile}")
 
 
@@ -126,6 +127,31 @@ def test_out_of_range_values_name_the_key_at_start_up() -> None:
     validate(compose_cfg(["profile=fast"]))  # the shipped profiles pass
 
 
+@pytest.mark.parametrize("override,needle", [
+    ("ivoa.introspection.epochs=0", r"ivoa\.introspection\.epochs: 0 is out of range"),
+    ("ivoa.labeler.min_valid_frac=1.5", r"ivoa\.labeler\.min_valid_frac: 1.5 .*\[0, 1\]"),
+    ("stereo_uncertainty.schedule.stereo_lr=-0.1", r"schedule\.stereo_lr: -0.1"),
+    ("ivoa.perception.num_disparities=20", r"num_disparities: 20 must be a multiple of 16"),
+    ("ivoa.perception.block_size=4", r"ivoa\.perception\.block_size: 4 must be odd"),
+    ("ivslam.perception.n_features=nan", r"n_features: nan is not a finite number"),
+    ("ivslam.labeler.min_back=40", r"ivslam\.labeler\.min_back: 40 exceeds"),
+    ("stereo_uncertainty.ensemble.members=2.5", r"ensemble\.members: 2.5 must be a whole"),
+    ("ivoa.obstacles.max_range_m=-3", r"ivoa\.obstacles\.max_range_m: -3"),
+    ("seed=-1", r"seed: -1 is negative"),
+])
+def test_out_of_range_part_settings_name_the_key_at_start_up(override: str,
+                                                             needle: str) -> None:
+    """Issue 13 item 6: every numeric setting of the parts is range-checked at start-up."""
+    with pytest.raises(ConfigError, match=needle):
+        validate(compose_cfg(["profile=fast", override]))
+
+
+@pytest.mark.parametrize("overrides", [["sim=kitti_like"], ["experiment=stereo_accuracy"],
+                                       ["experiment=ivslam", "profile=paper"]])
+def test_shipped_configs_pass_the_range_checks(overrides: list[str]) -> None:
+    validate(compose_cfg(overrides))
+
+
 def test_an_output_folder_that_cannot_be_created_fails_at_start_up(tmp_path) -> None:
     blocker = tmp_path / "results.txt"
     blocker.write_text("a file where a folder should be")
@@ -179,3 +205,28 @@ def test_a_second_job_on_the_same_folder_stops_naming_the_holder(tmp_path: Path)
 
     with writer_lock(tmp_path, "fast", wait=False):
         pass
+
+
+def test_two_jobs_started_at_once_in_a_new_folder(tmp_path: Path) -> None:
+    """Issue 13 item 2, the reported case: two `ipr-exp experiment=ivoa profile=fast &` in a
+    folder without mlflow.db. One renders and reports; the other stops at once naming it
+    (no sqlite 'table already exists', no half-read file, one Hydra folder each)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    env.pop("MLFLOW_TRACKING_URI", None)
+    args = [sys.executable, "-m", "ipr_exp", "experiment=ivoa", "profile=fast",
+            "stages=[simulate,report]", f"paths.root={tmp_path}"]
+    procs = [subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=600)[0] for p in procs]
+    codes = sorted(p.returncode for p in procs)
+    assert codes == [0, 2], "\n".join(outs)
+    loser = outs[[p.returncode for p in procs].index(2)]
+    assert "another job is writing profile 'fast'" in loser
+    assert not any("OperationalError" in o or "Traceback" in o for o in outs)
+    assert (tmp_path / "results" / "fast" / "REPORT.md").exists()
+    runs = [p for p in (tmp_path / "outputs").rglob(".hydra") if p.is_dir()]
+    assert len(runs) == 2

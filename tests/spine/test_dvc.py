@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from helpers import REPO, compose_cfg
+from helpers import REPO, compose_cfg, sim_data
 from omegaconf import OmegaConf
 
 pytestmark = pytest.mark.slow
@@ -53,7 +53,7 @@ def test_repro_builds_then_skips(project: Path) -> None:
     for part in ("ivoa", "stereo_uncertainty", "ivslam"):
         assert (results / f"{part}_metrics.json").exists()
     assert (results / "slam_aggregate.csv").exists()
-    assert len(list((project / "simdata" / "fast").rglob("image_2/*.png"))) == 4 * 12
+    assert len(list(sim_data(project).rglob("image_2/*.png"))) == 4 * 12
     again = _sh([DVC, "repro"], project)
     assert "didn't change, skipping" in again
     assert "Running stage" not in again
@@ -79,8 +79,8 @@ def test_editing_a_loader_makes_the_stages_that_use_it_stale(project: Path) -> N
 def test_push_and_pull_through_the_local_remote(project: Path) -> None:
     _sh([DVC, "push", "dvc.yaml"], project)
     assert any((project / "dvcstore").rglob("*"))
-    data = project / "simdata" / "fast"
-    shutil.rmtree(data)
+    data = sim_data(project)
+    shutil.rmtree(project / "simdata" / "fast")
     shutil.rmtree(project / ".dvc" / "cache")
     _sh([DVC, "pull", "dvc.yaml"], project)
     assert len(list(data.rglob("image_2/*.png"))) == 4 * 12

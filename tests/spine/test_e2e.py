@@ -5,12 +5,13 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import subprocess
 from pathlib import Path
 
 import nbformat
 import pandas as pd
 import pytest
-from helpers import REPO, run_cli
+from helpers import REPO, run_cli, sim_data
 from mlflow.tracking import MlflowClient
 from nbclient import NotebookClient
 
@@ -50,7 +51,7 @@ def test_fast_run_is_tracked_in_mlflow(fast_run: Path) -> None:
 
 
 def test_rerun_reuses_the_rendered_data(fast_run: Path) -> None:
-    session = fast_run / "simdata" / "fast" / "city" / "s000"
+    session = sim_data(fast_run) / "city" / "s000"
     before = {p: p.stat().st_mtime_ns for p in session.rglob("*.png")}
     run_cli(["profile=fast", "stages=[simulate]", f"paths.root={fast_run}"], cwd=fast_run)
     after = {p: p.stat().st_mtime_ns for p in session.rglob("*.png")}
@@ -86,7 +87,7 @@ def test_cli_errors_name_the_key(tmp_path: Path, args: list[str], needle: str) -
 def test_ingest_names_a_missing_image(fast_run: Path, tmp_path: Path) -> None:
     """A user's own data with a missing frame: the ingest stage names the file."""
     own = tmp_path / "own"
-    shutil.copytree(fast_run / "simdata" / "fast" / "city" / "s000", own / "site" / "run1")
+    shutil.copytree(sim_data(fast_run) / "city" / "s000", own / "site" / "run1")
     (own / "site" / "run1" / "image_3" / "000004.png").unlink()
     proc = run_cli(["dataset=custom", f"dataset.root={own}", "dataset.train=[site/*]",
                     "dataset.id_test=[]", "dataset.ood_test=[]", "stages=[simulate]",
@@ -129,3 +130,36 @@ def test_log_is_readable(fast_run: Path) -> None:
     console = (fast_run / "console.txt").read_text()
     assert "\r" not in console and "\r" not in text
     assert re.search(r"sim shard 0/1: \d+/\d+ frame", text)
+
+
+def test_every_table_of_the_fast_run_says_what_made_it(fast_run: Path) -> None:
+    results = fast_run / "results" / "fast"
+    prov = json.loads((results / "provenance.json").read_text())
+    tables = sorted(p.name for p in results.glob("*.csv"))
+    assert tables and set(tables) <= set(prov)
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
+                            text=True, check=True).stdout.strip()
+    data = {prov[t]["data_hash"] for t in tables}
+    assert len(data) == 1  # one dataset made every table
+    assert {prov[t]["git_commit"] for t in tables} == {commit}
+    assert prov["slam_aggregate.csv"]["stage"] == "ivslam/evaluate"
+    assert "data `sim` (hash" in (results / "REPORT.md").read_text()
+    assert "come from different data" not in (results / "REPORT.md").read_text()
+
+
+def test_another_dataset_does_not_overwrite_the_simulated_results(fast_run: Path,
+                                                                  tmp_path: Path) -> None:
+    """Issue 13 item 4: a custom dataset's summary used to replace the simulated one
+    next to IVOA tables computed on simulated data."""
+    shutil.copytree(fast_run / "results" / "fast", tmp_path / "results" / "fast")
+    own = tmp_path / "own"
+    shutil.copytree(sim_data(fast_run) / "city" / "s000", own / "site" / "run1")
+    before = (tmp_path / "results" / "fast" / "dataset_summary.csv").read_bytes()
+    run_cli(["dataset=custom", f"dataset.root={own}", "dataset.train=[site/*]",
+             "dataset.id_test=[]", "dataset.ood_test=[]", "stages=[simulate,report]",
+             "profile=fast", f"paths.root={tmp_path}"], cwd=tmp_path)
+    assert (tmp_path / "results" / "fast" / "dataset_summary.csv").read_bytes() == before
+    custom = tmp_path / "results" / "fast" / "custom"
+    report = (custom / "REPORT.md").read_text()
+    assert "data `custom` (hash" in report
+    assert "ivoa_classification" not in {p.stem for p in custom.glob("*.csv")}

@@ -67,3 +67,42 @@ def test_failed_stage_is_recorded_and_raised(tmp_path: Path,
         pipeline.run_pipeline(cfg, Tracker(cfg))
     status = json.loads((tmp_path / "results" / "fast" / "pipeline_status.json").read_text())
     assert status["label"]["ivoa"]["state"] == "failed"
+
+
+def test_every_file_a_stage_writes_is_stamped_with_what_made_it(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 13 item 4: each table says which data, config and commit made it."""
+    def evaluate(ctx: pipeline.StageContext) -> None:
+        (ctx.results_dir / "ivoa_classification.csv").write_text("class\nFP\n")
+        (ctx.results_dir / "ivoa_confusion.png").write_bytes(b"\x89PNG")
+
+    def train(ctx: pipeline.StageContext) -> None:
+        ctx.tracker.log_metrics({"loss": 1.0})
+
+    monkeypatch.setattr(pipeline, "part_stages",
+                        lambda part: {"train": train, "evaluate": evaluate})
+    data = tmp_path / "own"
+    data.mkdir()
+    (data / "meta.json").write_text("{}")
+
+    def run(*extra: str) -> dict:
+        cfg = validate(compose_cfg([f"paths.root={tmp_path}", "profile=fast",
+                                    "experiment=ivoa", "stages=[train,evaluate]",
+                                    "mlflow.enabled=false", "dataset=custom",
+                                    f"dataset.root={data}", *extra]))
+        pipeline.run_pipeline(cfg, Tracker(cfg))
+        return json.loads((Path(cfg.paths.results_dir) / "provenance.json").read_text())
+
+    first = run()
+    assert set(first) == {"ivoa_classification.csv", "ivoa_confusion.png", "ivoa_metrics.json"}
+    table = first["ivoa_classification.csv"]
+    assert table["stage"] == "ivoa/evaluate" and table["dataset"] == "custom"
+    assert first["ivoa_metrics.json"]["stage"] == "ivoa/evaluate"
+    assert len(table["data_hash"]) == 16 and len(table["config_hash"]) == 12
+    assert table["git_commit"]
+    # results of a non-simulated dataset live in their own folder
+    assert (tmp_path / "results" / "fast" / "custom" / "provenance.json").exists()
+    # another seed is another config; other data is another data hash
+    assert run("seed=3")["ivoa_classification.csv"]["config_hash"] != table["config_hash"]
+    (data / "meta.json").write_text('{"changed": true}')
+    assert run()["ivoa_classification.csv"]["data_hash"] != table["data_hash"]

@@ -31,3 +31,37 @@ def test_write_table_writes_csv_and_markdown(tmp_path: Path) -> None:
     csv = write_table(df, tmp_path, "t")
     assert pd.read_csv(csv).equals(df)
     assert "-0.8717" in (tmp_path / "t.md").read_text()
+
+
+def _stamp(data_hash: str, dataset: str = "sim") -> dict:
+    return {"stage": "ivoa/evaluate", "dataset": dataset, "data_root": "simdata/x",
+            "data_hash": data_hash, "config_hash": "c0ffee", "git_commit": "0123456789abc",
+            "git_dirty": "false", "mlflow_run": "r", "written": "2026-01-01T00:00:00"}
+
+
+def test_report_says_which_data_made_each_table_and_when_they_differ(tmp_path: Path) -> None:
+    """Issue 13 item 4: a report never mixes tables of different data without saying so."""
+    import json
+
+    df = pd.DataFrame({"class": ["FP"], "f1": [0.5]})
+    write_table(df, tmp_path, "ivoa_classification")
+    write_table(df, tmp_path, "dataset_summary")
+    write_table(df, tmp_path, "slam_aggregate")
+    (tmp_path / "ivoa_confusion.png").write_bytes(b"\x89PNG")
+    prov = {"ivoa_classification.csv": _stamp("aaaa"), "dataset_summary.csv": _stamp("aaaa"),
+            "ivoa_confusion.png": _stamp("bbbb", "custom")}
+    (tmp_path / "provenance.json").write_text(json.dumps(prov))
+    text = build_report(tmp_path, "fast")
+    assert "come from different data" not in text  # the figure is not a table
+    ivoa = text.split("## Introspective stereo depth (IVOA): patch classification")[1]
+    assert "data `sim` (hash `aaaa`" in ivoa and "commit `0123456789`" in ivoa
+    assert "`ivoa_confusion.png` comes from other data" in ivoa
+    assert "Provenance: not recorded" in text.split("## IV-SLAM vs ORB-SLAM: aggregate")[1]
+
+    prov["dataset_summary.csv"] = _stamp("cccc", "custom")
+    (tmp_path / "provenance.json").write_text(json.dumps(prov))
+    text = build_report(tmp_path, "fast")
+    warning = text.split("## Read this first: these tables come from different data")[1]
+    warning = warning.split("\n## ")[0]
+    assert "`sim aaaa`: `ivoa_classification`" in warning
+    assert "`custom cccc`: `dataset_summary`" in warning

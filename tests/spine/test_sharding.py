@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from helpers import run_cli
+from helpers import run_cli, sim_data
 
 pytestmark = pytest.mark.slow
 
@@ -19,8 +19,8 @@ def test_two_shards_in_parallel_give_the_unsharded_dataset(fast_run: Path,
                                                            tmp_path: Path) -> None:
     run_cli(["-m", "stages=[simulate]", "profile=fast", "sim.num_shards=2", "sim.shard=0,1",
              "sim.workers=1", "hydra/launcher=local", f"paths.root={tmp_path}"], cwd=tmp_path)
-    sharded = _files(tmp_path / "simdata" / "fast")
-    whole = _files(fast_run / "simdata" / "fast")
+    sharded = _files(sim_data(tmp_path))
+    whole = _files(sim_data(fast_run))
     assert sharded.keys() == whole.keys()
     differing = [k for k in whole if whole[k] != sharded[k]]
     assert not differing, f"{len(differing)} files differ, e.g. {differing[:3]}"

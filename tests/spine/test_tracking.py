@@ -161,3 +161,19 @@ def test_an_aborted_sweep_ends_with_its_worst_job(tmp_path: Path) -> None:
     client.set_terminated(job.info.run_id, status="FAILED")
     assert end_orphaned_runs(client, exp) == [sweep.info.run_id]
     assert client.get_run(sweep.info.run_id).info.status == "FAILED"
+
+
+def _create(args: tuple[str, str]) -> str:
+    from ipr_exp.tracking import ensure_experiment
+
+    return ensure_experiment(args[0], "ipr-exp", args[1])
+
+
+def test_two_jobs_creating_a_new_store_at_once_both_succeed(tmp_path: Path) -> None:
+    """Issue 13 item 2: one of two jobs on a new mlflow.db died on 'table ... exists'."""
+    import multiprocessing as mp
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    with mp.get_context("spawn").Pool(2) as pool:
+        ids = pool.map(_create, [(uri, str(tmp_path / "art"))] * 2)
+    assert ids[0] == ids[1]

@@ -8,8 +8,6 @@ check dtype, shape and values and raise :class:`DataError` naming the file.
 from __future__ import annotations
 
 import json
-import os
-import secrets
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -17,6 +15,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from ipr_exp.atomic_io import atomic_write_bytes, atomic_write_text
 from ipr_exp.data.errors import DataError
 
 PNG_COMPRESSION = 3
@@ -29,37 +28,6 @@ MAX_DEPTH_M = 65.535
 """Largest depth representable in a uint16 millimetre PNG."""
 
 ORTHONORMAL_TOL = 1e-3
-
-
-# ----------------------------------------------------------------------------- atomic writing
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so readers see either the old file or the complete new one.
-
-    The temporary file lives next to the target (same filesystem, so ``os.replace`` is atomic),
-    starts with a dot and ends in ``.tmp`` so globs such as ``*.png`` never pick it up.
-    Parent folders are created.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
-    # os.open with 0o666 honours the umask, unlike tempfile's 0o600.
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """UTF-8 text variant of :func:`atomic_write_bytes`."""
-    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def write_json_atomic(path: Path, obj: Any, sort_keys: bool = False) -> None:

@@ -50,6 +50,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from ipr_exp.report.figure_io import save_figure
+
 METHODS = ("IPr", "Ensemble", "MCDropout")
 
 
@@ -364,8 +366,7 @@ def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
         ax.legend(fontsize=8)
     fig.suptitle(f"Compute cost per frame ({rows[0]['device']})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ import numpy as np  # noqa: E402
 from sklearn.metrics import precision_recall_fscore_support  # noqa: E402
 
 from ipr_exp.introspection.distributions import ErrorDistribution  # noqa: E402
+from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
 METRIC_COLUMNS = ["method", "precision", "recall", "f1", "nll"]
 
@@ -111,8 +112,7 @@ def reliability_figure(curves: dict[str, dict[str, Reliability]], path: str) -> 
         ax.axis("off")
     fig.suptitle("Reliability of predicted depth failures (|error| > tau)", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 GREEN = np.array([0.1, 0.8, 0.1])
@@ -151,5 +151,4 @@ def qualitative_figure(panels: list[dict], path: str) -> None:
     fig.suptitle("Depth failures: green predicted correct, red predicted failure, "
                  "blue out of range", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)

@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 
 from ipr_exp.evaluation.clustering import ClusterResult  # noqa: E402
 from ipr_exp.labelers.cross_sensor import CLASSES  # noqa: E402
+from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
 #: Class colours: TP blue, TN green, FP red, FN orange.
 COLOURS = np.array([[0.2, 0.4, 1.0], [0.2, 0.8, 0.2], [1.0, 0.1, 0.1], [1.0, 0.6, 0.0]])
@@ -38,8 +39,7 @@ def confusion_figure(confusions: dict[str, tuple[np.ndarray, np.ndarray]], path:
         ax.set_ylabel("true (ground truth)")
         ax.set_title(f"{name}")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
 
 
@@ -69,8 +69,7 @@ def precision_recall_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]],
         ax.set_title(name)
         ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
 
 
@@ -112,8 +111,7 @@ def qualitative_figure(frames: list[dict[str, Any]], path: Path) -> Path:
     handles = [plt.Rectangle((0, 0), 1, 1, color=COLOURS[k]) for k in range(len(CLASSES))]
     fig.legend(handles, CLASSES, loc="upper center", ncol=4)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
 
 
@@ -143,6 +141,5 @@ def tsne_figure(result: ClusterResult, path: Path, samples: int = 6) -> Path:
                 r = rows.loc[c]
                 a.set_title(f"{c}: {r['dominant_source']} ({r['purity']:.2f})", fontsize=7,
                             loc="left")
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path

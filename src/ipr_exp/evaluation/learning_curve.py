@@ -7,6 +7,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ipr_exp.report.figure_io import save_figure  # noqa: E402
+
 
 def learning_curve_figure(curves: dict[str, list[dict[str, float]]], path: str,
                           val_sessions: list[str]) -> None:
@@ -28,5 +30,4 @@ def learning_curve_figure(curves: dict[str, list[dict[str, float]]], path: str,
     fig.suptitle("GA-Net-like F, held-out training session(s): " + ", ".join(val_sessions),
                  fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)

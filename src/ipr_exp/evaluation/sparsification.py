@@ -22,6 +22,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from sklearn.metrics import roc_auc_score  # noqa: E402
 
+from ipr_exp.report.figure_io import save_figure  # noqa: E402
+
 #: removed fractions f = 0, 0.01, ..., 0.99
 FRACTIONS = np.arange(100) / 100.0
 
@@ -99,5 +101,4 @@ def sparsification_figure(curves: dict[str, dict[str, Sparsification]], path: st
         ax.set_ylabel("mean |depth error| of the rest (m)")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)

@@ -30,6 +30,7 @@ import pandas as pd
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from ipr_exp.atomic_io import atomic_open, atomic_write_text
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.splits import resolve_splits
 from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point
@@ -105,7 +106,8 @@ def perceive(ctx: StageContext) -> None:
                 times.append((time.perf_counter() - t0) * 1000)
             out = _file(ctx, "perceive", split, seq)
             out.parent.mkdir(parents=True, exist_ok=True)
-            np.savez_compressed(out, depth=np.stack(depths).astype(np.float32), frames=idx)
+            with atomic_open(out) as fh:
+                np.savez_compressed(fh, depth=np.stack(depths).astype(np.float32), frames=idx)
     ctx.tracker.log_metrics({"sgbm_ms_per_frame": float(np.mean(times)) if times else 0.0,
                              "perceived_frames": float(len(times))})
 
@@ -170,10 +172,11 @@ def label(ctx: StageContext) -> None:
             path = _file(ctx, "label", split, seq)
             path.parent.mkdir(parents=True, exist_ok=True)
             arrays = {k: np.stack(v) for k, v in out.items() if v}
-            np.savez_compressed(
-                path, frames=data["frames"], boxes=grid.boxes,
-                grid=np.array([grid.width, grid.height, grid.size, grid.stride]),
-                tag_names=np.array([legend[b] for b in bits], dtype=str), **arrays)
+            with atomic_open(path) as fh:
+                np.savez_compressed(
+                    fh, frames=data["frames"], boxes=grid.boxes,
+                    grid=np.array([grid.width, grid.height, grid.size, grid.stride]),
+                    tag_names=np.array([legend[b] for b in bits], dtype=str), **arrays)
         noise = 1.0 - agree / total if total else float("nan")
         summary[split] = {"class_counts": dict(zip(CLASSES, counts.tolist(), strict=True)),
                           "label_noise_rate": noise, "compared_patches": total}
@@ -187,7 +190,7 @@ def label(ctx: StageContext) -> None:
     total_all = sum(s["compared_patches"] for s in summary.values())
     metrics["label_noise_rate"] = 1 - agree_all / total_all if total_all else float("nan")
     path = ctx.part_work_dir() / "label" / "summary.json"
-    path.write_text(json.dumps(summary, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
     ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
     ctx.tracker.log_artifact(path)
 
@@ -260,7 +263,7 @@ def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray],
         op = choose_operating_point(data["y"][val], data["pred_obs"][val],
                                     data["ref_obs"][val], probs)
     out = {"calibration": calib, "operating_point": op.to_dict()}
-    (ckpt_dir / DECISION_RULE).write_text(json.dumps(out, indent=2) + "\n")
+    atomic_write_text(ckpt_dir / DECISION_RULE, json.dumps(out, indent=2) + "\n")
     return calib, op
 
 
@@ -284,7 +287,7 @@ def train(ctx: StageContext) -> None:
         log.info("training data or config changed: discarding old checkpoints")
         shutil.rmtree(ckpt_dir)
     ckpt_dir.mkdir(parents=True, exist_ok=True)
-    stamp.write_text(fp + "\n")
+    atomic_write_text(stamp, fp + "\n")
     from ipr_exp.tracking import lightning_logger
 
     start = time.perf_counter()

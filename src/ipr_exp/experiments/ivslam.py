@@ -24,6 +24,7 @@ import pandas as pd
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.data.io import write_gray_png, write_rgb_png
 from ipr_exp.data.sequence import Sequence, load_sequence
 from ipr_exp.data.splits import resolve_split, session_dirs
@@ -181,9 +182,9 @@ def label(ctx: StageContext) -> None:
                          "mask": str(mpath), "features": len(lab.uv),
                          "mean_label": float(np.mean(lab.value)), "gate_chi2": lab.gate_chi2})
     out.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows, columns=["session", "frame", "image", "costmap", "mask", "features",
-                                "mean_label", "gate_chi2"]).to_csv(out / "index.csv",
-                                                                   index=False)
+    index = pd.DataFrame(rows, columns=["session", "frame", "image", "costmap", "mask",
+                                        "features", "mean_label", "gate_chi2"])
+    atomic_write_text(out / "index.csv", index.to_csv(index=False))
     coverage = labelled_keyframes / max(keyframes, 1)
     ctx.tracker.log_metrics({"labelled_frames": len(rows), "keyframes": keyframes,
                              "labelled_keyframes": labelled_keyframes,

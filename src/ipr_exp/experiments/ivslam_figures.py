@@ -11,6 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from ipr_exp.report.figure_io import save_figure  # noqa: E402
+
 COLORS = {"ORB-SLAM": "tab:blue", "IV-SLAM": "tab:orange"}
 
 
@@ -32,8 +34,7 @@ def per_trajectory_bars(per: pd.DataFrame, path: Path) -> Path:
         ax.set_xticks(x, trajs, rotation=20, fontsize=8)
     axes[0, 0].legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
 
 
@@ -77,8 +78,7 @@ def trajectories(per: pd.DataFrame, runs: dict, seqs: dict, path: Path) -> Path 
     ax.axis("equal")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
 
 
@@ -106,8 +106,7 @@ def feature_snapshot(runs: dict, seqs: dict, path: Path) -> Path | None:
     ax.legend(loc="lower right")
     ax.axis("off")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path
 
 
@@ -120,6 +119,5 @@ def ranking_curve(rank: pd.DataFrame, path: Path) -> Path:
     ax.set_ylabel("mean GT reprojection error (px)")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     return path

@@ -31,6 +31,7 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from ipr_exp.atomic_io import atomic_open, atomic_write_text
 from ipr_exp.baselines.calibration import fit_sigma_h
 from ipr_exp.baselines.ensemble import Ensemble
 from ipr_exp.baselines.mc_dropout import MCDropout
@@ -310,7 +311,7 @@ def _record_members(ctx: StageContext, files: list[Path]) -> None:
     """Which files hold the members perceive used (checkpoints or committed weights)."""
     out = ctx.part_work_dir() / "perceive"
     out.mkdir(parents=True, exist_ok=True)
-    (out / MEMBERS_FILE).write_text(json.dumps([str(f) for f in files], indent=2))
+    atomic_write_text(out / MEMBERS_FILE, json.dumps([str(f) for f in files], indent=2))
 
 
 #: the source checkout (editable install): where the committed weights live
@@ -361,7 +362,7 @@ def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
 def _learning_curve(ctx: StageContext, curves: dict[str, list], val: dict | None) -> None:
     out = ctx.part_work_dir() / "perceive"
     out.mkdir(parents=True, exist_ok=True)
-    (out / "learning_curve.json").write_text(json.dumps(curves, indent=2))
+    atomic_write_text(out / "learning_curve.json", json.dumps(curves, indent=2))
     if val is not None and any(curves.values()):
         path = ctx.results_dir / "stereo_learning_curve.png"
         learning_curve_figure(curves, str(path),
@@ -456,8 +457,8 @@ def perceive(ctx: StageContext) -> None:
             idx = frame_indices(len(frames["left"]), int(sched.get("calibration_frames", 0)))
             calib = _subset(frames, idx)
             base = run_baselines(mc, ens, calib, desc="baselines calibration")
-            np.savez(out_dir / "calibration.npz", depth=calib["depth"], name=calib["name"],
-                     **base)
+            with atomic_open(out_dir / "calibration.npz") as fh:
+                np.savez(fh, depth=calib["depth"], name=calib["name"], **base)
             metrics["train/calibration_frames"] = float(len(idx))
         else:  # the accuracy table is of the test splits only
             accs = _f_and_sgbm_accuracy(frames, res["f_disp"], sgbm, max_depth, threshold)
@@ -468,7 +469,8 @@ def perceive(ctx: StageContext) -> None:
                     **{f"Ensemble member {m}": a for m, a in enumerate(members)},
                     "SGBM": accs["SGBM"]}
             accuracy += [acc.row(name, split) for name, acc in accs.items()]
-        np.savez(out_dir / f"{split}.npz", **kept, **res)
+        with atomic_open(out_dir / f"{split}.npz") as fh:
+            np.savez(fh, **kept, **res)
         gt = frames["depth"]
         ok = np.isfinite(gt) & (gt > 0) & (gt <= float(cfg.evaluation.max_depth_m))
         err = np.abs(res["f_depth"] - gt)[ok]
@@ -481,8 +483,8 @@ def perceive(ctx: StageContext) -> None:
         metrics.update({f"accuracy/{key}/{k}": float(row[k])
                         for k in ("epe", "bad_2", "failure_rate")})
     ctx.tracker.log_metrics(metrics)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
-    (out_dir / "perception_accuracy.json").write_text(json.dumps(accuracy, indent=2))
+    atomic_write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True))
+    atomic_write_text(out_dir / "perception_accuracy.json", json.dumps(accuracy, indent=2))
     export = cfg.weights.export
     if export:  # the exported weights' provenance gets the accuracy they reach
         add_metrics(_weights_dir(ctx, export), {"perception_accuracy": accuracy})
@@ -501,7 +503,8 @@ def label(ctx: StageContext) -> None:
                        for p, r in zip(data["f_depth"], data[ref_key], strict=True)])
     out_dir = ctx.part_work_dir() / "label"
     out_dir.mkdir(parents=True, exist_ok=True)
-    np.savez(out_dir / "train_errors.npz", error=errors.astype(np.float32))
+    with atomic_open(out_dir / "train_errors.npz") as fh:
+        np.savez(fh, error=errors.astype(np.float32))
     valid = np.isfinite(errors)
     gt_err = data["f_depth"] - data["depth"]
     both = valid & np.isfinite(gt_err)
@@ -513,7 +516,7 @@ def label(ctx: StageContext) -> None:
         if both.any() else 0.0,
     }
     ctx.tracker.log_metrics(metrics)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
+    atomic_write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True))
 
 
 # ----------------------------------------------------------------------------- train
@@ -572,7 +575,7 @@ def train(ctx: StageContext) -> None:
     calib = {"sigma_h_calibrated": sigma,
              "sigma_h_uncalibrated": {"MCDropout": float(cfg.mc_dropout.uncalibrated_sigma_m),
                                       "Ensemble": float(cfg.ensemble.uncalibrated_sigma_m)}}
-    (out_dir / "calibration.json").write_text(json.dumps(calib, indent=2))
+    atomic_write_text(out_dir / "calibration.json", json.dumps(calib, indent=2))
     ctx.tracker.log_metrics({f"sigma_h/{k}": v for k, v in sigma.items()})
 
 

@@ -1,5 +1,4 @@
 """IV-SLAM's introspection function: image -> per-pixel cost map c in [0, 1].
-
 MobileNetV2 (torchvision, trained from scratch unless a local weights file is given) dilated
 to output stride 8, with the "C1 deep supervision" decoder: a main head on the 320-channel
 feature and an auxiliary head on the 160-channel one. Trained with a masked MSE against the
@@ -19,6 +18,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 from torchvision.models import mobilenet_v2
+
+from ipr_exp.atomic_io import atomic_open, atomic_write_text
 
 
 @dataclass
@@ -170,8 +171,9 @@ class ExportedCostmap(nn.Module):
 def export(module: CostmapModule, path: Path) -> Path:
     """Write the exported weights and the settings needed to rebuild the net."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(ExportedCostmap(module.net).state_dict(), path)  # slope/center in the .json
-    path.with_suffix(".json").write_text(json.dumps(asdict(module.settings), indent=2))
+    with atomic_open(path) as fh:  # slope/center in the .json
+        torch.save(ExportedCostmap(module.net).state_dict(), fh)
+    atomic_write_text(path.with_suffix(".json"), json.dumps(asdict(module.settings), indent=2))
     return path
 
 

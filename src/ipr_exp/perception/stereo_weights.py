@@ -22,6 +22,7 @@ from typing import Any
 
 import torch
 
+from ipr_exp.atomic_io import atomic_open, atomic_write_text
 from ipr_exp.perception.stereo_net import GANetLike, load_stereo_net
 from ipr_exp.training.checkpoints import CheckpointMismatchError
 
@@ -42,12 +43,13 @@ def export_members(folder: Path, nets: list[GANetLike], seeds: list[int],
     for k, (net, seed, curve) in enumerate(zip(nets, seeds, curves, strict=True)):
         path = folder / f"member{k}.pt"
         state = {name: t.detach().clone() for name, t in net.state_dict().items()}
-        torch.save({"net_kwargs": dict(net.hparams_dict), "state_dict": state}, path)
+        with atomic_open(path) as fh:
+            torch.save({"net_kwargs": dict(net.hparams_dict), "state_dict": state}, fh)
         members.append({"file": path.name, "sha256": _sha256(path), "seed": int(seed),
                         "val_history": curve})
     prov = {**info, "members": members}
     out = folder / PROVENANCE
-    out.write_text(json.dumps(prov, indent=2, sort_keys=True))
+    atomic_write_text(out, json.dumps(prov, indent=2, sort_keys=True))
     return out
 
 
@@ -56,7 +58,7 @@ def add_metrics(folder: Path, metrics: dict[str, Any]) -> None:
     path = folder / PROVENANCE
     prov = json.loads(path.read_text())
     prov["metrics"] = metrics
-    path.write_text(json.dumps(prov, indent=2, sort_keys=True))
+    atomic_write_text(path, json.dumps(prov, indent=2, sort_keys=True))
 
 
 def read_provenance(folder: Path) -> dict[str, Any]:

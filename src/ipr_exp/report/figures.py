@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ipr_exp.data.sequence import Sequence  # noqa: E402
+from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
 
 def _tag_image(tags: np.ndarray, n_bits: int) -> np.ndarray:
@@ -50,6 +51,5 @@ def dataset_samples(sequences: list[Sequence], path: Path, max_rows: int = 4) ->
             else:
                 ax.imshow(img)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    save_figure(fig, path, dpi=80)
     return path

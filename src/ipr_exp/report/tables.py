@@ -6,13 +6,15 @@ from pathlib import Path
 
 import pandas as pd
 
+from ipr_exp.atomic_io import atomic_write_text
+
 
 def write_table(df: pd.DataFrame, results_dir: Path, stem: str, floatfmt: str = ".4f") -> Path:
     """Write ``<stem>.csv`` and ``<stem>.md``; return the CSV path."""
     results_dir.mkdir(parents=True, exist_ok=True)
     csv = results_dir / f"{stem}.csv"
-    df.to_csv(csv, index=False)
-    (results_dir / f"{stem}.md").write_text(to_markdown(df, floatfmt) + "\n")
+    atomic_write_text(csv, df.to_csv(index=False))
+    atomic_write_text(results_dir / f"{stem}.md", to_markdown(df, floatfmt) + "\n")
     return csv
 
 

@@ -50,6 +50,15 @@ def config_hash(cfg: SimConfig, seed: int) -> str:
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
+def dataset_folder(cfg: Any, seed: int, prefix: str = "") -> str:
+    """The folder name of the dataset ``cfg`` and ``seed`` render, e.g. ``seed0-1a2b3c4d``.
+
+    One folder per distinct simulator config and seed, so a sweep over ``seed`` or any
+    ``sim.*`` key renders each dataset once and reuses it when it matches (the sessions'
+    ``meta.json`` carry the full hash, checked on resume)."""
+    return f"{prefix}seed{int(seed)}-{config_hash(_as_simconfig(cfg), seed)[:8]}"
+
+
 def session_jobs(cfg: SimConfig) -> list[tuple[str, int]]:
     """All (environment, session index) pairs, in a fixed order, before sharding."""
     envs = [e for e in ENVIRONMENTS if e in cfg.sessions] + sorted(
@@ -103,7 +112,7 @@ def _prepare_session(cfg: SimConfig, root: Path, env: str, index: int, seed: int
         if old.get("config_hash") != config_hash(cfg, seed):
             raise ValueError(f"{sdir} was generated with another config or seed "
                              f"({old.get('config_hash')} != {config_hash(cfg, seed)}); "
-                             "use a fresh dataset folder")
+                             "point dataset.root at another folder, or delete this one")
         if old.get("complete"):
             return None
     for s in STREAMS:

@@ -24,7 +24,11 @@ def easy_root(cfg: DictConfig) -> Path | None:
         return None
     if not cfg.ivslam.get("easy") or not cfg.ivslam.easy.enabled:
         return None
-    return Path(cfg.paths.sim_dir) / f"{cfg.profile.name}_easy"
+    from ipr_exp.sim.generator import dataset_folder
+
+    seed = int(cfg.seed) + EASY_SEED_OFFSET
+    sim = easy_preset(OmegaConf.to_object(cfg.sim), int(cfg.ivslam.easy.sessions))
+    return Path(cfg.paths.sim_dir) / str(cfg.profile.name) / dataset_folder(sim, seed, "easy-")
 
 
 def easy_preset(sim: SimConfig, sessions: int) -> SimConfig:

@@ -7,9 +7,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.pipeline import STATUS_FILE, StageContext
 from ipr_exp.report.degenerate import degenerate_notes, recorded_degenerate
 from ipr_exp.report.paper_numbers import PAPER_NOTES, PAPER_TABLES
+from ipr_exp.report.provenance import describe, mixed_data, read_provenance
 from ipr_exp.report.tables import to_markdown
 
 #: Result tables in the order the report shows them (ARCHITECTURE.md 4.2), with titles.
@@ -116,6 +118,15 @@ def _figures_for(stem: str, results_dir: Path) -> list[Path]:
                           if p.name not in {n for v in EXTRA_FIGURES.values() for n in v})
 
 
+def _other_data(table: dict | None, figure: dict | None) -> str:
+    """Why a figure shown under a table is not from the table's data ('' if it is)."""
+    if not table or not figure:
+        return ""
+    if (table["dataset"], table["data_hash"]) == (figure["dataset"], figure["data_hash"]):
+        return ""
+    return describe(figure)
+
+
 def build_report(results_dir: Path, profile: str) -> str:
     """Markdown of everything in ``results_dir``; missing tables are listed as not yet run."""
     lines = [f"# ipr-exp report: profile `{profile}`", "",
@@ -125,6 +136,16 @@ def build_report(results_dir: Path, profile: str) -> str:
     if notes:
         lines += ["## Read this first: tables that measure nothing yet", ""]
         lines += [f"- {n}" for n in notes] + [""]
+    provenance = read_provenance(results_dir)
+    tables = {stem: provenance.get(f"{stem}.csv") for stem, _ in SECTIONS
+              if (results_dir / f"{stem}.csv").exists()}
+    mixed = mixed_data(tables)
+    if mixed:
+        lines += ["## Read this first: these tables come from different data", "",
+                  "A later run on other data rewrote some tables and not others; compare "
+                  "only tables of one group (each table's provenance line says which):", ""]
+        lines += [f"- data `{key}`: {', '.join(f'`{t}`' for t in stems)}"
+                  for key, stems in mixed.items()] + [""]
     lines += _status_section(results_dir)
     shown: set[Path] = set()
     missing = []
@@ -140,7 +161,9 @@ def build_report(results_dir: Path, profile: str) -> str:
                       f"{'; '.join(degenerate[stem])}.", ""]
         if stem in SECTION_NOTES:
             lines += [SECTION_NOTES[stem], ""]
-        lines += [f"Ours (`{csv.name}`):", "", to_markdown(pd.read_csv(csv)), ""]
+        stamp = provenance.get(csv.name)
+        lines += [f"Ours (`{csv.name}`):", "", to_markdown(pd.read_csv(csv)), "",
+                  describe(stamp), ""]
         if stem == "hard_case_effects":
             lines += _hard_case_verdicts(pd.read_csv(csv))
         if stem in PAPER_TABLES:
@@ -150,6 +173,10 @@ def build_report(results_dir: Path, profile: str) -> str:
             if fig not in shown:
                 shown.add(fig)
                 lines += [f"![{fig.stem}]({fig.name})", ""]
+                other = _other_data(stamp, provenance.get(fig.name))
+                if other:
+                    lines += [f"**`{fig.name}` comes from other data than the table "
+                              f"above:** {other}", ""]
     others = sorted(p for p in results_dir.glob("*.png") if p not in shown)
     if others:
         lines += ["## Other figures", ""] + [f"![{p.stem}]({p.name})\n" for p in others]
@@ -161,7 +188,7 @@ def build_report(results_dir: Path, profile: str) -> str:
 def run(ctx: StageContext) -> None:
     text = build_report(ctx.results_dir, str(ctx.cfg.profile.name))
     path = ctx.results_dir / "REPORT.md"
-    path.write_text(text)
+    atomic_write_text(path, text)
     ctx.tracker.log_artifact(path)
     for png in ctx.results_dir.glob("*.png"):
         ctx.tracker.log_artifact(png, "figures")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.data.splits import resolve_splits
 from ipr_exp.data.summary import dataset_metrics, dataset_summary
 from ipr_exp.pipeline import StageContext
@@ -39,7 +40,7 @@ def run(ctx: StageContext) -> None:
     ctx.tracker.set_tag("data_hash", data_hash(root))
     metrics = dataset_metrics(summary)
     metrics_path = ctx.results_dir / "dataset_metrics.json"
-    metrics_path.write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(metrics_path, json.dumps(metrics, indent=2, sort_keys=True) + "\n")
     ctx.tracker.log_metrics(metrics)
     for path in (table, table.with_suffix(".md"), figure, metrics_path):
         ctx.tracker.log_artifact(path)

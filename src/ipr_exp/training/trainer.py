@@ -22,6 +22,8 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from torch.utils.data import DataLoader
 
+from ipr_exp.atomic_io import atomic_write_text
+
 log = logging.getLogger(__name__)
 
 LAST = "last.ckpt"
@@ -134,7 +136,7 @@ def discard_stale_checkpoints(ckpt_dir: Path, stamp: str | None) -> None:
         shutil.rmtree(ckpt_dir)
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     if stamp is not None:
-        path.write_text(stamp + "\n")
+        atomic_write_text(path, stamp + "\n")
 
 
 def fit_resumable(module: L.LightningModule, loader: DataLoader, settings: TrainerSettings,

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ipr_exp.atomic_io import atomic_open
 from ipr_exp.perception.vslam.tracker import FrameLog
 
 EVENTS = ("init", "tracked", "lost", "skipped")
@@ -35,9 +36,8 @@ def save_logs(path: Path, logs: list[FrameLog], failures: list[int],
     for key in _RAGGED:
         parts = [getattr(fl, key) for fl in logs]
         data[key] = np.concatenate(parts) if parts else np.zeros(0)
-    tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez_compressed(tmp, **data)
-    tmp.replace(path)
+    with atomic_open(path) as fh:
+        np.savez_compressed(fh, **data)
     return path
 
 
