@@ -5,6 +5,7 @@ from __future__ import annotations
 import inspect
 import logging
 import os
+import warnings
 from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import Any
@@ -159,7 +160,8 @@ class _DropTips(logging.Filter):
 
 def quiet_libraries() -> None:
     """Readable logs: Lightning's lines once (its own console handlers dropped, records go
-    to Hydra's), without its tips, and evo's per-file "Trajectory saved" at warning level."""
+    to Hydra's), without its tips or its deprecation warning, and evo's per-file "Trajectory
+    saved" and PyOpenGL's start-up note at warning level."""
     import lightning  # noqa: F401  (it adds its console handlers when first imported)
 
     for name in ("lightning.pytorch", "lightning.fabric", "lightning"):
@@ -171,6 +173,9 @@ def quiet_libraries() -> None:
     if not any(isinstance(f, _DropTips) for f in rank_zero.filters):
         rank_zero.addFilter(_DropTips())
     logging.getLogger("evo").setLevel(logging.WARNING)
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)  # "No OpenGL_accelerate module"
+    # Lightning's own use of a torch API that torch deprecated: nothing a user can act on
+    warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\)")
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")

@@ -100,8 +100,10 @@ def test_changed_param_reruns_only_what_depends_on_it(project: Path) -> None:
 
 
 def test_exp_run_composes_conf_with_overrides(project: Path) -> None:
-    """`dvc exp run -S` re-composes conf/ (Hydra) into params.yaml before running."""
-    _sh([DVC, "exp", "run", "-S", "profile=fast", "-S", "sim.frames_per_session=6"], project)
+    """`dvc exp run -S` re-composes conf/ (Hydra) into params.yaml before running (only
+    the simulate stage: the whole chain is what test_repro_builds_then_skips runs)."""
+    _sh([DVC, "exp", "run", "-S", "profile=fast", "-S", "sim.frames_per_session=6",
+         "simulate"], project)
     params = yaml.safe_load((project / "params.yaml").read_text())
     assert params["sim"]["frames_per_session"] == 6
     assert params["profile"]["name"] == "fast"

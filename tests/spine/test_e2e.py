@@ -129,6 +129,7 @@ def test_log_is_readable(fast_run: Path) -> None:
     # Off a terminal, progress is plain log lines, not a bar redrawn with carriage returns.
     console = (fast_run / "console.txt").read_text()
     assert "\r" not in console and "\r" not in text
+    assert "deprecated" not in console and "OpenGL_accelerate" not in console
     assert re.search(r"sim shard 0/1: \d+/\d+ frame", text)
 
 
