@@ -51,9 +51,9 @@ def test_ivoa_on_synthetic_boxes(tmp_path: Path) -> None:
              "dataset.id_test=[city/s002]", "dataset.ood_test=[neighborhood/*]",
              "ivoa.introspection.epochs=1", "ivoa.introspection.samples_per_epoch=1000",
              "ivoa.clustering.max_points=100"], cwd=tmp_path)
-    results = tmp_path / "results" / "fast"
+    results = tmp_path / "results" / "fast" / "custom"  # not the simulated data's folder
     _check_results(results)
-    work = tmp_path / "intermediate" / "fast" / "ivoa"
+    work = tmp_path / "intermediate" / "fast" / "custom" / "ivoa"
     assert (work / "checkpoints" / "last.ckpt").exists()
     assert list((work / "label" / "train").glob("*.npz"))
     # Rerunning evaluate alone reads only what earlier stages wrote.

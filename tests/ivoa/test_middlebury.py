@@ -89,11 +89,11 @@ def test_stereo_accuracy_cli_on_middlebury(tmp_path: Path) -> None:
     run_cli(["experiment=stereo_accuracy", "profile=default", f"paths.root={tmp_path}",
              "dataset=middlebury", f"dataset.root={tmp_path / 'mb'}", "mlflow.enabled=false"],
             cwd=tmp_path)
-    df = pd.read_csv(tmp_path / "results" / "default" / "stereo_accuracy.csv")
+    df = pd.read_csv(tmp_path / "results" / "default" / "middlebury" / "stereo_accuracy.csv")
     assert len(df) == 1 and df["sequence"][0] == "middlebury/Boxes-perfect"
     assert {"bad_1", "bad_2", "bad_4", "mae_disp_px", "mae_depth_m", "valid_frac"} <= set(df)
     assert df["bad_4"][0] < df["bad_1"][0] < 0.9 and df["valid_frac"][0] > 0.5
-    report = (tmp_path / "results" / "default" / "REPORT.md").read_text()
+    report = (tmp_path / "results" / "default" / "middlebury" / "REPORT.md").read_text()
     assert "Stereo accuracy" in report
 
 
@@ -114,7 +114,7 @@ def test_stereo_accuracy_measures_a_trained_stereo_net(tmp_path: Path) -> None:
              "dataset=middlebury", f"dataset.root={tmp_path / 'mb'}", "mlflow.enabled=false",
              "perception@stereo_accuracy.perception=stereo_net_trained",
              f"stereo_accuracy.perception.checkpoint={ckpt}"], cwd=tmp_path)
-    df = pd.read_csv(tmp_path / "results" / "fast" / "stereo_accuracy.csv")
+    df = pd.read_csv(tmp_path / "results" / "fast" / "middlebury" / "stereo_accuracy.csv")
     assert list(df["method"]) == ["GA-Net-like", "SGBM"]  # the net beside the reference
     rates = df[["bad_1", "bad_2", "bad_4", "valid_frac"]]
     assert rates.apply(lambda c: c.between(0, 1)).all().all()

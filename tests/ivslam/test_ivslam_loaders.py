@@ -133,7 +133,8 @@ def _ivslam_stages(tmp_path: Path, dataset: list[str]) -> tuple[pd.DataFrame, Pa
     run_cli(["experiment=ivslam", "profile=fast", f"paths.root={tmp_path}", *dataset,
              "dataset.ood_test=[]", "ivslam.easy.enabled=false",
              "stages=[perceive,label,train,evaluate]"], cwd=tmp_path)
-    res = tmp_path / "results" / "fast"
+    name = next(a.split("=", 1)[1] for a in dataset if a.startswith("dataset="))
+    res = tmp_path / "results" / "fast" / name  # each dataset's results in its own folder
     return pd.read_csv(res / "slam_per_trajectory.csv"), res
 
 
@@ -149,7 +150,7 @@ def test_ivslam_runs_every_stage_on_a_kitti_layout_folder(tmp_path: Path) -> Non
                                          "dataset.id_test=[\"02\"]"])
     assert set(per["method"]) == {"ORB-SLAM", "IV-SLAM"}
     assert (per["frames"] == 12).all() and (per["frames_tracked"] > 6).all()
-    labels = pd.read_csv(tmp_path / "intermediate" / "fast" / "ivslam" / "labels" /
+    labels = pd.read_csv(tmp_path / "intermediate" / "fast" / "kitti" / "ivslam" / "labels" /
                          "index.csv")
     assert len(labels) > 0 and set(labels["session"]) <= {"kitti_00", "kitti_01"}
     assert all(Path(p).is_file() for p in labels["image"])  # images written with labels

@@ -18,7 +18,7 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
              f"dataset.root={data}", "dataset.train=[train/*]", "dataset.id_test=[test/*]",
              "dataset.ood_test=[]", "stages=[perceive,label,train,evaluate,report]"],
             cwd=tmp_path)
-    res = tmp_path / "results" / "fast"
+    res = tmp_path / "results" / "fast" / "custom"
     agg = pd.read_csv(res / "slam_aggregate.csv")
     assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM"}
     assert {"delta_m", "trans_err_pct", "rot_err_deg_per_m", "failures", "distance_m",
@@ -31,7 +31,7 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
     tdir = res / "trajectories" / "challenging" / "test_s002"
     assert (tdir / "reference.tum").exists()
     assert list((tdir / "ORB-SLAM").glob("*.tum")) and list((tdir / "IV-SLAM").glob("*.tum"))
-    work = tmp_path / "intermediate" / "fast" / "ivslam"
+    work = tmp_path / "intermediate" / "fast" / "custom" / "ivslam"
     assert (work / "labels" / "index.csv").exists()
     assert (work / "model" / "costmap_net.pt").exists()
     report = (res / "REPORT.md").read_text()
