@@ -115,6 +115,18 @@ stages:
 - evaluate
 - report
 seed: 0
+trainer:
+  _target_: ipr_exp.training.trainer.TrainerSettings
+  accelerator: cpu
+  devices: 1
+  num_nodes: 1
+  strategy: auto
+  process_group_backend: null
+  precision: 32-true
+  deterministic: true
+  log_every_n_steps: 10
+  enable_progress_bar: false
+  num_threads: 2
 ivoa:
   perception:
     _target_: ipr_exp.perception.sgbm.SGBMDepth
@@ -170,7 +182,6 @@ ivoa:
     alpha_m: 0.5
     r_max_m: 10.0
     infer_batch_size: 1024
-    num_threads: 2
   hard_case_effects:
     failure_threshold_m: 1.0
     bad_px: 2.0
@@ -232,18 +243,6 @@ stereo_uncertainty:
     members: 3
     uncalibrated_sigma_m: 0.1
     parallel: true
-  trainer:
-    _target_: ipr_exp.training.trainer.TrainerSettings
-    accelerator: cpu
-    devices: 1
-    num_nodes: 1
-    strategy: auto
-    process_group_backend: null
-    precision: 32-true
-    deterministic: true
-    log_every_n_steps: 10
-    enable_progress_bar: false
-    num_threads: 2
   evaluation:
     _target_: ipr_exp.evaluation.failure_prediction.FailurePrediction
     threshold_m: 1.0
@@ -364,7 +363,6 @@ ivslam:
     epochs: 10
     batch_size: 8
     input_width: 160
-    num_threads: 2
     resume: true
     export_slope: 20.0
     export_center: 0.5

@@ -46,7 +46,7 @@ def main() -> None:
     calib = StereoCalib(K=K, baseline_m=0.5)
     sgbm = instantiate(cfg.ivoa.perception)
     det = instantiate(cfg.ivoa.obstacles)
-    model = instantiate(cfg.ivoa.introspection, num_threads=args.threads)
+    model = instantiate(cfg.ivoa.introspection)  # torch threads: set above
     model.module = model.new_module(0).eval()
     grid = det.patch_grid(w, h)
     t_sgbm, t_cls = [], []

@@ -4,6 +4,7 @@ defaults:
   - schema
   - dataset: sim
   - experiment: paper
+  - trainer: cpu  # every learned part's Lightning trainer (trainer=ddp: several GPUs)
   - profile: default
   - sim: default  # after the profile, so a sim preset (sim=kitti_like) wins over it
   - _self_

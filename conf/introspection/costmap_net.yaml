@@ -10,7 +10,6 @@ weight_decay: 0.0001
 epochs: 10
 batch_size: 8
 input_width: 320
-num_threads: 1
 resume: true
 # exported cost c = sigmoid(slope (prediction - center)); the original's 20 and 0.5
 export_slope: 20.0

@@ -23,4 +23,3 @@ samples_per_epoch: 0
 alpha_m: 0.5
 r_max_m: 10.0
 infer_batch_size: 1024
-num_threads: 1

@@ -15,7 +15,7 @@ sim:
   sessions: {city: 5, neighborhood: 2}
 ivoa:
   max_frames_per_session: 150
-  introspection: {epochs: 8, samples_per_epoch: 20000, num_threads: 2}
+  introspection: {epochs: 8, samples_per_epoch: 20000}
   clustering: {max_points: 1500}
 # IV-SLAM at 320x240, 150-frame sessions (~75 m): RPE over 10 m segments (paper: 20 m on
 # longer AirSim runs); label gate 5-10 frames back (chosen on the training sessions; its
@@ -26,7 +26,7 @@ ivslam:
   easy: {sessions: 2}
   labeler: {min_back: 5, max_back: 10, gp: {length_scale_px: 150.0, var_threshold: 300.0}}
   introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 10, batch_size: 8,
-                  input_width: 160, num_threads: 2}
+                  input_width: 160}
 # Learned stereo (IPr vs MC-Dropout / Ensemble): 320x240, f*b ~ 104 px m -> 64 px reach 1.6 m.
 # F's members come from committed weights trained at a longer schedule (`make stereo-weights`:
 # 12 x 250 steps each); without them (other data or config) the experiment's schedule trains
@@ -35,4 +35,5 @@ ivslam:
 stereo_uncertainty:
   perception: {max_disp: 64, channels: 16, cost_channels: 8}
   weights: {init: weights/stereo_net/default}
-  trainer: {num_threads: 2}
+# torch's threads for every part's stages (training and inference)
+trainer: {num_threads: 2}

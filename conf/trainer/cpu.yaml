@@ -9,6 +9,7 @@ precision: 32-true
 deterministic: true
 log_every_n_steps: 10
 enable_progress_bar: false
-# torch intra-op threads for this part's stages (0 = torch's default). 1: on a small
+# torch intra-op threads for every part's stages, training and inference (0 = torch's
+# default). 1: on a small
 # shared CPU, 2 OpenMP threads competing with other jobs ran the stereo net 10x slower.
 num_threads: 1

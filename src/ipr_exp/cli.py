@@ -73,11 +73,12 @@ def validate(cfg: DictConfig) -> DictConfig:
         raise ConfigError("experiment.parts: empty list; name at least one part")
     for part in merged.experiment.parts:
         check_targets(merged[str(part)], str(part))
+    check_targets(merged.trainer, "trainer")
     from ipr_exp.config_ranges import range_errors as part_range_errors
     from ipr_exp.sim.config import range_errors
 
     problems = range_errors(OmegaConf.to_object(merged.sim))  # type: ignore[arg-type]
-    for part in merged.experiment.parts:
+    for part in [*merged.experiment.parts, "trainer"]:
         problems += part_range_errors(merged[str(part)], str(part))
     if int(merged.seed) < 0:
         problems.append(f"seed: {merged.seed} is negative; give 0 or more")

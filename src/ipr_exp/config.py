@@ -114,6 +114,8 @@ class Config:
     profile: ProfileConfig = field(default_factory=ProfileConfig)
     stages: list[Stage] = field(default_factory=lambda: list(Stage))
     seed: int = 0
+    #: every learned part's Lightning trainer and torch threads (conf/trainer: cpu, ddp)
+    trainer: dict[str, Any] = field(default_factory=dict)
     # Each part's components (perception function, labeler, introspection function,
     # baselines, training), filled by the experiment presets. Open dicts: every
     # component has a ``_target_`` whose signature the CLI checks at start-up.

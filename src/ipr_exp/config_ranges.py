@@ -35,7 +35,7 @@ RULES: tuple[tuple[str, float, float, bool], ...] = (
     # counts and sizes that cannot be zero
     ("*epochs", 1, INF, True), ("*batch_size", 1, INF, True), ("*.members", 1, INF, True),
     ("*introspection_members", 1, INF, True), ("*.samples", 1, INF, True),
-    ("*num_threads", 1, INF, True), ("*.threads", 1, INF, True), ("*.devices", 1, INF, True),
+    ("*num_threads", 0, INF, True), ("*.threads", 1, INF, True), ("*.devices", 1, INF, True),
     ("*.num_nodes", 1, INF, True), ("*.runs", 1, INF, True), ("*channels", 1, INF, True),
     ("*.hidden", 1, INF, True), ("*.input_size", 8, INF, True), ("*.input_width", 8, INF, True),
     ("*.max_disp", 1, INF, True), ("*.downsample", 1, INF, True), ("*.stem_stride", 1, INF, True),

@@ -116,6 +116,17 @@ class _Provenance:
         self.tracker.set_tag("config_hash", stamp.config_hash, job_level=False)
 
 
+def _set_torch_threads(cfg: DictConfig) -> None:
+    """torch's intra-op threads for a part's stage, training and inference alike, from the
+    one setting ``trainer.num_threads`` (0: torch's default). Only part stages import
+    torch; rendering does not need it."""
+    threads = int((cfg.get("trainer") or {}).get("num_threads", 0))
+    if threads > 0:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
 def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]:
     """Run the configured stages in order; return {stage: {part: state}}."""
     results_dir = Path(cfg.paths.results_dir)
@@ -138,6 +149,8 @@ def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]
                 continue
             ctx = StageContext(cfg, tracker, results_dir, work_dir,
                                Path(cfg.dataset.root), part=part)
+            if part is not None:
+                _set_torch_threads(cfg)
             run_name = stage if part is None else f"{part}/{stage}"
             start = time.perf_counter()
             before = snapshot(results_dir)

@@ -181,3 +181,22 @@ def test_frame_inputs_are_the_patches_and_their_context() -> None:
     inside = (b[:, 0] >= 12) & (b[:, 1] >= 12) & (b[:, 2] <= 96 - 12) & (b[:, 3] <= 72 - 12)
     assert inside.sum() > 10
     assert np.abs(xw[inside].astype(float) - ref[inside]).max() <= 1.0  # uint8 rounding
+
+
+def test_fit_trains_through_the_trainer_config_it_is_given(tmp_path: Path) -> None:
+    """Issue 14: the patch classifier trains through the one Trainer factory of the
+    `trainer` config group (so trainer=ddp or a GPU reaches it), not its own Trainer."""
+    from ipr_exp.training.trainer import TrainerSettings
+
+    built: list[int] = []
+
+    class Spy(TrainerSettings):
+        def build(self, max_epochs, ckpt_dir, **kwargs):  # type: ignore[no-untyped-def]
+            built.append(int(max_epochs))
+            return super().build(max_epochs, ckpt_dir, **kwargs)
+
+    x, y = _toy(200)
+    m = _model()
+    m.fit(x, y, tmp_path / "ckpt", seed=0, settings=Spy())
+    assert built == [m.epochs]
+    assert (tmp_path / "ckpt" / "last.ckpt").exists()

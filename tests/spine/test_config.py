@@ -230,3 +230,15 @@ def test_two_jobs_started_at_once_in_a_new_folder(tmp_path: Path) -> None:
     assert (tmp_path / "results" / "fast" / "REPORT.md").exists()
     runs = [p for p in (tmp_path / "outputs").rglob(".hydra") if p.is_dir()]
     assert len(runs) == 2
+
+
+def test_one_trainer_config_reaches_every_learned_part() -> None:
+    """Issue 14: `trainer=ddp` is one override for every part; `lightning.Trainer` is made
+    in one place in src/."""
+    cfg = compose_cfg(["trainer=ddp"])
+    assert cfg.trainer.strategy == "ddp_spawn"
+    for part in ("ivoa", "stereo_uncertainty", "ivslam"):
+        assert "trainer" not in cfg[part], f"{part} has a trainer of its own"
+    assert compose_cfg(["profile=default"]).trainer.num_threads == 2
+    made = [p for p in (REPO / "src").rglob("*.py") if "L.Trainer(" in p.read_text()]
+    assert [p.name for p in made] == ["trainer.py"]

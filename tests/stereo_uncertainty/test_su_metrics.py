@@ -83,8 +83,8 @@ class _Tracker:
 def test_a_degenerate_failure_table_is_said_in_the_log_mlflow_and_above_the_table(
         tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     cfg = OmegaConf.create({"stereo_uncertainty": {
-        "trainer": {}, "degenerate": {"min_failure_rate": 0.01, "max_failure_rate": 0.9,
-                                      "max_perception_epe_px": 3.0}}})
+        "degenerate": {"min_failure_rate": 0.01, "max_failure_rate": 0.9,
+                       "max_perception_epe_px": 3.0}}})
     tracker = _Tracker()
     ctx = StageContext(cfg, tracker, tmp_path, tmp_path / "work", tmp_path / "data",  # type: ignore[arg-type]
                        part="stereo_uncertainty")

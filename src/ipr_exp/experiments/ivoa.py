@@ -293,7 +293,8 @@ def train(ctx: StageContext) -> None:
     start = time.perf_counter()
     model.fit(x[~val_mask], y[~val_mask], ckpt_dir, seed=int(cfg.seed),
               logger=lightning_logger(ctx.tracker), centres=c[~val_mask],
-              val=(x[val_mask], y[val_mask], c[val_mask]))
+              val=(x[val_mask], y[val_mask], c[val_mask]),
+              settings=instantiate(cfg.trainer))
     calib, op = _calibrate(model, data, ckpt_dir)
     counts = np.bincount(y[~val_mask], minlength=len(CLASSES))
     ctx.tracker.log_metrics({"train_seconds": time.perf_counter() - start,

@@ -215,12 +215,11 @@ def train(ctx: StageContext) -> None:
         items = [(Path(r["image"]), Path(r["costmap"]), Path(r["mask"]))
                  for r in csv.DictReader(fh)]
     L.seed_everything(int(ctx.cfg.seed), workers=True)
-    torch.set_num_threads(int(settings.num_threads))
     module = CostmapModule(settings)
     model_dir = work / "model"
     # a finished fit is resumed (settings.resume) only if the same config, seed and labels
     # made it; otherwise its checkpoints are discarded and the net is trained again
-    from ipr_exp.training.trainer import discard_stale_checkpoints, fingerprint
+    from ipr_exp.training.trainer import TrainerSettings, discard_stale_checkpoints, fingerprint
 
     labels = [hashlib.sha256(p.read_bytes()).hexdigest() for item in items for p in item]
     discard_stale_checkpoints(model_dir, fingerprint(
@@ -239,12 +238,9 @@ def train(ctx: StageContext) -> None:
             shuffle=True, num_workers=0, generator=torch.Generator().manual_seed(
                 int(ctx.cfg.seed)))
         ckpt = model_dir / "last.ckpt"
-        trainer = L.Trainer(max_epochs=settings.epochs, accelerator="cpu", devices=1,
-                            logger=lightning_logger(ctx.tracker), deterministic=True,
-                            enable_progress_bar=False, enable_model_summary=False,
-                            default_root_dir=str(model_dir),
-                            callbacks=[L.pytorch.callbacks.ModelCheckpoint(
-                                dirpath=str(model_dir), save_last=True, save_top_k=0)])
+        trainer_settings: TrainerSettings = instantiate(ctx.cfg.trainer)
+        trainer = trainer_settings.build(settings.epochs, model_dir,
+                                         logger=lightning_logger(ctx.tracker), save_top_k=0)
         trainer.fit(module, loader,
                     ckpt_path=str(ckpt) if settings.resume and ckpt.exists() else None)
         ctx.tracker.log_metrics({k: float(v) for k, v in trainer.callback_metrics.items()})

@@ -104,12 +104,8 @@ def _kwargs(node: DictConfig) -> dict[str, Any]:
 
 
 def _part_cfg(ctx: StageContext) -> DictConfig:
-    """The part's config; also fixes torch's threads for the stage (trainer.num_threads)."""
-    cfg = ctx.cfg[ctx.part or "stereo_uncertainty"]
-    threads = int(cfg.trainer.get("num_threads", 0))
-    if threads > 0:
-        torch.set_num_threads(threads)
-    return cfg
+    """The part's config (torch's threads are the pipeline's: ``trainer.num_threads``)."""
+    return ctx.cfg[ctx.part or "stereo_uncertainty"]
 
 
 def frame_indices(n: int, max_frames: int) -> list[int]:
@@ -224,7 +220,7 @@ def _stereo_stamp(ctx: StageContext, net_kwargs: dict, module_kwargs: dict, seed
                   epochs: int, fit_disp: np.ndarray, fit_left: np.ndarray) -> str:
     """What makes a member's weights: architecture, schedule, trainer, seed and data."""
     cfg = _part_cfg(ctx)
-    trainer = OmegaConf.to_container(cfg.trainer, resolve=True)
+    trainer = OmegaConf.to_container(ctx.cfg.trainer, resolve=True)
     sched = OmegaConf.to_container(cfg.schedule, resolve=True)
     stereo_sched = {k: v for k, v in sched.items() if k.startswith(("stereo_", "crop_"))}
     return fingerprint(net_kwargs, module_kwargs, stereo_sched, trainer, seed, epochs,
@@ -251,7 +247,7 @@ def train_stereo_members(ctx: StageContext, frames: dict,
     sched = cfg.schedule
     members = int(cfg.ensemble.members)
     net_kwargs = _kwargs(cfg.perception)
-    settings: TrainerSettings = instantiate(cfg.trainer)
+    settings: TrainerSettings = instantiate(ctx.cfg.trainer)
     fit, val = split_for_validation(frames, int(sched.stereo_val_sessions))
     fit_disp = _disparity(fit)
     batch = int(sched.stereo_batch_size)
@@ -525,12 +521,12 @@ def label(ctx: StageContext) -> None:
 def train_pixel_nets(ctx: StageContext, data: dict, errors: np.ndarray) -> list[Path]:
     cfg = _part_cfg(ctx)
     sched = cfg.schedule
-    settings: TrainerSettings = instantiate(cfg.trainer)
+    settings: TrainerSettings = instantiate(ctx.cfg.trainer)
     ds = CropDataset({"left": data["left"], "disparity": data["f_disp"],
                       "depth": data["f_depth"], "error": errors},
                      (int(sched.crop_height), int(sched.crop_width)))
     net_kwargs = _kwargs(cfg.introspection)
-    trainer_cfg = OmegaConf.to_container(cfg.trainer, resolve=True)
+    trainer_cfg = OmegaConf.to_container(ctx.cfg.trainer, resolve=True)
     intro_sched = {k: v for k, v in OmegaConf.to_container(sched, resolve=True).items()
                    if k.startswith(("introspection_", "crop_"))}
     paths = []

@@ -36,7 +36,6 @@ class CostmapNetSettings:
     epochs: int = 10
     batch_size: int = 8
     input_width: int = 320
-    num_threads: int = 1
     resume: bool = True
     export_slope: float = 20.0
     export_center: float = 0.5

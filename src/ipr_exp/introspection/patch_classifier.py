@@ -21,13 +21,13 @@ import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as Fn
-from lightning.pytorch.callbacks import ModelCheckpoint
 from torch import nn
 from torch.utils.data import DataLoader, Sampler, TensorDataset
 from torchvision.models import AlexNet
 
 from ipr_exp.introspection.distributions import Piecewise
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP
+from ipr_exp.training.trainer import TrainerSettings
 
 log = logging.getLogger(__name__)
 
@@ -201,7 +201,7 @@ class PatchClassifier:
                  momentum: float = 0.9, weight_decay: float = 0.0, batch_size: int = 64,
                  epochs: int = 10, samples_per_epoch: int = 0, alpha_m: float = 0.5,
                  r_max_m: float = 10.0, infer_batch_size: int = 1024,
-                 num_threads: int = 1, context: float = 1.0, coords: bool = False,
+                 context: float = 1.0, coords: bool = False,
                  hflip: bool = True, stem_stride: int = 1) -> None:
         if context < 1.0:
             raise ValueError(f"patch_classifier.context must be >= 1 (patch sizes), got "
@@ -213,9 +213,6 @@ class PatchClassifier:
         self.samples_per_epoch = int(samples_per_epoch)
         self.alpha_m, self.r_max_m = float(alpha_m), float(r_max_m)
         self.infer_batch_size = int(infer_batch_size)
-        # One thread by default: on a shared 2-core machine, two torch threads fighting other
-        # jobs were 10x slower per step than one (measured; see BENCHMARKS.md).
-        self.num_threads = int(num_threads)
         self.context, self.coords, self.hflip = float(context), bool(coords), bool(hflip)
         self.stem_stride = int(stem_stride)
         self.module: PatchClassifierModule | None = None
@@ -280,10 +277,12 @@ class PatchClassifier:
 
     def fit(self, patches: np.ndarray, labels: np.ndarray, ckpt_dir: Path, seed: int = 0,
             logger: Any = False, val: tuple[np.ndarray, ...] | None = None,
-            centres: np.ndarray | None = None) -> PatchClassifierModule:
+            centres: np.ndarray | None = None,
+            settings: TrainerSettings | None = None) -> PatchClassifierModule:
         """Train (or resume from ``ckpt_dir/last.ckpt``) with inverse-frequency sampling.
 
-        ``val`` is (patches, labels[, centres]) of held-out training frames.
+        ``val`` is (patches, labels[, centres]) of held-out training frames; ``settings``
+        the ``trainer`` config (one CPU process by default).
         """
         labels = np.asarray(labels, dtype=np.int64)
         if len(labels) == 0:
@@ -291,8 +290,6 @@ class PatchClassifier:
         present = np.bincount(labels, minlength=len(CLASSES))
         log.info("training patches per class: %s",
                  dict(zip(CLASSES, present.tolist(), strict=True)))
-        if self.num_threads > 0:
-            torch.set_num_threads(self.num_threads)
         L.seed_everything(seed, workers=True, verbose=False)
         torch.use_deterministic_algorithms(True)
         x = self.prepare(patches)
@@ -311,12 +308,8 @@ class PatchClassifier:
         ckpt_dir.mkdir(parents=True, exist_ok=True)
         last = ckpt_dir / "last.ckpt"
         module = self.new_module(seed)
-        trainer = L.Trainer(
-            max_epochs=self.epochs, accelerator="cpu", devices=1, deterministic=True,
-            logger=logger, enable_progress_bar=False, enable_model_summary=False,
-            num_sanity_val_steps=0, log_every_n_steps=10,
-            callbacks=[ModelCheckpoint(dirpath=ckpt_dir, save_last=True, save_top_k=0)],
-        )
+        trainer = (settings or TrainerSettings()).build(self.epochs, ckpt_dir, logger=logger,
+                                                       save_top_k=0)
         trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.exists() else None)
         module.eval()
         self.module = module
@@ -333,8 +326,6 @@ class PatchClassifier:
     def _batches(self, patches: np.ndarray, centres: np.ndarray | None, fn: Any) -> np.ndarray:
         if self.module is None:
             raise RuntimeError("patch_classifier: fit() or load() first")
-        if self.num_threads > 0:
-            torch.set_num_threads(self.num_threads)
         c = self._centres(centres, len(patches))
         outs = []
         with torch.inference_mode():

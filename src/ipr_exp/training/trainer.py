@@ -107,12 +107,15 @@ class TrainerSettings:
         return self.strategy
 
     def build(self, max_epochs: int, ckpt_dir: Path, logger: Any = False,
-              callbacks: list[Any] | None = None) -> L.Trainer:
+              callbacks: list[Any] | None = None, save_top_k: int = 1) -> L.Trainer:
+        """The one place a ``lightning.Trainer`` is made, for every learned part (stereo
+        members, pixel nets, patch classifier, cost-map net): ``last.ckpt`` in ``ckpt_dir``
+        after every epoch (plus the newest epoch's file unless ``save_top_k=0``)."""
         if self.num_threads > 0:
             torch.set_num_threads(self.num_threads)
         ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="epoch{epoch:03d}",
                                auto_insert_metric_name=False, save_last=True,
-                               every_n_epochs=1, save_top_k=1)
+                               every_n_epochs=1, save_top_k=save_top_k)
         return L.Trainer(
             accelerator=self.accelerator, devices=self.devices, num_nodes=self.num_nodes,
             strategy=self._strategy(), precision=self.precision,
