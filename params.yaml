@@ -17,6 +17,9 @@ dataset:
   train: ${profile.sim_splits.train}
   id_test: ${profile.sim_splits.id_test}
   ood_test: ${profile.sim_splits.ood_test}
+  loader:
+    _target_: ipr_exp.data.splits.load_${dataset.format}_split
+    _partial_: true
 sim:
   width: 320
   height: 240

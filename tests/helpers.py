@@ -41,3 +41,8 @@ def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None,
     return proc
 
 
+
+
+def names_as_sequences(root: Path, patterns: list[str], split: str) -> list[str]:
+    """A stand-in dataset loader (``dataset.loader._target_``) that says what it was given."""
+    return [f"{split}:{root.name}/{p}" for p in patterns]

@@ -74,6 +74,7 @@ def validate(cfg: DictConfig) -> DictConfig:
     for part in merged.experiment.parts:
         check_targets(merged[str(part)], str(part))
     check_targets(merged.trainer, "trainer")
+    check_targets(merged.dataset.loader, "dataset.loader")
     from ipr_exp.config_ranges import range_errors as part_range_errors
     from ipr_exp.sim.config import range_errors
 

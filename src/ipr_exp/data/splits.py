@@ -5,6 +5,7 @@ from __future__ import annotations
 import fnmatch
 from pathlib import Path
 
+from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from ipr_exp.data.errors import DataError
@@ -29,22 +30,9 @@ def session_dirs(root: Path) -> list[str]:
     ]
 
 
-def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
-    """Load the sequences of one split; a pattern that matches nothing is an error."""
-    if split not in SPLITS:
-        raise DataError(f"unknown split '{split}'; expected one of {SPLITS}")
-    root = Path(dataset.root)
-    patterns = [str(p) for p in dataset[split]]
-    if str(dataset.format) == "kitti":
-        return [load_kitti_odometry(root, p) for p in patterns]
-    if str(dataset.format) == "euroc":
-        from ipr_exp.data.euroc import load_euroc
-
-        return [load_euroc(root / p) for p in patterns]
-    if str(dataset.format) == "middlebury":
-        from ipr_exp.data.middlebury import load_middlebury_split
-
-        return load_middlebury_split(root, patterns, split)  # type: ignore[return-value]
+def load_sim_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """Our on-disk format (docs/FORMAT.md): ``<environment>/<session>`` glob patterns; a
+    pattern that matches nothing is an error naming it and what exists."""
     available = session_dirs(root)
     chosen: list[str] = []
     for pattern in patterns:
@@ -56,6 +44,37 @@ def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
             )
         chosen.extend(h for h in hits if h not in chosen)
     return [load_sequence(root / rel) for rel in chosen]
+
+
+def load_kitti_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """KITTI odometry: the patterns are sequence numbers ("00", "05")."""
+    return [load_kitti_odometry(root, p) for p in patterns]
+
+
+def load_euroc_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """EuRoC MAV: the patterns are sequence folders (MH_01_easy), rectified on load."""
+    from ipr_exp.data.euroc import load_euroc
+
+    return [load_euroc(root / p) for p in patterns]
+
+
+def load_middlebury_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """Middlebury-format scene folders (stereo pairs, not sequences) matching the patterns."""
+    from ipr_exp.data.middlebury import load_middlebury_split as load
+
+    return load(root, patterns, split)  # type: ignore[return-value]
+
+
+def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
+    """Load the sequences of one split with the dataset's ``loader`` (its ``_target_``
+    takes the root, the split's patterns and the split's name)."""
+    if split not in SPLITS:
+        raise DataError(f"unknown split '{split}'; expected one of {SPLITS}")
+    node = dataset.get("loader") or {  # a config built by hand: the format's own loader
+        "_target_": f"ipr_exp.data.splits.load_{dataset.get('format', 'sim')}_split",
+        "_partial_": True}
+    loader = instantiate(node)
+    return list(loader(Path(dataset.root), [str(p) for p in dataset[split]], split))
 
 
 def resolve_splits(dataset: DictConfig) -> dict[str, list[Sequence]]:

@@ -1,0 +1,35 @@
+"""A dataset's splits are read by its ``loader`` (issue 14: ``_target_`` is used, not an
+if-chain on the format)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from helpers import compose_cfg
+
+from ipr_exp.data.errors import DataError
+from ipr_exp.data.splits import resolve_split, resolve_splits
+
+
+def test_the_loader_target_is_what_reads_the_splits(tmp_path: Path) -> None:
+    cfg = compose_cfg(["dataset=custom", f"dataset.root={tmp_path}",
+                       "dataset.train=[a/*]", "dataset.id_test=[b]", "dataset.ood_test=[]",
+                       "dataset.loader._target_=helpers.names_as_sequences"])
+    assert resolve_splits(cfg.dataset) == {"train": [f"train:{tmp_path.name}/a/*"],
+                                           "id_test": [f"id_test:{tmp_path.name}/b"]}
+
+
+@pytest.mark.parametrize("dataset,target", [
+    ("sim", "load_sim_split"), ("kitti", "load_kitti_split"),
+    ("euroc", "load_euroc_split"), ("middlebury", "load_middlebury_split")])
+def test_each_format_gets_its_own_loader(tmp_path: Path, dataset: str, target: str) -> None:
+    cfg = compose_cfg([f"dataset={dataset}", f"dataset.root={tmp_path}"])
+    assert cfg.dataset.loader._target_ == f"ipr_exp.data.splits.{target}"
+
+
+def test_the_sim_loader_names_a_pattern_that_matches_nothing(tmp_path: Path) -> None:
+    (tmp_path / "city" / "s000").mkdir(parents=True)
+    cfg = compose_cfg(["dataset=custom", f"dataset.root={tmp_path}", "dataset.train=[x/*]"])
+    with pytest.raises(DataError, match=r"dataset.train: pattern 'x/\*' matches no session"):
+        resolve_split(cfg.dataset, "train")
