@@ -98,37 +98,37 @@ def range_errors(node: DictConfig, where: str) -> list[str]:
     """Every out-of-range numeric setting under ``node`` (a part's config), as messages
     naming the full key; empty when all is well."""
     errors = [msg for key, value in _leaves(node, where) if (msg := _bad(key, value))]
-    errors += _order_errors(node, where)
-    errors += _sgbm_errors(node, where)
+    for key, group in _groups(node, where):
+        errors += _order_errors(group, key) + _sgbm_errors(group, key)
     return errors
 
 
-def _order_errors(node: Any, where: str) -> list[str]:
-    out: list[str] = []
-    if isinstance(node, DictConfig):
-        for lo_key, hi_key in ORDERED_PAIRS:
-            lo, hi = node.get(lo_key), node.get(hi_key)
-            if isinstance(lo, int | float) and isinstance(hi, int | float) and lo > hi:
-                out.append(f"{where}.{lo_key}: {lo} exceeds {where}.{hi_key} ({hi})")
-        for k in node:
-            if not str(k).startswith("_"):
-                out += _order_errors(node[k], f"{where}.{k}")
+def _groups(node: Any, where: str) -> list[tuple[str, DictConfig]]:
+    """Every config group under ``node`` (itself included), with its full key."""
+    if not isinstance(node, DictConfig):
+        return []
+    return [(where, node)] + [g for k in node if not str(k).startswith("_")
+                              for g in _groups(node[k], f"{where}.{k}")]
+
+
+def _order_errors(group: DictConfig, where: str) -> list[str]:
+    out = []
+    for lo_key, hi_key in ORDERED_PAIRS:
+        lo, hi = group.get(lo_key), group.get(hi_key)
+        if isinstance(lo, int | float) and isinstance(hi, int | float) and lo > hi:
+            out.append(f"{where}.{lo_key}: {lo} exceeds {where}.{hi_key} ({hi})")
     return out
 
 
-def _sgbm_errors(node: Any, where: str) -> list[str]:
+def _sgbm_errors(group: DictConfig, where: str) -> list[str]:
     """OpenCV's own constraints on SGBM, which it reports only as a C++ assertion."""
-    out: list[str] = []
-    if not isinstance(node, DictConfig):
-        return out
-    if "num_disparities" in node and "block_size" in node:
-        nd, bs = node.get("num_disparities"), node.get("block_size")
-        if isinstance(nd, int) and nd % 16:
-            out.append(f"{where}.num_disparities: {nd} must be a multiple of 16 (0 = "
-                       "automatic, from the image width)")
-        if isinstance(bs, int) and bs % 2 == 0:
-            out.append(f"{where}.block_size: {bs} must be odd")
-    for k in node:
-        if not str(k).startswith("_"):
-            out += _sgbm_errors(node[k], f"{where}.{k}")
+    if "num_disparities" not in group or "block_size" not in group:
+        return []
+    out = []
+    nd, bs = group.get("num_disparities"), group.get("block_size")
+    if isinstance(nd, int) and nd % 16:
+        out.append(f"{where}.num_disparities: {nd} must be a multiple of 16 (0 = "
+                   "automatic, from the image width)")
+    if isinstance(bs, int) and bs % 2 == 0:
+        out.append(f"{where}.block_size: {bs} must be odd")
     return out
