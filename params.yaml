@@ -235,17 +235,34 @@ stereo_uncertainty:
   labeler:
     _target_: ipr_exp.labelers.cross_sensor.CrossSensorLabeler
     reference: supervisory
+  ipr:
+    _target_: ipr_exp.methods.ipr.IPr
+    ensemble_splits:
+    - ood_test
+    batch: 4
   mc_dropout:
-    _target_: ipr_exp.baselines.mc_dropout.MCDropout
+    _target_: ipr_exp.baselines.mc_dropout.MCDropoutMethod
     samples: 3
     uncalibrated_sigma_m: 0.1
     seed: null
     parallel: true
   ensemble:
-    _target_: ipr_exp.baselines.ensemble.Ensemble
+    _target_: ipr_exp.baselines.ensemble.EnsembleMethod
     members: 3
     uncalibrated_sigma_m: 0.1
     parallel: true
+  kg:
+    _target_: ipr_exp.baselines.kg_variance.KGVariance
+    epochs: 2
+    steps_per_epoch: 200
+    batch_size: 4
+    lr: 0.001
+    weight_decay: 0.0001
+    augment: 1.0
+    head_channels: 8
+    max_log_sigma: 4.0
+    min_sigma_m: 0.02
+    inference_batch: 2
   evaluation:
     _target_: ipr_exp.evaluation.failure_prediction.FailurePrediction
     threshold_m: 1.0
@@ -264,6 +281,11 @@ stereo_uncertainty:
     max_depth_m: 20.0
     loss_window_frames: 3
     dominant_share: 0.2
+  methods:
+  - ipr
+  - ensemble
+  - mc_dropout
+  - kg
   degenerate:
     min_failure_rate: 0.01
     max_failure_rate: 0.9

@@ -5,8 +5,10 @@ defaults:
   - /perception@stereo_uncertainty.sgbm: sgbm
   - /introspection@stereo_uncertainty.introspection: pixel_net
   - /labeler@stereo_uncertainty.labeler: cross_sensor_pixel
+  - /introspection@stereo_uncertainty.ipr: ipr
   - /baseline@stereo_uncertainty.mc_dropout: mc_dropout
   - /baseline@stereo_uncertainty.ensemble: ensemble
+  - /baseline@stereo_uncertainty.kg: kg
   - /evaluation@stereo_uncertainty.evaluation: failure_prediction
   - /evaluation@stereo_uncertainty.compute_cost: compute_cost
   - /evaluation@stereo_uncertainty.hard_case_effects: hard_case_effects
@@ -16,6 +18,10 @@ experiment:
   parts: [stereo_uncertainty]
 
 stereo_uncertainty:
+  # the methods compared, in table order: names of the nodes below (each built from its
+  # _target_, an ipr_exp.methods.base.UncertaintyMethod). A new method is one class and
+  # one config file mounted here: e.g. /baseline@stereo_uncertainty.<name>: <file>
+  methods: [ipr, ensemble, mc_dropout, kg]
   # a failure-prediction table is called degenerate (REPORT.md, log, MLflow tag) when F's
   # failure rate is outside [min, max] or F's end-point error is over the limit
   degenerate: {min_failure_rate: 0.01, max_failure_rate: 0.9, max_perception_epe_px: 3.0}

@@ -34,6 +34,7 @@ ivslam:
 # Learned stereo (IPr vs MC-Dropout / Ensemble): 160x120, f*b ~ 52 px m -> 32 px reach 1.6 m.
 stereo_uncertainty:
   perception: {max_disp: 32, channels: 8, cost_channels: 4}
+  kg: {epochs: 1, steps_per_epoch: 0}
   schedule: {train_frames_per_session: 6, eval_frames_per_session: 4, crop_height: 48,
              crop_width: 96, stereo_crop: [48, 96], stereo_epochs: 2,
              stereo_steps_per_epoch: 0, stereo_lr: 0.002, introspection_epochs: 3,

@@ -25,6 +25,7 @@ ivslam:
 # 128 px reach 1.6 m; use trainer=ddp for several GPUs.
 stereo_uncertainty:
   perception: {max_disp: 128, channels: 32, cost_channels: 16}
+  kg: {epochs: 4, steps_per_epoch: 1000}
   schedule: {train_frames_per_session: 0, eval_frames_per_session: 100, crop_height: 256,
              crop_width: 512, stereo_crop: [256, 512], stereo_epochs: 20,
              stereo_steps_per_epoch: 1000, stereo_lr: 0.001, introspection_epochs: 30,

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncalib"]
+ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncalib", "KG"]
 OOD_ROWS = ["IPr", "IPr-Ensemble", "Ensemble", "Ensemble-Uncalib", "MCDropout",
-            "MCDropout-Uncalib"]
+            "MCDropout-Uncalib", "KG"]
 FP_COLS = ["method", "precision", "recall", "f1", "nll"]
 COST_COLS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
              "memory_ratio_vs_ipr"]
@@ -26,13 +26,14 @@ def check_results(results: Path) -> None:
         assert (results / f"{stem}.md").exists()
     cost = pd.read_csv(results / "compute_cost.csv")
     assert list(cost.columns[:7]) == COST_COLS
-    assert list(cost["method"]) == ["IPr", "Ensemble", "MCDropout"]
+    assert list(cost["method"]) == ["IPr", "Ensemble", "MCDropout", "KG"]
     assert cost.loc[0, "time_ratio_vs_ipr"] == 1.0
     assert (cost["time_ms"] > 0).all() and (cost["runs"] >= 30).all()
     # tensor peaks are exact and deterministic: 2 more batched passes of the stereo net
     # allocate more than one pass of the small introspection net
     assert (cost["memory_mb"] > 0).all()
-    assert (cost.loc[1:, "memory_ratio_vs_ipr"] > 1.0).all(), cost
+    sampling = cost["method"].isin(["Ensemble", "MCDropout"])
+    assert (cost.loc[sampling, "memory_ratio_vs_ipr"] > 1.0).all(), cost
     # the total includes F's pass: more than the extra for every method
     assert (cost["total_time_ms"] > cost["time_ms"]).all(), cost
     assert (cost["total_memory_mb"] >= cost["memory_mb"]).all(), cost

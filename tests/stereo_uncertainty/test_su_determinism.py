@@ -45,7 +45,7 @@ def test_same_seed_same_numbers_other_seed_other_numbers(stereo_root: Path,
     assert a.keys() == b.keys() and "calibration/mc_var" in a
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
-    calib = [json.loads((w / "train" / "calibration.json").read_text())
+    calib = [json.loads((w / "train" / "method_states.json").read_text())
              for w in (tmp_path / "a" / "intermediate" / "fast" / "stereo_uncertainty",
                        b_work)]
     assert calib[0] == calib[1]

@@ -41,7 +41,7 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
     results = tmp_path / "results" / "fast"
     acc = pd.read_csv(results / "perception_accuracy.csv")
     assert set(acc["method"]) == {"GA-Net-like", "Ensemble member 0", "Ensemble member 1",
-                                  "Ensemble member 2", "SGBM"}
+                                  "Ensemble member 2", "KG", "SGBM"}
     assert set(acc["split"]) == {"id_test", "ood_test"}
     # F is member 0: one net, one row of numbers
     f, m0 = (acc[(acc["method"] == n) & (acc["split"] == "id_test")].iloc[0]

@@ -270,12 +270,6 @@ def test_tensor_peak_counts_live_tensors() -> None:
     assert tensor_peak_mb(two_live) == pytest.approx(8e6 / 2 ** 20, rel=0.02)
 
 
-def test_calibration_is_required_and_uncalibrated_uses_the_default() -> None:
-    torch.manual_seed(0)
-    ens = Ensemble([GANetLike(**TINY) for _ in range(2)], members=2, uncalibrated_sigma_m=0.1)
-    assert ens.sigma(calibrated=False) == 0.1
-    with pytest.raises(RuntimeError, match="not calibrated"):
-        ens.sigma(calibrated=True)
 
 
 def test_ipr_ensemble_averages_variances() -> None:

@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 import torch
 from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 
-from ipr_exp.baselines.sampling import SamplingBaseline
+from ipr_exp.baselines.sampling import SamplingBaseline, SamplingMethod
+from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
+from ipr_exp.methods.base import MethodStage, Runner
 
 
 class Ensemble(SamplingBaseline):
@@ -27,8 +31,7 @@ class Ensemble(SamplingBaseline):
     name = "Ensemble"
 
     def __init__(self, models: Sequence[nn.Module] | None = None, members: int = 3,
-                 uncalibrated_sigma_m: float = 0.1, parallel: bool = True) -> None:
-        super().__init__(uncalibrated_sigma_m)
+                 parallel: bool = True) -> None:
         if members < 2:
             raise ValueError(f"ensemble.members must be >= 2, got {members}")
         self.members, self.parallel = int(members), bool(parallel)
@@ -77,3 +80,46 @@ class Ensemble(SamplingBaseline):
             if self._vectorised is not None:
                 return self._vectorised(left, right)
             return torch.stack([m.eval()(left, right) for m in self.models])
+
+
+class EnsembleMethod(SamplingMethod):
+    """The Deep Ensemble as a method: all of F's N trained members (member 0 is F); each
+    member's own accuracy goes to perception_accuracy.csv as ``Ensemble member k``."""
+
+    name = "Ensemble"
+    key = "ens"
+
+    def __init__(self, members: int = 3, uncalibrated_sigma_m: float = 0.1,
+                 parallel: bool = True) -> None:
+        super().__init__(uncalibrated_sigma_m, parallel)
+        if members < 2:
+            raise ValueError(f"ensemble.members must be >= 2, got {members}")
+        self.members = int(members)
+
+    def build_sampler(self, members: list[nn.Module]) -> Ensemble:
+        return Ensemble(members, members=self.members, parallel=self.parallel)
+
+    def sample_accuracy(self, frames: dict, sl: slice, disp: torch.Tensor,
+                        accuracy: dict[str, AccuracyAccumulator]) -> None:
+        for m, d in enumerate(disp.numpy()):
+            acc = accuracy.setdefault(f"Ensemble member {m}",
+                                      AccuracyAccumulator(self.max_depth_m, self.threshold_m))
+            for j, i in enumerate(range(*sl.indices(len(frames["left"])))):
+                acc.add(d[j], frames["depth"][i], float(frames["fxb"][i]))
+
+    def cost_recipe(self, stage: MethodStage) -> dict[str, Any]:
+        return {"runner": f"{__name__}.EnsembleMethod.cost_runner",
+                "stereo": [str(p) for p in stage.stereo_files()], "parallel": self.parallel}
+
+    @staticmethod
+    def cost_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, torch.Tensor],
+                    device: str) -> Runner | None:
+        """The N members' pass and the combination; not separable from F's pass."""
+        from ipr_exp.perception.stereo_net import load_stereo_net
+
+        if mode != "total":
+            return None
+        nets = [load_stereo_net(Path(p)).to(device) for p in recipe["stereo"]]
+        ens = Ensemble(nets, members=len(nets), parallel=bool(recipe["parallel"]))
+        left, right, fxb = inputs["left"], inputs["right"], float(inputs["fx_baseline"])
+        return lambda: ens.moments(left, right, fxb)

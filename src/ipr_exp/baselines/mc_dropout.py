@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import torch
 from torch import nn
 
-from ipr_exp.baselines.sampling import SamplingBaseline
+from ipr_exp.baselines.sampling import SamplingBaseline, SamplingMethod
+from ipr_exp.methods.base import MethodStage, Runner
 
 
 class MCDropout(SamplingBaseline):
@@ -23,9 +27,7 @@ class MCDropout(SamplingBaseline):
     name = "MCDropout"
 
     def __init__(self, model: nn.Module | None = None, samples: int = 3,
-                 uncalibrated_sigma_m: float = 0.1, seed: int | None = None,
-                 parallel: bool = True) -> None:
-        super().__init__(uncalibrated_sigma_m)
+                 seed: int | None = None, parallel: bool = True) -> None:
         if samples < 2:
             raise ValueError(f"mc_dropout.samples must be >= 2 (a variance needs two), got "
                              f"{samples}")
@@ -63,3 +65,40 @@ class MCDropout(SamplingBaseline):
                 return torch.stack([model(left, right) for _ in range(s)])
         finally:
             model.eval()
+
+
+class MCDropoutMethod(SamplingMethod):
+    """MC-Dropout as a method: F itself (member 0) with its dropout on, ``samples`` passes."""
+
+    name = "MCDropout"
+    key = "mc"
+
+    def __init__(self, samples: int = 3, uncalibrated_sigma_m: float = 0.1,
+                 seed: int | None = None, parallel: bool = True) -> None:
+        super().__init__(uncalibrated_sigma_m, parallel)
+        if samples < 2:
+            raise ValueError(f"mc_dropout.samples must be >= 2 (a variance needs two), got "
+                             f"{samples}")
+        self.samples, self.seed = int(samples), seed
+
+    def build_sampler(self, members: list[nn.Module]) -> MCDropout:
+        return MCDropout(members[0], samples=self.samples, seed=self.seed,
+                         parallel=self.parallel)
+
+    def cost_recipe(self, stage: MethodStage) -> dict[str, Any]:
+        return {"runner": f"{__name__}.MCDropoutMethod.cost_runner",
+                "stereo": str(stage.stereo_files()[0]), "samples": self.samples,
+                "parallel": self.parallel}
+
+    @staticmethod
+    def cost_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, torch.Tensor],
+                    device: str) -> Runner | None:
+        """The S dropout samples and the combination; not separable from F's pass."""
+        from ipr_exp.perception.stereo_net import load_stereo_net
+
+        if mode != "total":
+            return None
+        mc = MCDropout(load_stereo_net(Path(recipe["stereo"])).to(device),
+                       samples=int(recipe["samples"]), parallel=bool(recipe["parallel"]))
+        left, right, fxb = inputs["left"], inputs["right"], float(inputs["fx_baseline"])
+        return lambda: mc.moments(left, right, fxb)

@@ -6,10 +6,14 @@ table, which gives "the extra cost of uncertainty estimation on top of perceptio
 - ``time_ms``, ``memory_mb`` and their ratios (the *extra* cost): what a method costs
   beyond one pass of the perception function F. IPr:
   I_F on F's inputs and F's disparity (already computed). Ensemble: N-1 more members and
-  the combination; MC-Dropout: S-1 more dropout samples and the combination. For the
-  sampling baselines this is the total minus F's one pass (measured as ``perception``).
+  the combination; MC-Dropout: S-1 more dropout samples and the combination; KG: its
+  variance head. A method whose runner has no separate ``uncertainty`` mode (the sampling
+  baselines, KG) gets the total minus F's one pass (measured as ``perception``).
 - ``total_*``: perception and uncertainty together: F then I_F for IPr; the N members /
   S samples for the baselines (their estimate *is* their mean, so that is one run).
+
+Each method says how to rebuild it in a fresh process (``cost_recipe``: the dotted path
+of a runner function and the files it loads), so nothing here knows a method by name.
 
 Time: ``warmup`` untimed runs, then at least ``runs`` timed ones; median and standard
 deviation (and the 10-90 % spread) in ms. On a GPU each run is timed with CUDA events;
@@ -52,25 +56,21 @@ import torch
 
 from ipr_exp.report.figure_io import save_figure
 
-METHODS = ("IPr", "Ensemble", "MCDropout")
-
 
 @dataclass
 class CostSpec:
-    """Everything a fresh process needs to rebuild and run one method."""
+    """Everything a fresh process needs to rebuild and run one method: its name, the
+    mode, the input size, and the method's JSON recipe (``UncertaintyMethod.cost_recipe``:
+    the dotted path of its runner function and what that reads)."""
 
     method: str
-    mode: str  # "uncertainty" (IPr only), "total", or "perception" (F's one pass)
+    mode: str  # "uncertainty" (the extra alone), "total", or "perception" (F's one pass)
     height: int
     width: int
     device: str
     threads: int
-    stereo_ckpts: list[str]
-    pixel_ckpt: str
-    mc_samples: int
+    recipe: dict[str, Any]
     fx_baseline: float = 50.0
-    mc_parallel: bool = True
-    ensemble_parallel: bool = True
 
 
 def resolve_device(device: str) -> str:
@@ -93,58 +93,41 @@ def _inputs(spec: CostSpec) -> tuple[torch.Tensor, torch.Tensor]:
     return left.to(spec.device), right.to(spec.device)
 
 
-def make_inputs(spec: CostSpec) -> dict[str, torch.Tensor]:
-    """The tensors a method receives (not its cost): the pair, and for I_F alone F's
-    disparity and depth."""
+def make_inputs(spec: CostSpec) -> dict[str, Any]:
+    """What a method receives (not its cost): the pair, f*b, and for an introspection
+    function alone F's disparity and depth."""
     left, right = _inputs(spec)
     disp = torch.full(left.shape[:1] + left.shape[-2:], 8.0, device=left.device)
-    return {"left": left, "right": right, "disp": disp, "depth": spec.fx_baseline / disp}
+    return {"left": left, "right": right, "disp": disp, "depth": spec.fx_baseline / disp,
+            "fx_baseline": spec.fx_baseline}
 
 
-def build_runner(spec: CostSpec, inputs: dict[str, torch.Tensor] | None = None
-                 ) -> Callable[[], Any]:
-    """Load the method's networks and return a zero-argument function running it once."""
-    from ipr_exp.baselines.ensemble import Ensemble
-    from ipr_exp.baselines.mc_dropout import MCDropout
-    from ipr_exp.introspection.pixel_net import PixelIntrospectionNet
+def perception_recipe(stereo_file: str) -> dict[str, Any]:
+    """F's one pass, dropout off: what every method starts from."""
+    return {"runner": f"{__name__}.perception_runner", "stereo": stereo_file}
+
+
+def perception_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
+                      device: str) -> Callable[[], Any]:
     from ipr_exp.perception.stereo_net import disparity_to_depth, load_stereo_net
-    from ipr_exp.training.checkpoints import load_net_checkpoint
 
-    dev = torch.device(spec.device)
+    f = load_stereo_net(Path(recipe["stereo"])).to(device).eval()
+    left, right, fxb = inputs["left"], inputs["right"], float(inputs["fx_baseline"])
+
+    def run_f() -> Any:
+        return disparity_to_depth(f(left, right), fxb, f.min_disparity)
+    return run_f
+
+
+def build_runner(spec: CostSpec, inputs: dict[str, Any] | None = None
+                 ) -> Callable[[], Any] | None:
+    """Load the method's networks through its recipe's runner and return a zero-argument
+    function running it once (None: the method has no separate ``uncertainty`` part)."""
+    from ipr_exp.components import import_object
+
     inputs = inputs if inputs is not None else make_inputs(spec)
-    left, right = inputs["left"], inputs["right"]
-    fxb = spec.fx_baseline
-    if spec.mode == "perception":  # F's one pass, dropout off: what every method starts from
-        f = load_stereo_net(Path(spec.stereo_ckpts[0])).to(dev).eval()
-
-        def run_f() -> Any:
-            d = f(left, right)
-            return disparity_to_depth(d, fxb, f.min_disparity)
-        return run_f
-    if spec.method == "IPr":
-        pix = load_net_checkpoint(Path(spec.pixel_ckpt), PixelIntrospectionNet).to(dev).eval()
-        if spec.mode == "uncertainty":
-            disp, depth = inputs["disp"], inputs["depth"]
-
-            def run() -> Any:
-                return pix(left, disp, depth)
-            return run
-        net = load_stereo_net(Path(spec.stereo_ckpts[0])).to(dev).eval()
-
-        def run_total() -> Any:
-            d = net(left, right)
-            z = disparity_to_depth(d, fxb, net.min_disparity)
-            return z, pix(left, d, z)
-        return run_total
-    if spec.method == "Ensemble":
-        nets = [load_stereo_net(Path(p)).to(dev) for p in spec.stereo_ckpts]
-        ens = Ensemble(nets, members=len(nets), parallel=spec.ensemble_parallel)
-        return lambda: ens.moments(left, right, fxb)
-    if spec.method == "MCDropout":
-        net = load_stereo_net(Path(spec.stereo_ckpts[0])).to(dev)
-        mc = MCDropout(net, samples=spec.mc_samples, parallel=spec.mc_parallel)
-        return lambda: mc.moments(left, right, fxb)
-    raise ValueError(f"compute_cost: unknown method {spec.method!r}; expected {METHODS}")
+    return import_object(spec.recipe["runner"])(spec.recipe, spec.mode, inputs,
+                                                spec.device)
 
 
 def time_runner(run: Callable[[], Any], device: str, runs: int, warmup: int) -> np.ndarray:
@@ -241,9 +224,9 @@ def measure_memory_here(spec: CostSpec) -> dict[str, float]:
     inputs = make_inputs(spec)  # the inputs are not the method's cost
     import lightning  # noqa: F401  (checkpoints unpickle Lightning types: import them first)
 
-    import ipr_exp.baselines.ensemble  # noqa: F401
-    import ipr_exp.baselines.mc_dropout  # noqa: F401
-    import ipr_exp.introspection.pixel_net  # noqa: F401
+    from ipr_exp.components import import_object
+
+    import_object(spec.recipe["runner"])  # importing the method's modules is not its cost
     _warm_runtime()
     # the peak of importing torch is not the method's either: reset the mark, so the
     # growth below is what building and running the method adds
@@ -279,7 +262,8 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]
 
 
 class ComputeCost:
-    """Times and measures IPr, Ensemble and MC-Dropout side by side (one process)."""
+    """Times and measures every method of the experiment side by side (one process;
+    memory in a fresh one per method and mode), through the methods' recipes."""
 
     def __init__(self, runs: int = 30, warmup: int = 3, threads: int = 1,
                  device: str = "auto") -> None:
@@ -288,32 +272,40 @@ class ComputeCost:
         self.runs, self.warmup, self.threads, self.device = int(runs), int(warmup), \
             int(threads), device
 
-    def measure(self, stereo_ckpts: list[str], pixel_ckpt: str, mc_samples: int,
-                height: int, width: int, fx_baseline: float, mc_parallel: bool = True,
-                ensemble_parallel: bool = True) -> list[dict[str, Any]]:
+    def measure(self, methods: list[tuple[str, dict[str, Any]]],
+                perception: dict[str, Any], height: int, width: int,
+                fx_baseline: float) -> list[dict[str, Any]]:
+        """One row per ``(name, recipe)`` in ``methods``; the first is the reference of
+        the ratio columns. ``perception``: the recipe of F's one pass."""
         device = resolve_device(self.device)
         if device == "cpu":
             torch.set_num_threads(max(1, self.threads))
         label = (torch.cuda.get_device_name(0) if device.startswith("cuda")
                  else f"cpu ({torch.get_num_threads()} threads)")
-        def one(method: str, mode: str) -> dict[str, float]:
-            spec = CostSpec(method, mode, height, width, device, self.threads,
-                            list(stereo_ckpts), pixel_ckpt, mc_samples, fx_baseline,
-                            bool(mc_parallel), bool(ensemble_parallel))
-            times = time_runner(build_runner(spec), device, self.runs, self.warmup)
+
+        def one(method: str, mode: str, recipe: dict[str, Any]) -> dict[str, float] | None:
+            spec = CostSpec(method, mode, height, width, device, self.threads, recipe,
+                            fx_baseline)
+            run = build_runner(spec)
+            if run is None:
+                return None
+            times = time_runner(run, device, self.runs, self.warmup)
             mem = measure_memory(spec)
             p10, p90 = np.percentile(times, [10, 90])
             return {"time_ms": float(np.median(times)),
                     "time_ms_std": float(statistics.pstdev(times)),
                     "time_ms_p10": float(p10), "time_ms_p90": float(p90), **mem}
 
-        f = one("IPr", "perception")
+        f = one("F", "perception", perception)
+        if f is None:
+            raise ValueError("compute_cost: the perception recipe gives no runner")
         rows = []
-        for method in METHODS:
-            total = one(method, "total")
-            if method == "IPr":
-                extra = one(method, "uncertainty")
-            else:  # beyond F's one pass: the other members / samples and the combination
+        for method, recipe in methods:
+            total = one(method, "total", recipe)
+            if total is None:
+                raise ValueError(f"compute_cost: {method} gives no runner for its total cost")
+            extra = one(method, "uncertainty", recipe)
+            if extra is None:  # beyond F's one pass: other members / samples, combination
                 extra = {k: max(total[k] - f[k], 0.0) for k in ("time_ms", "memory_mb",
                                                                 "memory_rss_mb")}
                 extra.update(time_ms_std=total["time_ms_std"], time_ms_p10=float("nan"),
@@ -323,13 +315,13 @@ class ComputeCost:
                          **{f"total_{k}": v for k, v in total.items()},
                          "perception_time_ms": f["time_ms"],
                          "perception_memory_mb": f["memory_mb"], "runs": self.runs})
-        ipr = rows[0]
+        ref = rows[0]
         for row in rows:
             for kind in ("", "total_"):
                 row[f"{kind}time_ratio_vs_ipr"] = row[f"{kind}time_ms"] / max(
-                    ipr[f"{kind}time_ms"], 1e-9)
+                    ref[f"{kind}time_ms"], 1e-9)
                 row[f"{kind}memory_ratio_vs_ipr"] = row[f"{kind}memory_mb"] / max(
-                    ipr[f"{kind}memory_mb"], 1e-6)
+                    ref[f"{kind}memory_mb"], 1e-6)
         return rows
 
 

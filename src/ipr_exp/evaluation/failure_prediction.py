@@ -58,6 +58,10 @@ class FailurePrediction:
         with np.errstate(invalid="ignore"):
             return np.isfinite(gt) & (gt > 0) & (gt <= self.max_depth_m) & np.isfinite(estimate)
 
+    def failure_rate(self, errors: np.ndarray) -> float:
+        """Share of estimates that are failures (|error| > threshold_m)."""
+        return float((np.abs(np.asarray(errors, dtype=np.float64)) > self.threshold_m).mean())
+
     def p_failure(self, dist: ErrorDistribution) -> np.ndarray:
         return np.asarray(dist.p_failure(self.threshold_m), dtype=np.float64)
 

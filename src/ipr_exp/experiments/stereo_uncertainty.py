@@ -1,19 +1,22 @@
-"""Part ``stereo_uncertainty``: IPr for a learned stereo net against MC-Dropout and Ensembles.
+"""Part ``stereo_uncertainty``: IPr for a learned stereo net against the baselines.
 
+The methods compared (``stereo_uncertainty.methods``: IPr, Ensemble, MC-Dropout, KG by
+default) are :class:`~ipr_exp.methods.base.UncertaintyMethod` objects built from their
+``_target_``; the stages below only orchestrate them and never branch on a name.
 Stages (each reads only what earlier stages wrote under ``ctx.part_work_dir()``):
 
 - ``perceive``: train the perception function F (a GA-Net-like net) N times from
   different seeds on the City training sessions against ground-truth disparity; member 0
-  is F (the net IPr introspects and MC-Dropout samples), all N form the Ensemble. Then
-  run F over the train / ID / OOD frames, MC-Dropout and the Ensemble over the ID / OOD
-  frames and a calibration subset of the training frames, and store their depth
-  estimates (and the variance of the sample means) in ``perceive/<split>.npz`` and
-  ``perceive/calibration.npz``.
+  is F (the net IPr introspects and MC-Dropout samples), all N form the Ensemble. Each
+  method then prepares (wraps the members, or trains its own net: KG) and runs over the
+  ID / OOD frames and a calibration subset of the training frames; F's outputs and the
+  methods' arrays go to ``perceive/<split>.npz`` and ``perceive/calibration.npz``.
 - ``label``: autonomous supervision across sensors: per-pixel error of F's depth against
   the *supervisory* sensor on the training frames (``label/train_errors.npz``).
-- ``train``: the introspection function I_F (pixel net; several seeds for IPr-Ensemble)
-  by NLL on those errors; NLL calibration of sigma_h for MC-Dropout and Ensemble on the
-  training frames (against ground truth, as the paper calibrates on its training data).
+- ``train``: every method's fit: the introspection function I_F (pixel net; several
+  seeds for IPr-Ensemble) by NLL on those errors; NLL calibration of sigma_h for
+  MC-Dropout and Ensemble on the training frames (against ground truth, as the paper
+  calibrates on its training data).
 - ``evaluate``: failure prediction on ID (held-out City) and OOD (Neighborhood) frames,
   figures, and the compute cost of each method.
 """
@@ -30,16 +33,19 @@ import pandas as pd
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+from torch import nn
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
-from ipr_exp.baselines.calibration import fit_sigma_h
-from ipr_exp.baselines.ensemble import Ensemble
-from ipr_exp.baselines.mc_dropout import MCDropout
-from ipr_exp.baselines.mixture import mixture_sigma
+from ipr_exp.components import component_kwargs
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.sequence import Sequence
 from ipr_exp.data.splits import resolve_split
-from ipr_exp.evaluation.compute_cost import COLUMNS, ComputeCost, cost_figure
+from ipr_exp.evaluation.compute_cost import (
+    COLUMNS,
+    ComputeCost,
+    cost_figure,
+    perception_recipe,
+)
 from ipr_exp.evaluation.failure_prediction import (
     METRIC_COLUMNS,
     FailurePrediction,
@@ -54,14 +60,17 @@ from ipr_exp.evaluation.sparsification import (
     sparsification,
     sparsification_figure,
 )
-from ipr_exp.introspection.distributions import Gaussian
-from ipr_exp.introspection.pixel_net import (
-    PixelIntrospectionNet,
-    PixelNetModule,
-    ensemble_gaussian,
+from ipr_exp.methods.base import (
+    MEMBER_SEED_STRIDE,
+    MEMBERS_FILE,
+    MethodStage,
+    UncertaintyMethod,
+    batches,
+    frame_tensors,
+    gt_disparity,
 )
 from ipr_exp.perception.sgbm import auto_num_disparities
-from ipr_exp.perception.stereo_net import GANetLike, disparity_to_depth, images_to_tensor
+from ipr_exp.perception.stereo_net import disparity_to_depth
 from ipr_exp.perception.stereo_weights import (
     add_metrics,
     export_members,
@@ -75,7 +84,6 @@ from ipr_exp.progress import progress
 from ipr_exp.report.degenerate import failure_table_reasons, record_degenerate
 from ipr_exp.report.tables import write_table
 from ipr_exp.tracking import git_info, lightning_logger
-from ipr_exp.training.checkpoints import load_net_checkpoint
 from ipr_exp.training.datasets import CropDataset, ordered_loader, seeded_loader
 from ipr_exp.training.stereo_module import StereoNetModule
 from ipr_exp.training.trainer import LAST, TrainerSettings, fingerprint, fit_resumable
@@ -86,26 +94,41 @@ F_NAME = "GA-Net-like"
 log = logging.getLogger(__name__)
 
 SPLITS = ("train", "id_test", "ood_test")
-ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncalib"]
-OOD_ROWS = ["IPr", "IPr-Ensemble", "Ensemble", "Ensemble-Uncalib", "MCDropout",
-            "MCDropout-Uncalib"]
-MEMBER_SEED_STRIDE = 1000
-#: perceive/<this>: the files holding the stereo-net members perceive used
-MEMBERS_FILE = "stereo_members.json"
+#: train/<this>: every method's fitted state (sigma_h, the number of I_F's nets, ...)
+STATES_FILE = "method_states.json"
+#: frames per inference batch of F
+F_BATCH = 2
 
 
 # ----------------------------------------------------------------------------- helpers
 
 
-def _kwargs(node: DictConfig) -> dict[str, Any]:
-    """A component's constructor arguments (its keys without ``_target_``)."""
-    data = OmegaConf.to_container(node, resolve=True)
-    return {k: v for k, v in data.items() if not str(k).startswith("_")}
-
-
 def _part_cfg(ctx: StageContext) -> DictConfig:
     """The part's config (torch's threads are the pipeline's: ``trainer.num_threads``)."""
     return ctx.cfg[ctx.part or "stereo_uncertainty"]
+
+
+def _stage(ctx: StageContext) -> MethodStage:
+    return MethodStage(ctx, _part_cfg(ctx))
+
+
+def build_methods(cfg: DictConfig) -> list[UncertaintyMethod]:
+    """The configured methods (``methods``: names of nodes of the part's config, each
+    built from its ``_target_``), in table order."""
+    out = []
+    for name in cfg.methods:
+        if name not in cfg:
+            raise KeyError(f"stereo_uncertainty.methods names {name!r}, but there is no "
+                           f"stereo_uncertainty.{name} node (one with a _target_)")
+        method = instantiate(cfg[name])
+        if not isinstance(method, UncertaintyMethod):
+            raise TypeError(f"stereo_uncertainty.{name}._target_ builds a "
+                            f"{type(method).__name__}, not an UncertaintyMethod")
+        out.append(method)
+    names = [m.name for m in out]
+    if len(set(names)) != len(names):
+        raise ValueError(f"stereo_uncertainty.methods: two methods share a name: {names}")
+    return out
 
 
 def frame_indices(n: int, max_frames: int) -> list[int]:
@@ -147,58 +170,7 @@ def load_frames(seqs: list[Sequence], max_frames: int, need_supervisory: bool) -
     return {k: np.stack(v) if k != "name" else np.array(v) for k, v in out.items()}
 
 
-def _ckpt_dir(ctx: StageContext, kind: str, member: int) -> Path:
-    return ctx.part_work_dir() / kind / f"member{member}"
-
-
-def _member_ckpts(ctx: StageContext, kind: str, members: int, stage: str) -> list[Path]:
-    """The last checkpoint of every member of ``kind``; missing ones name the stage to run."""
-    paths = [_ckpt_dir(ctx, kind, m) / LAST for m in range(members)]
-    missing = [p for p in paths if not p.exists()]
-    if missing:
-        what = kind.replace("_", " ")
-        raise FileNotFoundError(f"stereo_uncertainty: missing {what} checkpoints "
-                                f"{[str(p) for p in missing]}; run the {stage} stage first")
-    return paths
-
-
-def _stereo_ckpts(ctx: StageContext, members: int) -> list[Path]:
-    """The members perceive used: its record, else the part's own checkpoints."""
-    record = ctx.part_work_dir() / "perceive" / MEMBERS_FILE
-    if record.exists():
-        files = [Path(p) for p in json.loads(record.read_text())]
-        missing = [str(p) for p in files if not p.exists()]
-        if missing:
-            raise FileNotFoundError(f"stereo_uncertainty: stereo-net members {missing} "
-                                    f"(listed in {record}) are gone; run perceive again")
-        return files
-    return _member_ckpts(ctx, "stereo_net", members, "perceive")
-
-
-def _pixel_ckpts(ctx: StageContext, members: int) -> list[Path]:
-    return _member_ckpts(ctx, "pixel_net", members, "train")
-
-
-def _load(path: Path, stage: str) -> dict[str, np.ndarray]:
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: not found; run the {stage} stage first")
-    with np.load(path, allow_pickle=False) as z:
-        return {k: z[k] for k in z.files}
-
-
-def _batches(n: int, size: int) -> list[slice]:
-    return [slice(i, min(i + size, n)) for i in range(0, n, size)]
-
-
 # ----------------------------------------------------------------------------- perceive
-
-
-def _disparity(frames: dict) -> np.ndarray:
-    """Ground-truth disparity (px) of every frame; NaN where depth is missing."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.stack([fxb / np.where(d > 0, d, np.nan)
-                         for d, fxb in zip(frames["depth"], frames["fxb"], strict=True)]
-                        ).astype(np.float32)
 
 
 def split_for_validation(frames: dict, val_sessions: int) -> tuple[dict, dict | None]:
@@ -236,20 +208,21 @@ def training_data_id(fit: dict, seqs: list[Sequence]) -> str:
     if all(meta.get(u, {}).get("config_hash") for u in used):
         return fingerprint([(u, meta[u]["config_hash"], meta[u].get("generator_version"))
                             for u in used], list(map(str, fit["name"])))
-    return fingerprint(_disparity(fit), fit["left"])
+    return fingerprint(gt_disparity(fit), fit["left"])
 
 
 def train_stereo_members(ctx: StageContext, frames: dict,
-                         seqs: list[Sequence] | None = None) -> list[GANetLike]:
+                         seqs: list[Sequence] | None = None) -> list[nn.Module]:
     """Train the N GA-Net-like nets (Ensemble members; member 0 is F) on the training
     sessions, validating on held-out training sessions each epoch."""
     cfg = _part_cfg(ctx)
     sched = cfg.schedule
     members = int(cfg.ensemble.members)
-    net_kwargs = _kwargs(cfg.perception)
+    net_kwargs = component_kwargs(cfg.perception)
+    architecture = str(cfg.perception._target_)
     settings: TrainerSettings = instantiate(ctx.cfg.trainer)
     fit, val = split_for_validation(frames, int(sched.stereo_val_sessions))
-    fit_disp = _disparity(fit)
+    fit_disp = gt_disparity(fit)
     batch = int(sched.stereo_batch_size)
     steps = int(sched.stereo_steps_per_epoch)
     crop = sched.stereo_crop
@@ -258,7 +231,7 @@ def train_stereo_members(ctx: StageContext, frames: dict,
     val_loader = None
     if val is not None:
         val_loader = ordered_loader(CropDataset(
-            {"left": val["left"], "right": val["right"], "disparity": _disparity(val)},
+            {"left": val["left"], "right": val["right"], "disparity": gt_disparity(val)},
             None), 2)
     module_kwargs = {"lr": float(sched.stereo_lr),
                      "weight_decay": float(sched.stereo_weight_decay),
@@ -268,7 +241,8 @@ def train_stereo_members(ctx: StageContext, frames: dict,
     seeds = [int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m for m in range(members)]
     data_hash = training_data_id(fit, seqs or [])
     weights = cfg.weights
-    committed = _committed_members(ctx, weights.get("init"), net_kwargs, data_hash, seeds)
+    committed = _committed_members(ctx, weights.get("init"), net_kwargs, architecture,
+                                   data_hash, seeds)
     if committed is not None:
         nets, curves, files = committed
         _learning_curve(ctx, curves, val)
@@ -277,11 +251,12 @@ def train_stereo_members(ctx: StageContext, frames: dict,
     nets, curves = [], {}
     for m, seed in enumerate(seeds):
         torch.manual_seed(seed)  # initialisation differs per member
-        module = StereoNetModule(net_kwargs, log_prefix=f"stereo_net{m}", **module_kwargs)
+        module = StereoNetModule(net_kwargs, architecture=architecture,
+                                 log_prefix=f"stereo_net{m}", **module_kwargs)
         loader = seeded_loader(ds, batch, seed)  # and data order
         stamp = _stereo_stamp(ctx, net_kwargs, module_kwargs, seed, epochs, fit_disp,
                               fit["left"])
-        fit_resumable(module, loader, settings, epochs, _ckpt_dir(ctx, "stereo_net", m), seed,
+        fit_resumable(module, loader, settings, epochs, _stage(ctx).ckpt_dir("stereo_net", m), seed,
                       logger=lightning_logger(ctx.tracker), stamp=stamp,
                       val_loader=val_loader)
         curves[f"member{m}"] = list(module.val_history)
@@ -289,7 +264,8 @@ def train_stereo_members(ctx: StageContext, frames: dict,
     if weights.get("export"):
         folder = _weights_dir(ctx, weights["export"])
         export_members(folder, nets, seeds, list(curves.values()), {
-            "net_kwargs": net_kwargs, "data_hash": data_hash, "seed": int(ctx.cfg.seed),
+            "architecture": architecture, "net_kwargs": net_kwargs, "data_hash": data_hash,
+            "seed": int(ctx.cfg.seed),
             "git_commit": commit,
             "config": OmegaConf.to_container(cfg, resolve=True),
             "command": "make stereo-weights",
@@ -298,7 +274,7 @@ def train_stereo_members(ctx: StageContext, frames: dict,
             if val is not None else []})
         log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
     _learning_curve(ctx, curves, val)
-    _record_members(ctx, [_ckpt_dir(ctx, "stereo_net", m) / LAST for m in range(members)])
+    _record_members(ctx, [_stage(ctx).ckpt_dir("stereo_net", m) / LAST for m in range(members)])
     return nets
 
 
@@ -327,8 +303,8 @@ def _weights_dir(ctx: StageContext, folder: str, must_exist: bool = False) -> Pa
 
 
 def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
-                       data_hash: str, seeds: list[int]
-                       ) -> tuple[list[GANetLike], dict[str, list], list[Path]] | None:
+                       architecture: str, data_hash: str, seeds: list[int]
+                       ) -> tuple[list[nn.Module], dict[str, list], list[Path]] | None:
     """The committed members when they are what this run would train, else None."""
     if not folder:
         return None
@@ -339,7 +315,7 @@ def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
         ctx.tracker.set_tag("stereo_weights", f"trained from scratch ({path} not found)")
         return None
     prov = read_provenance(path)
-    why = why_not_usable(prov, net_kwargs, data_hash, seeds)
+    why = why_not_usable(prov, net_kwargs, data_hash, seeds, architecture)
     if why is not None:
         log.warning("stereo_uncertainty: not using the committed stereo weights in %s: %s; "
                     "training from scratch with the profile's schedule instead", path, why)
@@ -366,43 +342,16 @@ def _learning_curve(ctx: StageContext, curves: dict[str, list], val: dict | None
         ctx.tracker.log_artifact(path, "figures")
 
 
-def _tensors(frames: dict, sl: slice | list[int]) -> tuple[torch.Tensor, ...]:
-    left = images_to_tensor(frames["left"][sl])
-    right = images_to_tensor(frames["right"][sl])
-    fxb = torch.as_tensor(frames["fxb"][sl], dtype=torch.float32)[:, None, None]
-    return left, right, fxb
-
-
 @torch.no_grad()
-def run_perception(net: GANetLike, frames: dict, batch: int = 2,
+def run_perception(net: nn.Module, frames: dict, batch: int = F_BATCH,
                    desc: str = "F") -> dict[str, np.ndarray]:
     """F's disparity and depth for every frame."""
     out: dict[str, list] = {"f_disp": [], "f_depth": []}
-    for sl in progress(_batches(len(frames["left"]), batch), desc, "batch"):
-        left, right, fxb = _tensors(frames, sl)
+    for sl in progress(batches(len(frames["left"]), batch), desc, "batch"):
+        left, right, fxb = frame_tensors(frames, sl)
         disp = net.eval()(left, right)
         out["f_disp"].append(disp)
         out["f_depth"].append(disparity_to_depth(disp, 1.0, net.min_disparity) * fxb)
-    return {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
-
-
-@torch.no_grad()
-def run_baselines(mc: MCDropout, ens: Ensemble, frames: dict, batch: int = 2,
-                  desc: str = "baselines",
-                  members: list[AccuracyAccumulator] | None = None) -> dict[str, np.ndarray]:
-    """MC-Dropout and Ensemble depth moments (mean, variance of the means) per frame;
-    ``members`` (one per Ensemble member) accumulate each member's own accuracy."""
-    out: dict[str, list] = {k: [] for k in ("mc_mean", "mc_var", "ens_mean", "ens_var")}
-    for sl in progress(_batches(len(frames["left"]), batch), desc, "batch"):
-        left, right, fxb = _tensors(frames, sl)
-        for key, method in (("mc", mc), ("ens", ens)):
-            disp, mu, var = method.samples_and_moments(left, right, 1.0)
-            out[f"{key}_mean"].append(mu * fxb)
-            out[f"{key}_var"].append(var * fxb ** 2)
-            if key == "ens" and members is not None:
-                for acc, d in zip(members, disp.numpy(), strict=True):
-                    for j, i in enumerate(range(*sl.indices(len(frames["left"])))):
-                        acc.add(d[j], frames["depth"][i], float(frames["fxb"][i]))
     return {k: torch.cat(v).numpy().astype(np.float32) for k, v in out.items()}
 
 
@@ -426,18 +375,21 @@ def _subset(frames: dict, idx: list[int]) -> dict:
 
 
 def perceive(ctx: StageContext) -> None:
-    """Train F's members; run F on every split, the baselines on the test splits and on
-    ``schedule.calibration_frames`` evenly spaced training frames (0: all), which is
-    what their sigma_h calibration needs (``perceive/calibration.npz``)."""
-    cfg = _part_cfg(ctx)
+    """Train F's members; run F on every split and every method's perceive hook on the
+    test splits and on ``schedule.calibration_frames`` evenly spaced training frames (0:
+    all), which is what the baselines' sigma_h calibration needs
+    (``perceive/calibration.npz``)."""
+    cfg, stage = _part_cfg(ctx), _stage(ctx)
     sched = cfg.schedule
     out_dir = ctx.part_work_dir() / "perceive"
     out_dir.mkdir(parents=True, exist_ok=True)
     train_seqs = resolve_split(ctx.cfg.dataset, "train")
     train = load_frames(train_seqs, int(sched.train_frames_per_session), need_supervisory=True)
     nets = train_stereo_members(ctx, train, train_seqs)
-    mc = instantiate(cfg.mc_dropout, model=nets[0])
-    ens = instantiate(cfg.ensemble, models=nets)
+    methods = build_methods(cfg)
+    train_id = training_data_id(train, train_seqs)
+    for method in methods:
+        method.prepare(stage, nets, train, train_id)
     sgbm = instantiate(cfg.sgbm)  # F's accuracy beside the classical matcher's
     max_depth, threshold = float(cfg.evaluation.max_depth_m), float(cfg.evaluation.threshold_m)
     metrics: dict[str, float] = {}
@@ -452,18 +404,20 @@ def perceive(ctx: StageContext) -> None:
         if split == "train":
             idx = frame_indices(len(frames["left"]), int(sched.get("calibration_frames", 0)))
             calib = _subset(frames, idx)
-            base = run_baselines(mc, ens, calib, desc="baselines calibration")
+            base: dict[str, np.ndarray] = {}
+            for method in methods:
+                base.update(method.perceive(calib, "calibration").arrays)
             with atomic_open(out_dir / "calibration.npz") as fh:
                 np.savez(fh, depth=calib["depth"], name=calib["name"], **base)
             metrics["train/calibration_frames"] = float(len(idx))
         else:  # the accuracy table is of the test splits only
             accs = _f_and_sgbm_accuracy(frames, res["f_disp"], sgbm, max_depth, threshold)
-            members = [AccuracyAccumulator(max_depth, threshold) for _ in nets]
-            res.update(run_baselines(mc, ens, frames, desc=f"baselines {split}",
-                                     members=members))
-            accs = {F_NAME: accs[F_NAME],
-                    **{f"Ensemble member {m}": a for m, a in enumerate(members)},
-                    "SGBM": accs["SGBM"]}
+            own: dict[str, AccuracyAccumulator] = {}
+            for method in methods:
+                got = method.perceive(frames, split)
+                res.update(got.arrays)
+                own.update(got.accuracy)
+            accs = {F_NAME: accs[F_NAME], **own, "SGBM": accs["SGBM"]}
             accuracy += [acc.row(name, split) for name, acc in accs.items()]
         with atomic_open(out_dir / f"{split}.npz") as fh:
             np.savez(fh, **kept, **res)
@@ -492,7 +446,7 @@ def perceive(ctx: StageContext) -> None:
 
 def label(ctx: StageContext) -> None:
     cfg = _part_cfg(ctx)
-    data = _load(ctx.part_work_dir() / "perceive" / "train.npz", "perceive")
+    data = _stage(ctx).load("perceive/train.npz", "perceive")
     labeler = instantiate(cfg.labeler)
     ref_key = "supervisory" if labeler.reference == "supervisory" else "depth"
     errors = np.stack([labeler.error_map(p, r)
@@ -518,91 +472,19 @@ def label(ctx: StageContext) -> None:
 # ----------------------------------------------------------------------------- train
 
 
-def train_pixel_nets(ctx: StageContext, data: dict, errors: np.ndarray) -> list[Path]:
-    cfg = _part_cfg(ctx)
-    sched = cfg.schedule
-    settings: TrainerSettings = instantiate(ctx.cfg.trainer)
-    ds = CropDataset({"left": data["left"], "disparity": data["f_disp"],
-                      "depth": data["f_depth"], "error": errors},
-                     (int(sched.crop_height), int(sched.crop_width)))
-    net_kwargs = _kwargs(cfg.introspection)
-    trainer_cfg = OmegaConf.to_container(ctx.cfg.trainer, resolve=True)
-    intro_sched = {k: v for k, v in OmegaConf.to_container(sched, resolve=True).items()
-                   if k.startswith(("introspection_", "crop_"))}
-    paths = []
-    for k in range(int(sched.introspection_members)):
-        seed = int(ctx.cfg.seed) + 7 + MEMBER_SEED_STRIDE * k
-        torch.manual_seed(seed)
-        module = PixelNetModule(net_kwargs, lr=float(sched.introspection_lr),
-                                log_prefix=f"pixel_net{k}")
-        loader = seeded_loader(ds, int(sched.introspection_batch_size), seed)
-        ckpt_dir = _ckpt_dir(ctx, "pixel_net", k)
-        stamp = fingerprint(net_kwargs, intro_sched, trainer_cfg, seed, errors, data["f_disp"])
-        fit_resumable(module, loader, settings, int(sched.introspection_epochs), ckpt_dir,
-                      seed, logger=lightning_logger(ctx.tracker), stamp=stamp)
-        paths.append(ckpt_dir / LAST)
-    return paths
-
-
-def calibrate(cfg: DictConfig, data: dict) -> dict[str, float]:
-    """sigma_h of MC-Dropout and Ensemble by NLL on (a subset of) the training frames,
-    against ground truth: the paper calibrates on its training data."""
-    ev: FailurePrediction = instantiate(cfg.evaluation)
-    out = {}
-    for name, key in (("MCDropout", "mc"), ("Ensemble", "ens")):
-        mean, var = data[f"{key}_mean"], data[f"{key}_var"]
-        ok = ev.in_range(data["depth"], mean)
-        out[name] = fit_sigma_h((mean - data["depth"])[ok], var[ok])
-    return out
-
-
 def train(ctx: StageContext) -> None:
-    cfg = _part_cfg(ctx)
-    data = _load(ctx.part_work_dir() / "perceive" / "train.npz", "perceive")
-    errors = _load(ctx.part_work_dir() / "label" / "train_errors.npz", "label")["error"]
-    if not np.isfinite(errors).any():
-        raise DataError("stereo_uncertainty: no pixel has a supervisory depth; cannot "
-                        "train the introspection function")
-    train_pixel_nets(ctx, data, errors)
-    sigma = calibrate(cfg, _load(ctx.part_work_dir() / "perceive" / "calibration.npz",
-                                 "perceive"))
+    """Every method's fit (I_F's nets, the baselines' sigma_h), in table order; their
+    states go to ``train/method_states.json`` for evaluate."""
+    stage = _stage(ctx)
+    states = {m.name: m.fit(stage) for m in build_methods(stage.cfg)}
     out_dir = ctx.part_work_dir() / "train"
     out_dir.mkdir(parents=True, exist_ok=True)
-    calib = {"sigma_h_calibrated": sigma,
-             "sigma_h_uncalibrated": {"MCDropout": float(cfg.mc_dropout.uncalibrated_sigma_m),
-                                      "Ensemble": float(cfg.ensemble.uncalibrated_sigma_m)}}
-    atomic_write_text(out_dir / "calibration.json", json.dumps(calib, indent=2))
-    ctx.tracker.log_metrics({f"sigma_h/{k}": v for k, v in sigma.items()})
+    atomic_write_text(out_dir / STATES_FILE, json.dumps(states, indent=2))
+    ctx.tracker.log_metrics({f"{key}/{name}": float(v) for name, st in states.items()
+                             for key, v in st.items() if isinstance(v, int | float)})
 
 
 # ----------------------------------------------------------------------------- evaluate
-
-
-@torch.no_grad()
-def ipr_sigmas(nets: list[PixelIntrospectionNet], data: dict, batch: int = 4) -> np.ndarray:
-    """(K, N, H, W) predicted sigma of F's depth error, one map per introspection net."""
-    out = []
-    for net in nets:
-        maps = []
-        for sl in _batches(len(data["left"]), batch):
-            left = images_to_tensor(data["left"][sl])
-            maps.append(net.eval()(left, torch.from_numpy(data["f_disp"][sl]),
-                                   torch.from_numpy(data["f_depth"][sl])))
-        out.append(torch.cat(maps).numpy())
-    return np.stack(out)
-
-
-def method_maps(data: dict, sig: np.ndarray, calib: dict) -> dict[str, tuple]:
-    """Each method's depth estimate and predicted sigma (per pixel, metres)."""
-    sc, su = calib["sigma_h_calibrated"], calib["sigma_h_uncalibrated"]
-    maps = {"IPr": (data["f_depth"], sig[0]),
-            "IPr-Ensemble": (data["f_depth"],
-                             ensemble_gaussian(torch.from_numpy(sig)).numpy())}
-    for name, key in (("Ensemble", "ens"), ("MCDropout", "mc")):
-        var = torch.from_numpy(data[f"{key}_var"])
-        maps[name] = (data[f"{key}_mean"], mixture_sigma(var, sc[name]).numpy())
-        maps[f"{name}-Uncalib"] = (data[f"{key}_mean"], mixture_sigma(var, su[name]).numpy())
-    return maps
 
 
 def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
@@ -619,7 +501,7 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
     by_split: dict[str, PixelEffects] = {}
     for split in ("id_test", "ood_test"):
         seqs = resolve_split(ctx.cfg.dataset, split)
-        data = _load(work / "perceive" / f"{split}.npz", "perceive")
+        data = _stage(ctx).load(f"perceive/{split}.npz", "perceive")
         if not seqs or not any(s.has_tags for s in seqs) or "tags" not in data:
             continue
         eff = PixelEffects(tag_names(seqs[0].meta), float(hc.failure_threshold_m),
@@ -662,50 +544,59 @@ def guard_degenerate(ctx: StageContext, stem: str, failure_rate: float,
     return reasons
 
 
+def merged_order(orders: list[list[str]]) -> list[str]:
+    """Row names of several splits in one order: each new name right after the name it
+    follows in its own split (IPr-Ensemble after IPr)."""
+    out: list[str] = []
+    for names in orders:
+        for i, name in enumerate(names):
+            if name not in out:
+                out.insert(out.index(names[i - 1]) + 1 if i else 0, name)
+    return out
+
+
 def evaluate(ctx: StageContext) -> None:
-    cfg = _part_cfg(ctx)
+    cfg, stage = _part_cfg(ctx), _stage(ctx)
     ev: FailurePrediction = instantiate(cfg.evaluation)
     work = ctx.part_work_dir()
     accuracy = _accuracy_table(ctx, work)
-    calib = json.loads((work / "train" / "calibration.json").read_text()) \
-        if (work / "train" / "calibration.json").exists() else None
-    if calib is None:
-        raise FileNotFoundError(f"{work / 'train' / 'calibration.json'}: run train first")
-    k = int(cfg.schedule.introspection_members)
-    pixel_paths = _pixel_ckpts(ctx, k)
-    pixel_nets = [load_net_checkpoint(p, PixelIntrospectionNet, _kwargs(cfg.introspection))
-                  for p in pixel_paths]
+    states = json.loads(_read_text(work / "train" / STATES_FILE, "train"))
+    methods = build_methods(cfg)
+    missing = [m.name for m in methods if m.name not in states]
+    if missing:
+        raise FileNotFoundError(f"{work / 'train' / STATES_FILE}: no state of {missing}; "
+                                "run the train stage with these methods first")
     curves: dict[str, dict] = {}
     sparse: dict[str, dict] = {}
-    panels = []
+    panels, orders = [], []
     metrics: dict[str, float] = {}
-    for split, rows, stem in (("id_test", ID_ROWS, "failure_prediction_id"),
-                              ("ood_test", OOD_ROWS, "failure_prediction_ood")):
-        data = _load(work / "perceive" / f"{split}.npz", "perceive")
-        maps = method_maps(data, ipr_sigmas(pixel_nets, data), calib)
+    for split, stem in (("id_test", "failure_prediction_id"),
+                        ("ood_test", "failure_prediction_ood")):
+        data = stage.load(f"perceive/{split}.npz", "perceive")
+        outputs = [o for m in methods for o in m.outputs(stage, split, data, states[m.name])]
+        orders.append([o.row for o in outputs])
         table = []
         tag = "ID" if split == "id_test" else "OOD"
         frame = len(data["left"]) // 2
         gt = data["depth"]
         panel_rows = {}
-        for name in rows:
-            est, sigma = maps[name]
-            ok = ev.in_range(gt, est)
-            dist = Gaussian(sigma[ok].astype(np.float64))
-            err = (est - gt)[ok]
+        for out in outputs:
+            ok = ev.in_range(gt, out.estimate)
+            dist = out.distribution.masked(ok)
+            err = (out.estimate - gt)[ok]
             m = ev.metrics(err, dist)
-            sp = sparsification(err, sigma[ok])
+            sp = sparsification(err, dist.spread())
             m.update(ause_m=sp.ause, aurg_m=sp.aurg,
                      auroc=failure_auroc(err, ev.p_failure(dist), ev.threshold_m))
-            sparse.setdefault(name, {})[tag] = sp
-            table.append({"method": name, **m})
-            metrics.update({f"{tag}/{name}/{key}": v for key, v in m.items()})
-            curves.setdefault(name, {})[tag] = ev.reliability((est - gt)[ok], dist)
+            sparse.setdefault(out.row, {})[tag] = sp
+            table.append({"method": out.row, **m})
+            metrics.update({f"{tag}/{out.row}/{key}": v for key, v in m.items()})
+            curves.setdefault(out.row, {})[tag] = ev.reliability(err, dist)
+            in_frame = np.zeros_like(ok)
+            in_frame[frame] = ok[frame]
             p = np.zeros(gt.shape[1:], dtype=bool)
-            ok0 = ok[frame]
-            p[ok0] = ev.p_failure(Gaussian(sigma[frame][ok0].astype(np.float64))) \
-                > ev.p_threshold
-            panel_rows[name] = p
+            p[ok[frame]] = ev.p_failure(out.distribution.masked(in_frame)) > ev.p_threshold
+            panel_rows[out.row] = p
         in_range = ev.in_range(gt[frame], data["f_depth"][frame])
         with np.errstate(invalid="ignore"):
             gt_fail = np.abs(data["f_depth"][frame] - gt[frame]) > ev.threshold_m
@@ -715,29 +606,29 @@ def evaluate(ctx: StageContext) -> None:
         df = pd.DataFrame(table)
         df = df[METRIC_COLUMNS + [c for c in df.columns if c not in METRIC_COLUMNS]]
         f_row = accuracy[(accuracy["method"] == F_NAME) & (accuracy["split"] == split)]
-        guard_degenerate(ctx, stem, float(df.loc[df["method"] == "IPr", "failure_rate"].iloc[0]),
+        f_ok = ev.in_range(gt, data["f_depth"])
+        guard_degenerate(ctx, stem, ev.failure_rate((data["f_depth"] - gt)[f_ok]),
                          float(f_row["epe"].iloc[0]) if len(f_row) else None)
         path = write_table(df, ctx.results_dir, stem)
         ctx.tracker.log_artifact(path, "tables")
     _hard_case_effects(ctx, cfg, work)
     sparsification_figure(sparse, str(ctx.results_dir / "failure_sparsification.png"))
     ctx.tracker.log_artifact(ctx.results_dir / "failure_sparsification.png", "figures")
-    # qualitative figure: common rows (IPr-Ensemble only exists for OOD)
+    # qualitative figure: the rows of every split (a method may report on one split only)
+    rows = ["Ground truth (F)", *merged_order(orders)]
     for panel in panels:
         panel["rows"] = {r: panel["rows"].get(r, np.zeros_like(panel["in_range"]))
-                         for r in ["Ground truth (F)", *OOD_ROWS]}
+                         for r in rows}
     qualitative_figure(panels, str(ctx.results_dir / "failure_qualitative.png"))
     reliability_figure(curves, str(ctx.results_dir / "failure_reliability.png"))
     for png in ("failure_qualitative.png", "failure_reliability.png"):
         ctx.tracker.log_artifact(ctx.results_dir / png, "figures")
     # compute cost, on the experiment's image size
     costs: ComputeCost = instantiate(cfg.compute_cost)
-    stereo = _stereo_ckpts(ctx, int(cfg.ensemble.members))
     h, w = data["left"].shape[1:3]
-    rows_cost = costs.measure([str(p) for p in stereo], str(pixel_paths[0]),
-                              int(cfg.mc_dropout.samples), int(h), int(w),
-                              float(data["fxb"][0]), bool(cfg.mc_dropout.parallel),
-                              bool(cfg.ensemble.parallel))
+    rows_cost = costs.measure([(m.name, m.cost_recipe(stage)) for m in methods],
+                              perception_recipe(str(stage.stereo_files()[0])), int(h), int(w),
+                              float(data["fxb"][0]))
     cost_df = pd.DataFrame(rows_cost)[COLUMNS]
     path = write_table(cost_df, ctx.results_dir, "compute_cost")
     cost_figure(rows_cost, str(ctx.results_dir / "compute_cost.png"))

@@ -53,6 +53,16 @@ class ErrorDistribution(ABC):
         with np.errstate(divide="ignore"):
             return -np.log(p)
 
+    def masked(self, mask: np.ndarray) -> ErrorDistribution:
+        """The distributions of the estimates where ``mask`` holds, flattened in C order:
+        evaluation scores only the pixels in range, whatever the family."""
+        raise NotImplementedError(f"{type(self).__name__} has no masked()")
+
+    def spread(self) -> Array:
+        """A per-estimate uncertainty that orders estimates from sure to unsure (the
+        sparsification curves remove the least sure first)."""
+        raise NotImplementedError(f"{type(self).__name__} has no spread()")
+
 
 class Gaussian(ErrorDistribution):
     """Zero-mean Gaussian N(0, sigma^2): MC-Dropout, Ensembles and the pixel-wise IPr.
@@ -87,6 +97,12 @@ class Gaussian(ErrorDistribution):
         from scipy.special import erf
 
         return 1.0 - erf(tau / (math.sqrt(2.0) * s))
+
+    def masked(self, mask: np.ndarray) -> Gaussian:
+        return Gaussian(self.sigma[mask])
+
+    def spread(self) -> Array:
+        return self.sigma
 
 
 class Piecewise(ErrorDistribution):

@@ -27,6 +27,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
 from ipr_exp.baselines.mixture import mixture_moments
+from ipr_exp.components import import_object
 from ipr_exp.introspection.distributions import Gaussian
 
 
@@ -84,14 +85,15 @@ def ensemble_gaussian(sigmas: torch.Tensor) -> torch.Tensor:
 
 
 class PixelNetModule(L.LightningModule):
-    """NLL of the cross-sensor error under the predicted Gaussian, on labelled pixels."""
+    """NLL of the cross-sensor error under the predicted Gaussian, on labelled pixels;
+    ``architecture``: the net's class as a dotted path (the config's ``_target_``)."""
 
     def __init__(self, net_kwargs: dict[str, Any], lr: float = 2e-3,
-                 architecture: str = "PixelIntrospectionNet",
+                 architecture: str = "ipr_exp.introspection.pixel_net.PixelIntrospectionNet",
                  log_prefix: str = "pixel_net") -> None:
         super().__init__()
         self.save_hyperparameters(ignore=["log_prefix"])  # same params for every member
-        self.net = PixelIntrospectionNet(**net_kwargs)
+        self.net = import_object(architecture)(**net_kwargs)
         self.lr, self.log_prefix = float(lr), log_prefix
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:

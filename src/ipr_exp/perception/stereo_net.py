@@ -30,7 +30,11 @@ from torch import nn
 
 from ipr_exp.data.calib import StereoCalib
 from ipr_exp.perception.guided_aggregation import SGA_WEIGHTS, lga, normalise_sga_weights, sga
-from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
+from ipr_exp.training.checkpoints import (
+    CheckpointMismatchError,
+    checkpoint_class,
+    load_net_checkpoint,
+)
 
 
 class StereoInputError(ValueError):
@@ -279,19 +283,22 @@ class StereoNetDepth:
 # ----------------------------------------------------------------------------- checkpoints
 
 
-def load_stereo_net(path: Path) -> GANetLike:
-    """A GA-Net-like net from a Lightning checkpoint (``.ckpt``) or from an exported
-    member file (``.pt``: constructor arguments and state dict, perception/stereo_weights.py)."""
+def load_stereo_net(path: Path) -> nn.Module:
+    """F's net (the class its file names: a GA-Net-like net by default) from a Lightning
+    checkpoint (``.ckpt``) or an exported member file (``.pt``: architecture, constructor
+    arguments and state dict, perception/stereo_weights.py)."""
     path = Path(path)
     if path.suffix != ".pt":
-        return load_net_checkpoint(path, GANetLike)  # type: ignore[return-value]
+        return load_net_checkpoint(path)  # type: ignore[return-value]
     if not path.is_file():
         raise FileNotFoundError(f"stereo net weights not found: {path}")
     blob = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(blob, dict) or "net_kwargs" not in blob:
         raise CheckpointMismatchError(f"{path.name}: not a stereo-net member file (no "
                                       f"net_kwargs) ({path})")
-    net = GANetLike(**blob["net_kwargs"])
+    # member files exported before the architecture was stored hold a GANetLike
+    arch = blob.get("architecture", "GANetLike")
+    net = checkpoint_class(arch, GANetLike, path)(**blob["net_kwargs"])
     net.load_state_dict(blob["state_dict"])
     return net
 

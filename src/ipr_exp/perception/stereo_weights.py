@@ -23,6 +23,7 @@ from typing import Any
 import torch
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
+from ipr_exp.components import dotted_path
 from ipr_exp.perception.stereo_net import GANetLike, load_stereo_net
 from ipr_exp.training.checkpoints import CheckpointMismatchError
 
@@ -44,7 +45,8 @@ def export_members(folder: Path, nets: list[GANetLike], seeds: list[int],
         path = folder / f"member{k}.pt"
         state = {name: t.detach().clone() for name, t in net.state_dict().items()}
         with atomic_open(path) as fh:
-            torch.save({"net_kwargs": dict(net.hparams_dict), "state_dict": state}, fh)
+            torch.save({"architecture": dotted_path(type(net)),
+                        "net_kwargs": dict(net.hparams_dict), "state_dict": state}, fh)
         members.append({"file": path.name, "sha256": _sha256(path), "seed": int(seed),
                         "val_history": curve})
     prov = {**info, "members": members}
@@ -74,8 +76,12 @@ def read_provenance(folder: Path) -> dict[str, Any]:
 
 
 def why_not_usable(prov: dict[str, Any], net_kwargs: dict[str, Any], data_hash: str,
-                   seeds: list[int]) -> str | None:
-    """Why committed weights are not what this run would train (None: they are)."""
+                   seeds: list[int], architecture: str | None = None) -> str | None:
+    """Why committed weights are not what this run would train (None: they are).
+    Provenance without an ``architecture`` (written before it was stored) is a GANetLike."""
+    have_arch = prov.get("architecture", dotted_path(GANetLike))
+    if architecture is not None and have_arch != architecture:
+        return f"they hold a {have_arch}, not the configured {architecture}"
     if dict(prov.get("net_kwargs", {})) != dict(net_kwargs):
         return (f"they were trained for another architecture ({prov.get('net_kwargs')} vs "
                 f"config {net_kwargs})")

@@ -8,7 +8,11 @@ import lightning as L  # noqa: N812
 import torch
 import torch.nn.functional as F  # noqa: N812
 
+from ipr_exp.components import dotted_path, import_object
 from ipr_exp.perception.stereo_net import GANetLike
+
+#: the default architecture of F (``conf/perception/stereo_net.yaml``'s ``_target_``)
+GANET = dotted_path(GANetLike)
 
 #: loss weight of each stage's output, coarse first (the last is the final disparity)
 STAGE_WEIGHTS = (0.5, 0.7, 1.0)
@@ -42,18 +46,19 @@ class StereoNetModule(L.LightningModule):
     schedule over the whole fit, photometric augmentation; validation end-point error
     and bad-2 per epoch on held-out frames (``val_history`` keeps them in the checkpoint).
 
-    The checkpoint's hyper-parameters hold the architecture name and the net's
-    constructor arguments, so :func:`load_net_checkpoint` can refuse another
-    architecture with a clear message.
+    ``architecture`` is the net's class as a dotted path (the perception config's
+    ``_target_``); the checkpoint's hyper-parameters hold it and the net's constructor
+    arguments, so :func:`load_net_checkpoint` rebuilds that class and refuses another
+    with a clear message.
     """
 
     def __init__(self, net_kwargs: dict[str, Any], lr: float = 1e-3,
-                 architecture: str = "GANetLike", log_prefix: str = "stereo_net",
+                 architecture: str = GANET, log_prefix: str = "stereo_net",
                  weight_decay: float = 1e-4, augment: float = 1.0,
                  warmup_frac: float = 0.1) -> None:
         super().__init__()
         self.save_hyperparameters(ignore=["log_prefix"])  # same params for every member
-        self.net = GANetLike(**net_kwargs)
+        self.net = import_object(architecture)(**net_kwargs)
         self.lr, self.log_prefix = float(lr), log_prefix
         self.weight_decay, self.augment = float(weight_decay), float(augment)
         self.warmup_frac = float(warmup_frac)

@@ -1,0 +1,1 @@
+"""Uncertainty methods of the learned-stereo experiment: one interface, IPr among them."""
