@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 from ipr_exp.data.summary import trajectory_stats
 from ipr_exp.sim import textures as tx
 from ipr_exp.sim.config import SimConfig, is_fast_turn_session
-from ipr_exp.sim.scene import texel_density
+from ipr_exp.sim.materials import texel_density
 from ipr_exp.sim.session import plan_session, world_left_poses
 
 # the camera's small pitch/roll vibration adds up to ~2 deg/s to the measured rate

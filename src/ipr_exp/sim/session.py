@@ -21,8 +21,9 @@ from .rig import (
     intrinsics,
     opencv_intrinsics,
 )
-from .scene import SceneSpec, build_scene, grid_for
+from .scene import SceneSpec, build_scene
 from .sensors import ground_truth_depth, supervisory_depth
+from .styles import grid_for
 from .tags import BIT, backproject, geom_lut, shadow_mask, upsample_mask
 from .trajectory import Route, plan_route
 
