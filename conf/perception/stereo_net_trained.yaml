@@ -4,6 +4,6 @@
 # sessions, 320x240, 64 px range); point checkpoint at a member file (.pt) or at a
 # Lightning checkpoint of your own run (intermediate/<profile>/stereo_uncertainty/
 # stereo_net/member0/last.ckpt).
-_target_: ipr_exp.perception.stereo_net.TrainedStereoNet
+_target_: ipr_exp.perception.trained_stereo.TrainedStereoNet
 checkpoint: ${paths.root}/weights/stereo_net/default/member0.pt
 device: cpu

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from scipy.ndimage import gaussian_filter
 
-from ipr_exp.perception.stereo_net import images_to_tensor
+from ipr_exp.perception.stereo_tensors import images_to_tensor
 from ipr_exp.training.datasets import CropDataset, seeded_loader
 from ipr_exp.training.stereo_module import StereoNetModule
 from ipr_exp.training.trainer import TrainerSettings, fit_resumable

@@ -19,12 +19,9 @@ from ipr_exp.evaluation.failure_prediction import FailurePrediction
 from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.introspection.pixel_net import PixelNetModule, ensemble_gaussian
 from ipr_exp.perception.guided_aggregation import _sga_scan, lga, normalise_sga_weights, sga
-from ipr_exp.perception.stereo_net import (
-    GANetLike,
-    StereoInputError,
-    StereoNetDepth,
-    disparity_to_depth,
-)
+from ipr_exp.perception.stereo_net import GANetLike
+from ipr_exp.perception.stereo_tensors import StereoInputError, disparity_to_depth
+from ipr_exp.perception.trained_stereo import StereoNetDepth
 from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
 from ipr_exp.training.stereo_module import StereoNetModule
 

@@ -8,13 +8,14 @@ from pathlib import Path
 import pytest
 import torch
 
-from ipr_exp.perception.stereo_net import GANetLike, TrainedStereoNet
+from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.perception.stereo_weights import (
     export_members,
     load_members,
     read_provenance,
     why_not_usable,
 )
+from ipr_exp.perception.trained_stereo import TrainedStereoNet
 from ipr_exp.training.checkpoints import CheckpointMismatchError
 
 TINY = dict(max_disp=8, channels=4, cost_channels=2, dropout=0.1, downsample=4)

@@ -13,7 +13,7 @@ import torch
 
 from ipr_exp.baselines.mixture import mixture_moments, mixture_sigma
 from ipr_exp.introspection.distributions import Gaussian
-from ipr_exp.perception.stereo_net import check_pair_tensors, disparity_to_depth
+from ipr_exp.perception.stereo_tensors import check_pair_tensors, disparity_to_depth
 
 
 class SamplingBaseline(ABC):

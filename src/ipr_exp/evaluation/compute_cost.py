@@ -84,7 +84,7 @@ def resolve_device(device: str) -> str:
 def _inputs(spec: CostSpec) -> tuple[torch.Tensor, torch.Tensor]:
     """A textured pair made the way the pipeline makes its tensors (uint8 HWC images
     through ``images_to_tensor``), so the timed path is the one real frames take."""
-    from ipr_exp.perception.stereo_net import images_to_tensor
+    from ipr_exp.perception.stereo_tensors import images_to_tensor
 
     rng = np.random.default_rng(0)
     img = rng.integers(0, 256, size=(spec.height, spec.width + 4, 3), dtype=np.uint8)
@@ -107,7 +107,8 @@ def build_runner(spec: CostSpec, inputs: dict[str, torch.Tensor] | None = None
     from ipr_exp.baselines.ensemble import Ensemble
     from ipr_exp.baselines.mc_dropout import MCDropout
     from ipr_exp.introspection.pixel_net import PixelIntrospectionNet
-    from ipr_exp.perception.stereo_net import disparity_to_depth, load_stereo_net
+    from ipr_exp.perception.stereo_net_loading import load_stereo_net
+    from ipr_exp.perception.stereo_tensors import disparity_to_depth
     from ipr_exp.training.checkpoints import load_net_checkpoint
 
     dev = torch.device(spec.device)

@@ -61,7 +61,8 @@ from ipr_exp.introspection.pixel_net import (
     ensemble_gaussian,
 )
 from ipr_exp.perception.sgbm import auto_num_disparities
-from ipr_exp.perception.stereo_net import GANetLike, disparity_to_depth, images_to_tensor
+from ipr_exp.perception.stereo_net import GANetLike
+from ipr_exp.perception.stereo_tensors import disparity_to_depth, images_to_tensor
 from ipr_exp.perception.stereo_weights import (
     add_metrics,
     export_members,

@@ -19,26 +19,14 @@ Ensemble members and MC-Dropout.
 
 from __future__ import annotations
 
-import math
-from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
-from ipr_exp.data.calib import StereoCalib
 from ipr_exp.perception.guided_aggregation import SGA_WEIGHTS, lga, normalise_sga_weights, sga
-from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
-
-
-class StereoInputError(ValueError):
-    """An input the stereo net cannot use: mismatched sizes, NaN, wrong channels."""
-
-
-
-# ----------------------------------------------------------------------------- the network
+from ipr_exp.perception.stereo_tensors import check_pair_tensors
 
 
 def _cbr(cin: int, cout: int, k: int, stride: int, p: float, dilation: int = 1
@@ -211,123 +199,3 @@ class GANetLike(nn.Module):
 
     def dropout_modules(self) -> list[nn.Dropout]:
         return [m for m in self.modules() if isinstance(m, nn.Dropout)]
-
-
-# ----------------------------------------------------------------------------- inputs
-
-
-def check_pair_tensors(left: torch.Tensor, right: torch.Tensor) -> None:
-    """Fail clearly on an image pair the net cannot use."""
-    if left.shape != right.shape:
-        raise StereoInputError(
-            f"stereo pair sizes differ: left {tuple(left.shape)} vs right {tuple(right.shape)}"
-            " (both images of a rectified pair must have the same size)")
-    if left.dim() != 4 or left.shape[1] != 3:
-        raise StereoInputError(f"stereo net expects (B, 3, H, W) images, got "
-                               f"{tuple(left.shape)}")
-    if not (torch.isfinite(left).all() and torch.isfinite(right).all()):
-        raise StereoInputError("stereo pair contains NaN or inf pixels")
-
-
-def images_to_tensor(img: np.ndarray) -> torch.Tensor:
-    """uint8 (H,W,3) or (N,H,W,3) RGB -> float (N,3,H,W) in [-0.5, 0.5]."""
-    a = np.asarray(img)
-    if a.ndim == 3:
-        a = a[None]
-    if a.ndim != 4 or a.shape[-1] != 3:
-        raise StereoInputError(f"expected RGB images (H, W, 3), got shape {np.shape(img)}")
-    t = torch.from_numpy(np.ascontiguousarray(a)).permute(0, 3, 1, 2).float()
-    return t / 255.0 - 0.5
-
-
-def check_disparity(disp: np.ndarray | torch.Tensor, what: str = "disparity") -> None:
-    """An estimated disparity must be finite everywhere: NaN means the net diverged."""
-    finite = torch.isfinite(disp) if isinstance(disp, torch.Tensor) else np.isfinite(disp)
-    bad = int((~finite).sum())
-    if bad:
-        total = int(np.prod(tuple(finite.shape)))
-        raise StereoInputError(
-            f"{what} has {bad} NaN/inf pixels of {total} (the stereo net diverged or was fed "
-            "NaN; a learned net always estimates)")
-
-
-def disparity_to_depth(disp: torch.Tensor, fx_baseline: float,
-                       min_disparity: float = 0.25) -> torch.Tensor:
-    """Depth = fx b / d, with d clamped at ``min_disparity`` (the far limit)."""
-    check_disparity(disp)
-    return fx_baseline / disp.clamp(min=min_disparity)
-
-
-class StereoNetDepth:
-    """F: rectified stereo pair -> metric depth, wrapping one trained :class:`GANetLike`."""
-
-    def __init__(self, net: GANetLike, device: str | torch.device = "cpu") -> None:
-        self.net = net.to(device).eval()
-        self.device = torch.device(device)
-
-    @torch.no_grad()
-    def depth(self, left: np.ndarray, right: np.ndarray, calib: StereoCalib) -> np.ndarray:
-        if np.shape(left) != np.shape(right):
-            raise StereoInputError(f"stereo pair sizes differ: left {np.shape(left)} vs "
-                                   f"right {np.shape(right)}")
-        lt, rt = images_to_tensor(left).to(self.device), images_to_tensor(right).to(self.device)
-        disp = self.net(lt, rt)
-        d = disparity_to_depth(disp, calib.fx * calib.baseline_m, self.net.min_disparity)
-        return d[0].cpu().numpy().astype(np.float32)
-
-
-# ----------------------------------------------------------------------------- checkpoints
-
-
-def load_stereo_net(path: Path) -> GANetLike:
-    """A GA-Net-like net from a Lightning checkpoint (``.ckpt``) or from an exported
-    member file (``.pt``: constructor arguments and state dict, perception/stereo_weights.py)."""
-    path = Path(path)
-    if path.suffix != ".pt":
-        return load_net_checkpoint(path, GANetLike)  # type: ignore[return-value]
-    if not path.is_file():
-        raise FileNotFoundError(f"stereo net weights not found: {path}")
-    blob = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(blob, dict) or "net_kwargs" not in blob:
-        raise CheckpointMismatchError(f"{path.name}: not a stereo-net member file (no "
-                                      f"net_kwargs) ({path})")
-    net = GANetLike(**blob["net_kwargs"])
-    net.load_state_dict(blob["state_dict"])
-    return net
-
-
-def n_parameters(net: nn.Module) -> int:
-    return sum(p.numel() for p in net.parameters())
-
-
-def disp_range_for(fx_baseline: float, min_depth_m: float, multiple: int = 4) -> int:
-    """Disparity range reaching ``min_depth_m``, rounded up to ``multiple``."""
-    return int(multiple * math.ceil(fx_baseline / min_depth_m / multiple))
-
-
-class TrainedStereoNet:
-    """A trained GA-Net-like checkpoint behind SGBM's disparity interface.
-
-    ``experiment=stereo_accuracy`` measures any perception function that offers
-    ``range_for`` and ``disparity``; this lets it measure the learned net (by default the
-    first Ensemble member, which is also the net that IPr introspects).
-    """
-
-    def __init__(self, checkpoint: str, device: str = "cpu") -> None:
-        self.net = load_stereo_net(Path(checkpoint)).to(device).eval()
-        self.device = torch.device(device)
-
-    def range_for(self, calib: StereoCalib, width: int) -> int:
-        """The net's disparity range is fixed by its architecture."""
-        return int(self.net.max_disp)
-
-    @torch.no_grad()
-    def disparity(self, left: np.ndarray, right: np.ndarray,
-                  num_disparities: int | None = None) -> np.ndarray:
-        """Disparity in pixels, NaN where the net's estimate is below its minimum."""
-        if np.shape(left) != np.shape(right):
-            raise StereoInputError(f"stereo pair sizes differ: left {np.shape(left)} vs "
-                                   f"right {np.shape(right)}")
-        disp = self.net(images_to_tensor(left).to(self.device),
-                        images_to_tensor(right).to(self.device))[0].cpu().numpy()
-        return np.where(disp > self.net.min_disparity, disp, np.nan).astype(np.float32)
