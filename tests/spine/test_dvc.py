@@ -63,7 +63,7 @@ def test_repro_builds_then_skips(project: Path) -> None:
 
 def test_editing_a_loader_makes_the_stages_that_use_it_stale(project: Path) -> None:
     """Issue 13 item 5: a loader edit used to leave cached results 'up to date'."""
-    loader = project / "src" / "ipr_exp" / "data" / "sequence.py"
+    loader = project / "src" / "ipr_exp" / "data" / "sim_format.py"
     original = loader.read_text()
     try:
         loader.write_text(original + "\n# an edit\n")

@@ -18,8 +18,11 @@ from ipr_exp.data.io import (
     write_tags_png,
     write_times,
 )
+from ipr_exp.data.kitti import load_kitti_odometry
 from ipr_exp.data.registration import register_depth
-from ipr_exp.data.sequence import Frame, Sequence, load_dataset, load_kitti_odometry, load_sequence
+from ipr_exp.data.sequence import Frame, Sequence
+from ipr_exp.data.session_scan import load_dataset
+from ipr_exp.data.sim_format import load_sequence
 
 __all__ = [
     "DataError",

@@ -9,12 +9,10 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 
 from ipr_exp.data.errors import DataError
-from ipr_exp.data.sequence import (
-    Sequence,
-    load_kitti_odometry,
-    load_sequence,
-    session_folders,
-)
+from ipr_exp.data.kitti import load_kitti_odometry
+from ipr_exp.data.sequence import Sequence
+from ipr_exp.data.session_scan import session_folders
+from ipr_exp.data.sim_format import load_sequence
 
 SPLITS = ("train", "id_test", "ood_test")
 

@@ -26,7 +26,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.data.io import write_gray_png, write_rgb_png
-from ipr_exp.data.sequence import Sequence, load_sequence
+from ipr_exp.data.sequence import Sequence
+from ipr_exp.data.sim_format import load_sequence
 from ipr_exp.data.splits import resolve_split, session_dirs
 from ipr_exp.evaluation import feature_ranking, slam_metrics
 from ipr_exp.perception.vslam import SlamSettings, StereoSlam
