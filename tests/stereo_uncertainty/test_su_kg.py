@@ -16,7 +16,8 @@ from scipy.ndimage import gaussian_filter
 
 from ipr_exp.baselines.kg_variance import KGVariance, VarianceHeadStereoNet
 from ipr_exp.methods.base import MethodStage
-from ipr_exp.perception.stereo_net import GANetLike, images_to_tensor
+from ipr_exp.perception.stereo_net import GANetLike
+from ipr_exp.perception.stereo_tensors import images_to_tensor
 from ipr_exp.training.checkpoints import load_net_checkpoint
 
 NET = dict(max_disp=16, channels=8, cost_channels=4, dropout=0.0, downsample=4,

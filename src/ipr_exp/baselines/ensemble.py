@@ -115,7 +115,7 @@ class EnsembleMethod(SamplingMethod):
     def cost_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, torch.Tensor],
                     device: str) -> Runner | None:
         """The N members' pass and the combination; not separable from F's pass."""
-        from ipr_exp.perception.stereo_net import load_stereo_net
+        from ipr_exp.perception.stereo_net_loading import load_stereo_net
 
         if mode != "total":
             return None

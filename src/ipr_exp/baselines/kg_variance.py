@@ -41,7 +41,7 @@ from ipr_exp.methods.base import (
     frame_tensors,
     gt_disparity,
 )
-from ipr_exp.perception.stereo_net import disparity_to_depth
+from ipr_exp.perception.stereo_tensors import disparity_to_depth
 from ipr_exp.progress import progress
 from ipr_exp.training.checkpoints import load_net_checkpoint
 from ipr_exp.training.datasets import CropDataset, seeded_loader

@@ -94,7 +94,7 @@ class MCDropoutMethod(SamplingMethod):
     def cost_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, torch.Tensor],
                     device: str) -> Runner | None:
         """The S dropout samples and the combination; not separable from F's pass."""
-        from ipr_exp.perception.stereo_net import load_stereo_net
+        from ipr_exp.perception.stereo_net_loading import load_stereo_net
 
         if mode != "total":
             return None

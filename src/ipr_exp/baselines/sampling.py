@@ -28,7 +28,7 @@ from ipr_exp.methods.base import (
     batches,
     frame_tensors,
 )
-from ipr_exp.perception.stereo_net import check_pair_tensors, disparity_to_depth
+from ipr_exp.perception.stereo_tensors import check_pair_tensors, disparity_to_depth
 from ipr_exp.progress import progress
 
 #: frames per inference batch of the samplers (memory grows with S or N times this)

@@ -84,7 +84,7 @@ def resolve_device(device: str) -> str:
 def _inputs(spec: CostSpec) -> tuple[torch.Tensor, torch.Tensor]:
     """A textured pair made the way the pipeline makes its tensors (uint8 HWC images
     through ``images_to_tensor``), so the timed path is the one real frames take."""
-    from ipr_exp.perception.stereo_net import images_to_tensor
+    from ipr_exp.perception.stereo_tensors import images_to_tensor
 
     rng = np.random.default_rng(0)
     img = rng.integers(0, 256, size=(spec.height, spec.width + 4, 3), dtype=np.uint8)
@@ -109,7 +109,8 @@ def perception_recipe(stereo_file: str) -> dict[str, Any]:
 
 def perception_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
                       device: str) -> Callable[[], Any]:
-    from ipr_exp.perception.stereo_net import disparity_to_depth, load_stereo_net
+    from ipr_exp.perception.stereo_net_loading import load_stereo_net
+    from ipr_exp.perception.stereo_tensors import disparity_to_depth
 
     f = load_stereo_net(Path(recipe["stereo"])).to(device).eval()
     left, right, fxb = inputs["left"], inputs["right"], float(inputs["fx_baseline"])

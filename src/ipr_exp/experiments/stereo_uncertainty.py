@@ -70,7 +70,7 @@ from ipr_exp.methods.base import (
     gt_disparity,
 )
 from ipr_exp.perception.sgbm import auto_num_disparities
-from ipr_exp.perception.stereo_net import disparity_to_depth
+from ipr_exp.perception.stereo_tensors import disparity_to_depth
 from ipr_exp.perception.stereo_weights import (
     add_metrics,
     export_members,

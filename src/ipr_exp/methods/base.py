@@ -158,7 +158,7 @@ def batches(n: int, size: int) -> list[slice]:
 def frame_tensors(frames: dict, sl: slice | list[int]
                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """The left and right images of the frames in ``sl`` as net inputs, and f*b (B,1,1)."""
-    from ipr_exp.perception.stereo_net import images_to_tensor
+    from ipr_exp.perception.stereo_tensors import images_to_tensor
 
     left = images_to_tensor(frames["left"][sl])
     right = images_to_tensor(frames["right"][sl])

@@ -96,7 +96,7 @@ class IPr(UncertaintyMethod):
     @torch.no_grad()
     def sigmas(self, nets: list[nn.Module], data: dict[str, np.ndarray]) -> np.ndarray:
         """(K, N, H, W) predicted sigma of F's depth error, one map per introspection net."""
-        from ipr_exp.perception.stereo_net import images_to_tensor
+        from ipr_exp.perception.stereo_tensors import images_to_tensor
 
         out = []
         for net in nets:
@@ -128,7 +128,8 @@ class IPr(UncertaintyMethod):
                     device: str) -> Runner | None:
         """``uncertainty``: I_F alone on F's inputs and outputs (its extra cost);
         ``total``: F's pass, then I_F."""
-        from ipr_exp.perception.stereo_net import disparity_to_depth, load_stereo_net
+        from ipr_exp.perception.stereo_net_loading import load_stereo_net
+        from ipr_exp.perception.stereo_tensors import disparity_to_depth
 
         pix = load_net_checkpoint(Path(recipe["pixel"])).to(device).eval()
         left = inputs["left"]
