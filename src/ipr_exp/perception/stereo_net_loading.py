@@ -10,10 +10,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import torch
-
-from ipr_exp.perception.stereo_net import GANetLike
 from torch import nn
 
+from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.training.checkpoints import (
     CheckpointMismatchError,
     checkpoint_class,
