@@ -92,6 +92,16 @@ class VarianceHeadStereoNet(nn.Module):
 class KGModule(StereoNetModule):
     """F's training module with the final stage's loss replaced by KG's Gaussian NLL."""
 
+    def __init__(self, net_kwargs: dict[str, Any], lr: float = 1e-3,
+                 architecture: str = "ipr_exp.baselines.kg_variance.VarianceHeadStereoNet",
+                 log_prefix: str = "kg", weight_decay: float = 1e-4, augment: float = 1.0,
+                 warmup_frac: float = 0.1) -> None:
+        super().__init__(net_kwargs, lr, architecture, log_prefix, weight_decay, augment,
+                         warmup_frac)
+        # F's members logged their hyper-parameters (lr, architecture) into the same stage
+        # run, and MLflow refuses to change a logged param: KG's stay in its checkpoint
+        self.save_hyperparameters(ignore=["log_prefix"], logger=False)
+
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         left, right = photometric_jitter(batch["left"], batch["right"], self.augment)
         outs, log_sigma = self.net(left, right, all_outputs=True)
