@@ -64,7 +64,9 @@ SECTION_NOTES: dict[str, str] = {
     "failure_prediction_id": "precision / recall / F1: macro over {failure, no failure} at "
     "p(failure) > 0.5; nll: mean negative log density of the depth error; ause_m / aurg_m: "
     "area between the sparsification curve and the oracle's / random removal's (m, lower / "
-    "higher is better); auroc: p(failure) as a ranking of the failures.",
+    "higher is better); auroc: p(failure) as a ranking of the failures. KG is not in the "
+    "paper: F's architecture with a variance head fine-tuned by NLL against ground truth "
+    "(Kendall and Gal), added as a baseline; its estimate is its own net's, not F's.",
     "slam_aggregate": "trans_err_pct: RPE translation RMSE over segments delta_m apart (evo, "
     "per sub-trajectory, SE3-aligned, length-weighted), in % of delta_m; failures: tracking "
     "losses of maps with more than 3 keyframes; mdbf_m: distance / failures. `easy` is the "
@@ -75,7 +77,8 @@ SECTION_NOTES: dict[str, str] = {
     "random, 1 = ideal).",
     "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
     "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
-    "the baselines), which is what the paper's table gives and what it is compared with; "
+    "the sampling baselines; KG's head, measured as its total minus F's pass, so within "
+    "timing noise of 0), which is what the paper's table gives and what it is compared with; "
     "total_*: perception and uncertainty together. Memory excludes the input tensors.",
 }
 
