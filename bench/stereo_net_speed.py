@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 from helpers import compose_cfg  # noqa: E402
 
-from ipr_exp.experiments.stereo_uncertainty import _kwargs  # noqa: E402
+from ipr_exp.components import component_kwargs  # noqa: E402
 from ipr_exp.training.stereo_module import StereoNetModule  # noqa: E402
 
 SIZES = {"fast": (120, 160), "default": (240, 320), "paper": (480, 640)}
@@ -40,7 +40,8 @@ def main() -> None:
     ch, cw = sched.get("stereo_crop") or (sched.crop_height, sched.crop_width)
     bs = int(sched.stereo_batch_size)
     torch.manual_seed(0)
-    module = StereoNetModule(_kwargs(part.perception), lr=float(sched.stereo_lr))
+    module = StereoNetModule(component_kwargs(part.perception),
+                             architecture=str(part.perception._target_), lr=float(sched.stereo_lr))
     opt = torch.optim.AdamW(module.parameters(), lr=float(sched.stereo_lr))
     batch = {"left": torch.rand(bs, 3, ch, cw) - 0.5, "right": torch.rand(bs, 3, ch, cw) - 0.5,
              "disparity": torch.rand(bs, ch, cw) * (module.net.max_disp - 2)}

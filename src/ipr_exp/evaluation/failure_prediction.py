@@ -22,6 +22,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from sklearn.metrics import precision_recall_fscore_support  # noqa: E402
 
+from ipr_exp.evaluation.sparsification import (  # noqa: E402
+    Sparsification,
+    failure_auroc,
+    sparsification,
+)
 from ipr_exp.introspection.distributions import ErrorDistribution  # noqa: E402
 from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
@@ -36,6 +41,15 @@ class Reliability:
     predicted: np.ndarray   # mean p per bin (NaN if empty)
     observed: np.ndarray    # failure frequency per bin (NaN if empty)
     counts: np.ndarray
+
+
+@dataclass
+class Scored:
+    """One method's row on one split: the table's metrics and the curves of its figures."""
+
+    metrics: dict[str, float]
+    sparsification: Sparsification
+    reliability: Reliability
 
 
 class FailurePrediction:
@@ -81,6 +95,29 @@ class FailurePrediction:
         return {"precision": float(prec), "recall": float(rec), "f1": float(f1),
                 "nll": float(np.mean(nll)), "failure_rate": float(truth.mean()),
                 "predicted_failure_rate": float(pred.mean()), "pixels": float(e.size)}
+
+    def score(self, estimate: np.ndarray, distribution: ErrorDistribution,
+              gt_depth: np.ndarray) -> Scored:
+        """Every number of a method's row, over the pixels in range: the metrics, AUSE /
+        AURG (sparsification by the distribution's spread) and AUROC of p(failure)."""
+        ok = self.in_range(gt_depth, estimate)
+        dist = distribution.masked(ok)
+        err = (estimate - gt_depth)[ok]
+        m = self.metrics(err, dist)
+        sp = sparsification(err, dist.spread())
+        m.update(ause_m=sp.ause, aurg_m=sp.aurg,
+                 auroc=failure_auroc(err, self.p_failure(dist), self.threshold_m))
+        return Scored(m, sp, self.reliability(err, dist))
+
+    def predicted_failures(self, estimate: np.ndarray, distribution: ErrorDistribution,
+                           gt_depth: np.ndarray, frame: int) -> np.ndarray:
+        """(H, W) where the method predicts a failure in one frame (False out of range)."""
+        ok = self.in_range(gt_depth, estimate)
+        in_frame = np.zeros_like(ok)
+        in_frame[frame] = ok[frame]
+        out = np.zeros(gt_depth.shape[1:], dtype=bool)
+        out[ok[frame]] = self.p_failure(distribution.masked(in_frame)) > self.p_threshold
+        return out
 
     def reliability(self, errors: np.ndarray, dist: ErrorDistribution) -> Reliability:
         truth = np.abs(np.asarray(errors)) > self.threshold_m

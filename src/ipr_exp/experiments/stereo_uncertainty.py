@@ -32,13 +32,11 @@ import numpy as np
 import pandas as pd
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from torch import nn
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
-from ipr_exp.components import component_kwargs
-from ipr_exp.data.errors import DataError
-from ipr_exp.data.sequence import Sequence
+from ipr_exp.data.frame_stack import frame_indices, load_frames, subset_frames
 from ipr_exp.data.splits import resolve_split
 from ipr_exp.evaluation.compute_cost import (
     COLUMNS,
@@ -52,41 +50,31 @@ from ipr_exp.evaluation.failure_prediction import (
     qualitative_figure,
     reliability_figure,
 )
-from ipr_exp.evaluation.learning_curve import learning_curve_figure
 from ipr_exp.evaluation.perception_accuracy import COLUMNS as ACCURACY_COLUMNS
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
 from ipr_exp.evaluation.sparsification import (
-    failure_auroc,
-    sparsification,
     sparsification_figure,
 )
 from ipr_exp.methods.base import (
-    MEMBER_SEED_STRIDE,
-    MEMBERS_FILE,
     MethodStage,
     UncertaintyMethod,
     batches,
     frame_tensors,
-    gt_disparity,
 )
 from ipr_exp.perception.sgbm import auto_num_disparities
 from ipr_exp.perception.stereo_tensors import disparity_to_depth
 from ipr_exp.perception.stereo_weights import (
     add_metrics,
-    export_members,
-    load_members,
-    member_files,
-    read_provenance,
-    why_not_usable,
 )
 from ipr_exp.pipeline import StageContext
 from ipr_exp.progress import progress
 from ipr_exp.report.degenerate import failure_table_reasons, record_degenerate
 from ipr_exp.report.tables import write_table
-from ipr_exp.tracking import git_info, lightning_logger
-from ipr_exp.training.datasets import CropDataset, ordered_loader, seeded_loader
-from ipr_exp.training.stereo_module import StereoNetModule
-from ipr_exp.training.trainer import LAST, TrainerSettings, fingerprint, fit_resumable
+from ipr_exp.training.stereo_members import (
+    train_stereo_members,
+    training_data_id,
+    weights_dir,
+)
 
 #: name of the learned perception function in shared tables (hard_case_effects.csv)
 F_NAME = "GA-Net-like"
@@ -131,215 +119,7 @@ def build_methods(cfg: DictConfig) -> list[UncertaintyMethod]:
     return out
 
 
-def frame_indices(n: int, max_frames: int) -> list[int]:
-    """Evenly spaced frames (all if ``max_frames`` <= 0 or >= n)."""
-    if max_frames <= 0 or max_frames >= n:
-        return list(range(n))
-    return sorted({int(round(i)) for i in np.linspace(0, n - 1, max_frames)})
-
-
-def load_frames(seqs: list[Sequence], max_frames: int, need_supervisory: bool) -> dict:
-    """Stack the chosen frames of ``seqs``: images, ground truth, supervisory depth."""
-    out: dict[str, list] = {k: [] for k in ("left", "right", "depth", "supervisory", "fxb",
-                                            "name", "tags")}
-    for seq in seqs:
-        if not seq.has_depth:
-            raise DataError(f"{seq.path}: no ground-truth depth/ folder; the learned stereo "
-                            "net is trained and evaluated against it")
-        if need_supervisory and not seq.has_supervisory:
-            raise DataError(f"{seq.path}: no supervisory/ folder; IPr is trained on the "
-                            "supervisory sensor's depth")
-        for i in frame_indices(len(seq), max_frames):
-            f = seq[i]
-            out["left"].append(f.left)
-            out["right"].append(f.right)
-            out["depth"].append(f.depth.astype(np.float32))
-            sup = f.supervisory if f.supervisory is not None else np.full_like(f.depth, np.nan)
-            out["supervisory"].append(sup.astype(np.float32))
-            out["fxb"].append(seq.calib.fx * seq.calib.baseline_m)
-            # hard-case tags (simulator only; 0 = untagged, also where a dataset has none)
-            out["tags"].append(f.tags if f.tags is not None else
-                               np.zeros(f.depth.shape, np.uint16))
-            out["name"].append(f"{seq.environment}/{seq.name}/{i:06d}")
-    if not out["left"]:
-        raise DataError("stereo_uncertainty: the split has no frames")
-    sizes = {a.shape for a in out["left"]}
-    if len(sizes) != 1:
-        raise DataError(f"stereo_uncertainty: sessions of one split differ in image size: "
-                        f"{sorted(sizes)}")
-    return {k: np.stack(v) if k != "name" else np.array(v) for k, v in out.items()}
-
-
 # ----------------------------------------------------------------------------- perceive
-
-
-def split_for_validation(frames: dict, val_sessions: int) -> tuple[dict, dict | None]:
-    """F's fit frames and its validation frames: the last ``val_sessions`` *training*
-    sessions are held out (never a test session); None when too few sessions."""
-    sessions = list(dict.fromkeys(n.rsplit("/", 1)[0] for n in frames["name"]))
-    if val_sessions <= 0 or len(sessions) <= val_sessions:
-        if val_sessions > 0:
-            log.warning("stereo_uncertainty: %d training session(s), none left to hold out "
-                        "for validating F; no learning curve", len(sessions))
-        return frames, None
-    held = set(sessions[-val_sessions:])
-    in_val = np.array([n.rsplit("/", 1)[0] in held for n in frames["name"]])
-    return _subset(frames, list(np.flatnonzero(~in_val))), \
-        _subset(frames, list(np.flatnonzero(in_val)))
-
-
-def _stereo_stamp(ctx: StageContext, net_kwargs: dict, module_kwargs: dict, seed: int,
-                  epochs: int, fit_disp: np.ndarray, fit_left: np.ndarray) -> str:
-    """What makes a member's weights: architecture, schedule, trainer, seed and data."""
-    cfg = _part_cfg(ctx)
-    trainer = OmegaConf.to_container(ctx.cfg.trainer, resolve=True)
-    sched = OmegaConf.to_container(cfg.schedule, resolve=True)
-    stereo_sched = {k: v for k, v in sched.items() if k.startswith(("stereo_", "crop_"))}
-    return fingerprint(net_kwargs, module_kwargs, stereo_sched, trainer, seed, epochs,
-                       fit_disp, fit_left)
-
-
-def training_data_id(fit: dict, seqs: list[Sequence]) -> str:
-    """What F's fit frames are: for simulated sessions the generator's config hash and
-    version per session and the frame names (stable across machines whose renderers
-    differ in the last bit); for other data the frames' content."""
-    meta = {f"{s.environment}/{s.name}": s.meta for s in seqs}
-    used = sorted({n.rsplit("/", 1)[0] for n in fit["name"]})
-    if all(meta.get(u, {}).get("config_hash") for u in used):
-        return fingerprint([(u, meta[u]["config_hash"], meta[u].get("generator_version"))
-                            for u in used], list(map(str, fit["name"])))
-    return fingerprint(gt_disparity(fit), fit["left"])
-
-
-def train_stereo_members(ctx: StageContext, frames: dict,
-                         seqs: list[Sequence] | None = None) -> list[nn.Module]:
-    """Train the N GA-Net-like nets (Ensemble members; member 0 is F) on the training
-    sessions, validating on held-out training sessions each epoch."""
-    cfg = _part_cfg(ctx)
-    sched = cfg.schedule
-    members = int(cfg.ensemble.members)
-    net_kwargs = component_kwargs(cfg.perception)
-    architecture = str(cfg.perception._target_)
-    settings: TrainerSettings = instantiate(ctx.cfg.trainer)
-    fit, val = split_for_validation(frames, int(sched.stereo_val_sessions))
-    fit_disp = gt_disparity(fit)
-    batch = int(sched.stereo_batch_size)
-    steps = int(sched.stereo_steps_per_epoch)
-    crop = sched.stereo_crop
-    ds = CropDataset({"left": fit["left"], "right": fit["right"], "disparity": fit_disp},
-                     (int(crop[0]), int(crop[1])), length=steps * batch if steps else None)
-    val_loader = None
-    if val is not None:
-        val_loader = ordered_loader(CropDataset(
-            {"left": val["left"], "right": val["right"], "disparity": gt_disparity(val)},
-            None), 2)
-    module_kwargs = {"lr": float(sched.stereo_lr),
-                     "weight_decay": float(sched.stereo_weight_decay),
-                     "augment": float(sched.stereo_augment)}
-    epochs = int(sched.stereo_epochs)
-    commit = git_info(Path(ctx.cfg.paths.root))[0]  # the code that trains, before it runs
-    seeds = [int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m for m in range(members)]
-    data_hash = training_data_id(fit, seqs or [])
-    weights = cfg.weights
-    committed = _committed_members(ctx, weights.get("init"), net_kwargs, architecture,
-                                   data_hash, seeds)
-    if committed is not None:
-        nets, curves, files = committed
-        _learning_curve(ctx, curves, val)
-        _record_members(ctx, files)
-        return nets
-    nets, curves = [], {}
-    for m, seed in enumerate(seeds):
-        torch.manual_seed(seed)  # initialisation differs per member
-        module = StereoNetModule(net_kwargs, architecture=architecture,
-                                 log_prefix=f"stereo_net{m}", **module_kwargs)
-        loader = seeded_loader(ds, batch, seed)  # and data order
-        stamp = _stereo_stamp(ctx, net_kwargs, module_kwargs, seed, epochs, fit_disp,
-                              fit["left"])
-        fit_resumable(module, loader, settings, epochs, _stage(ctx).ckpt_dir("stereo_net", m), seed,
-                      logger=lightning_logger(ctx.tracker), stamp=stamp,
-                      val_loader=val_loader)
-        curves[f"member{m}"] = list(module.val_history)
-        nets.append(module.net.eval())
-    if weights.get("export"):
-        folder = _weights_dir(ctx, weights["export"])
-        export_members(folder, nets, seeds, list(curves.values()), {
-            "architecture": architecture, "net_kwargs": net_kwargs, "data_hash": data_hash,
-            "seed": int(ctx.cfg.seed),
-            "git_commit": commit,
-            "config": OmegaConf.to_container(cfg, resolve=True),
-            "command": "make stereo-weights",
-            "fit_sessions": sorted({n.rsplit("/", 1)[0] for n in fit["name"]}),
-            "val_sessions": sorted({n.rsplit("/", 1)[0] for n in val["name"]})
-            if val is not None else []})
-        log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
-    _learning_curve(ctx, curves, val)
-    _record_members(ctx, [_stage(ctx).ckpt_dir("stereo_net", m) / LAST for m in range(members)])
-    return nets
-
-
-
-def _record_members(ctx: StageContext, files: list[Path]) -> None:
-    """Which files hold the members perceive used (checkpoints or committed weights)."""
-    out = ctx.part_work_dir() / "perceive"
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / MEMBERS_FILE, json.dumps([str(f) for f in files], indent=2))
-
-
-#: the source checkout (editable install): where the committed weights live
-_CHECKOUT = Path(__file__).resolve().parents[3]
-
-
-def _weights_dir(ctx: StageContext, folder: str, must_exist: bool = False) -> Path:
-    """``folder`` as given if absolute; else under paths.root, or (for reading) under the
-    source checkout, so a run from another project folder still finds committed weights."""
-    path = Path(folder)
-    if path.is_absolute():
-        return path
-    here = Path(ctx.cfg.paths.root) / path
-    if must_exist and not here.exists() and (_CHECKOUT / path).exists():
-        return _CHECKOUT / path
-    return here
-
-
-def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
-                       architecture: str, data_hash: str, seeds: list[int]
-                       ) -> tuple[list[nn.Module], dict[str, list], list[Path]] | None:
-    """The committed members when they are what this run would train, else None."""
-    if not folder:
-        return None
-    path = _weights_dir(ctx, folder, must_exist=True)
-    if not path.exists():
-        log.warning("stereo_uncertainty: committed stereo weights %s not found; training F "
-                    "from scratch with the profile's schedule", path)
-        ctx.tracker.set_tag("stereo_weights", f"trained from scratch ({path} not found)")
-        return None
-    prov = read_provenance(path)
-    why = why_not_usable(prov, net_kwargs, data_hash, seeds, architecture)
-    if why is not None:
-        log.warning("stereo_uncertainty: not using the committed stereo weights in %s: %s; "
-                    "training from scratch with the profile's schedule instead", path, why)
-        ctx.tracker.set_tag("stereo_weights", f"trained from scratch ({why})"[:500])
-        return None
-    nets = load_members(path, prov)
-    log.info("stereo_uncertainty: F's %d members from the committed weights in %s "
-             "(trained by %s at commit %s)", len(nets), path, prov.get("command"),
-             str(prov.get("git_commit"))[:10])
-    ctx.tracker.set_tag("stereo_weights", f"committed: {folder}")
-    curves = {f"member{k}": list(m.get("val_history", []))
-              for k, m in enumerate(prov["members"])}
-    return nets, curves, member_files(path, prov)
-
-
-def _learning_curve(ctx: StageContext, curves: dict[str, list], val: dict | None) -> None:
-    out = ctx.part_work_dir() / "perceive"
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "learning_curve.json", json.dumps(curves, indent=2))
-    if val is not None and any(curves.values()):
-        path = ctx.results_dir / "stereo_learning_curve.png"
-        learning_curve_figure(curves, str(path),
-                              sorted({n.rsplit("/", 1)[0] for n in val["name"]}))
-        ctx.tracker.log_artifact(path, "figures")
 
 
 @torch.no_grad()
@@ -370,10 +150,6 @@ def _f_and_sgbm_accuracy(frames: dict, f_disp: np.ndarray, sgbm: Any, max_depth:
     return accs
 
 
-def _subset(frames: dict, idx: list[int]) -> dict:
-    return {k: v[idx] for k, v in frames.items()}
-
-
 def perceive(ctx: StageContext) -> None:
     """Train F's members; run F on every split and every method's perceive hook on the
     test splits and on ``schedule.calibration_frames`` evenly spaced training frames (0:
@@ -385,7 +161,7 @@ def perceive(ctx: StageContext) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     train_seqs = resolve_split(ctx.cfg.dataset, "train")
     train = load_frames(train_seqs, int(sched.train_frames_per_session), need_supervisory=True)
-    nets = train_stereo_members(ctx, train, train_seqs)
+    nets = train_stereo_members(stage, train, train_seqs)
     methods = build_methods(cfg)
     train_id = training_data_id(train, train_seqs)
     for method in methods:
@@ -403,7 +179,7 @@ def perceive(ctx: StageContext) -> None:
         kept = {k: v for k, v in frames.items() if k != "right"}
         if split == "train":
             idx = frame_indices(len(frames["left"]), int(sched.get("calibration_frames", 0)))
-            calib = _subset(frames, idx)
+            calib = subset_frames(frames, idx)
             base: dict[str, np.ndarray] = {}
             for method in methods:
                 base.update(method.perceive(calib, "calibration").arrays)
@@ -437,7 +213,7 @@ def perceive(ctx: StageContext) -> None:
     atomic_write_text(out_dir / "perception_accuracy.json", json.dumps(accuracy, indent=2))
     export = cfg.weights.export
     if export:  # the exported weights' provenance gets the accuracy they reach
-        add_metrics(_weights_dir(ctx, export), {"perception_accuracy": accuracy})
+        add_metrics(weights_dir(ctx, export), {"perception_accuracy": accuracy})
     log.info("stereo_uncertainty perceive: %s", metrics)
 
 
@@ -581,22 +357,13 @@ def evaluate(ctx: StageContext) -> None:
         gt = data["depth"]
         panel_rows = {}
         for out in outputs:
-            ok = ev.in_range(gt, out.estimate)
-            dist = out.distribution.masked(ok)
-            err = (out.estimate - gt)[ok]
-            m = ev.metrics(err, dist)
-            sp = sparsification(err, dist.spread())
-            m.update(ause_m=sp.ause, aurg_m=sp.aurg,
-                     auroc=failure_auroc(err, ev.p_failure(dist), ev.threshold_m))
-            sparse.setdefault(out.row, {})[tag] = sp
-            table.append({"method": out.row, **m})
-            metrics.update({f"{tag}/{out.row}/{key}": v for key, v in m.items()})
-            curves.setdefault(out.row, {})[tag] = ev.reliability(err, dist)
-            in_frame = np.zeros_like(ok)
-            in_frame[frame] = ok[frame]
-            p = np.zeros(gt.shape[1:], dtype=bool)
-            p[ok[frame]] = ev.p_failure(out.distribution.masked(in_frame)) > ev.p_threshold
-            panel_rows[out.row] = p
+            scored = ev.score(out.estimate, out.distribution, gt)
+            sparse.setdefault(out.row, {})[tag] = scored.sparsification
+            curves.setdefault(out.row, {})[tag] = scored.reliability
+            table.append({"method": out.row, **scored.metrics})
+            metrics.update({f"{tag}/{out.row}/{key}": v for key, v in scored.metrics.items()})
+            panel_rows[out.row] = ev.predicted_failures(out.estimate, out.distribution, gt,
+                                                        frame)
         in_range = ev.in_range(gt[frame], data["f_depth"][frame])
         with np.errstate(invalid="ignore"):
             gt_fail = np.abs(data["f_depth"][frame] - gt[frame]) > ev.threshold_m
