@@ -6,9 +6,15 @@ import gtsam
 import numpy as np
 import pytest
 
+from ipr_exp.introspection.distributions import MIN_HUBER_THRESHOLD, HuberReprojection
 from ipr_exp.perception.vslam import backend
 
 FX, FY, CX, CY, B = 400.0, 400.0, 160.0, 120.0, 0.5
+
+
+def _orb_thresholds(n: int) -> np.ndarray:
+    """ORB-SLAM's per-edge Huber thresholds: the cost-map rule at c = 0, i.e. theta_max."""
+    return HuberReprojection.from_cost(np.zeros(n), backend.THETA_MAX_STEREO).threshold
 
 
 def _scene(n: int, seed: int = 0) -> np.ndarray:
@@ -64,7 +70,7 @@ def test_motion_only_ba_recovers_known_pose_from_noisy_stereo() -> None:
     K = backend.calibration(FX, FY, CX, CY, B)
     T0 = _pose(0.0, 0.0, (0.0, 0.0, 0.8))
     res = backend.motion_only_ba(T0, pts, obs, np.ones(len(pts)),
-                                 backend.huber_thresholds(None, len(pts)), K)
+                                 _orb_thresholds(len(pts)), K)
     assert res.rounds == 4
     assert np.linalg.norm(res.T_wc[:3, 3] - T_true[:3, 3]) < 0.05
     assert res.inliers.mean() > 0.9
@@ -85,16 +91,17 @@ def test_per_feature_huber_threshold_changes_the_solution_with_outliers() -> Non
     cost[bad] = 0.95
     kw = dict(rounds=2, robust_rounds=2, chi2_gate=np.inf)
     plain = backend.motion_only_ba(T_true, pts, obs, np.ones(len(pts)),
-                                   backend.huber_thresholds(None, len(pts)), K, **kw)
-    intro = backend.motion_only_ba(T_true, pts, obs, np.ones(len(pts)),
-                                   backend.huber_thresholds(cost, len(pts)), K, **kw)
+                                   _orb_thresholds(len(pts)), K, **kw)
+    huber = HuberReprojection.from_cost(cost, backend.THETA_MAX_STEREO).threshold
+    intro = backend.motion_only_ba(T_true, pts, obs, np.ones(len(pts)), huber, K, **kw)
     err_plain = np.linalg.norm(plain.T_wc[:3, 3] - T_true[:3, 3])
     err_intro = np.linalg.norm(intro.T_wc[:3, 3] - T_true[:3, 3])
     assert err_intro < 0.5 * err_plain
-    th = backend.huber_thresholds(np.array([0.0, 0.5, 1.0]), 3)
+    th = HuberReprojection.from_cost(np.array([0.0, 0.5, 1.0]),
+                                     backend.THETA_MAX_STEREO).threshold
     assert th[0] == pytest.approx(np.sqrt(7.815))
     assert th[1] == pytest.approx(np.sqrt(7.815) / 3)
-    assert th[2] == pytest.approx(backend.MIN_HUBER)
+    assert th[2] == pytest.approx(MIN_HUBER_THRESHOLD)
 
 
 def test_motion_only_ba_with_no_features_is_a_no_op() -> None:
@@ -116,7 +123,7 @@ def test_motion_only_ba_rounds_follow_the_original() -> None:
     # edges, same start) reach the same pose; carrying the pose over would keep converging
     T0 = _pose(0.05, -0.05, (0.8, 0.3, 0.2))
     res = backend.motion_only_ba(T0, pts, clean, np.ones(len(pts)),
-                                 backend.huber_thresholds(None, len(pts)), K, iterations=1,
+                                 _orb_thresholds(len(pts)), K, iterations=1,
                                  chi2_gate=np.inf)
     assert [robust for robust, _, _ in res.trace] == [True, True, True, False]
     poses = [T for _, T, _ in res.trace]
@@ -127,7 +134,7 @@ def test_motion_only_ba_rounds_follow_the_original() -> None:
     obs[:12] += np.array([4.0, 4.0, 0.0])
     obs[12] += np.array([-1.7, -1.7, 0.0])  # chi2 5.8 at the true pose, under 7.815
     res = backend.motion_only_ba(T_true, pts, obs, np.ones(len(pts)),
-                                 backend.huber_thresholds(None, len(pts)), K)
+                                 _orb_thresholds(len(pts)), K)
     active_12 = [act[12] for _, _, act in res.trace]
     assert active_12[0] is np.False_ and active_12[-1] is np.True_
     assert res.inliers[12] and res.chi2[12] < backend.CHI2_STEREO

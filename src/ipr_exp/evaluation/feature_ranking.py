@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from ipr_exp.perception.vslam.tracker import FrameLog
+from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
 
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
 
@@ -70,10 +70,7 @@ def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
     for fl in logs:
         if fl.event == "tracked" and len(fl.uv):
             cmap = np.asarray(cost_fn(image_of(fl.index)), np.float32)
-            h, w = cmap.shape[:2]
-            u = np.clip(np.rint(fl.uv[:, 0]).astype(int), 0, w - 1)
-            v = np.clip(np.rint(fl.uv[:, 1]).astype(int), 0, h - 1)
-            fl = replace(fl, cost=np.clip(cmap[v, u].astype(float), 0.0, 1.0))
+            fl = replace(fl, cost=costs_at(cmap, fl.uv))
         out.append(fl)
     return out
 

@@ -163,3 +163,114 @@ class Piecewise(ErrorDistribution):
         width = self.r_max - self.alpha
         return {"FP": self.theta_FP * width, "T": self.theta_T * 2 * self.alpha,
                 "FN": self.theta_FN * width}
+
+
+#: Smallest Huber threshold a cost can give (c -> 1 would give 0, and a Huber kernel needs a
+#: positive threshold): below it every residual is in the linear tail anyway.
+MIN_HUBER_THRESHOLD = 1e-3
+
+
+def _lower_incomplete_gamma(t: bool) -> Any:
+    """The regularised lower incomplete gamma P(a, x), for numpy or torch."""
+    if t:
+        def p(a: float, x: torch.Tensor) -> torch.Tensor:
+            return torch.special.gammainc(torch.full_like(x, a), x)
+
+        return p
+    from scipy.special import gammainc
+
+    return gammainc
+
+
+class HuberReprojection(ErrorDistribution):
+    """IV-SLAM's error distribution: a feature's reprojection error under the Huber loss
+    whose threshold delta the predicted cost sets (REFERENCE.md section 3).
+
+    The error is r = sqrt(chi2) >= 0, the norm of the edge's whitened residual (pixels over
+    the feature's octave sigma). That is the quantity the back end's robust kernel applies
+    the Huber loss to and the outlier gate tests (chi2 > 7.815 <=> r > sqrt(7.815)), so
+    ``p_failure(theta_max)`` is the predicted probability that the edge is gated out. A
+    stereo edge's residual (u_L, u_R, v) has ``dof`` = 3 components: its density is taken
+    proportional to exp(-rho_delta(|x|)) over the 3-vector x (Gaussian core, Laplacian
+    tails), and r collects the shell of radius r::
+
+        p(r) = r^(k-1) exp(-rho_delta(r)) / N_k(delta),   r >= 0, k = dof
+        rho_delta(r) = r^2 / 2 for r <= delta,  delta r - delta^2 / 2 beyond
+        N_k(delta) = 2^(k/2-1) Gamma(k/2) P(k/2, delta^2/2)
+                     + exp(-delta^2/2) delta^-k (k-1)! sum_{j<k} delta^(2j) / j!
+
+    (P: the regularised lower incomplete gamma; the terms are the core's and the tail's
+    mass). As delta -> inf this is the chi distribution with k dof, the error model
+    behind ORB-SLAM's squared loss; k = 1 gives the folded one-dimensional Huber density.
+    """
+
+    def __init__(self, threshold: Array, dof: int = 3) -> None:
+        t = _is_torch(threshold)
+        self.threshold = _as(threshold, t)
+        if not (self.threshold > 0).all():
+            raise ValueError("HuberReprojection: the threshold must be positive")
+        if int(dof) != dof or dof < 1:
+            raise ValueError(f"HuberReprojection: dof must be a positive integer, got {dof}")
+        self.dof = int(dof)
+
+    @classmethod
+    def from_cost(cls, cost: Array, theta_max: float, dof: int = 3) -> HuberReprojection:
+        """IV-SLAM's rule: delta = theta_max (1 - c) / (1 + c) for the cost c in [0, 1] of
+        the feature's pixel, floored at :data:`MIN_HUBER_THRESHOLD`. c = 0 gives theta_max
+        exactly, so ORB-SLAM is this rule with a zero cost map."""
+        if _is_torch(cost):
+            c = torch.clamp(_as(cost, True), 0.0, 1.0)
+            return cls(torch.clamp_min(theta_max * (1.0 - c) / (1.0 + c),
+                                       MIN_HUBER_THRESHOLD), dof)
+        c = np.clip(np.asarray(cost, np.float64), 0.0, 1.0)
+        return cls(np.maximum(theta_max * (1.0 - c) / (1.0 + c), MIN_HUBER_THRESHOLD), dof)
+
+    def _core_mass(self, x: Array, t: bool) -> Array:
+        """2^(k/2-1) Gamma(k/2) P(k/2, x^2/2): the integral of r^(k-1) exp(-r^2/2) on [0, x]."""
+        p = _lower_incomplete_gamma(t)
+        k = self.dof
+        return 2.0 ** (k / 2 - 1) * math.gamma(k / 2) * p(k / 2, x * x / 2)
+
+    def _tail_mass(self, d: Array, x: Array, t: bool) -> Array:
+        """The integral of r^(k-1) exp(-(d r - d^2/2)) on [x, inf), for x >= d.
+
+        Gamma(k, y) = (k-1)! exp(-y) sum_{j<k} y^j / j! for integer k, so the exponent
+        d^2/2 - d x stays <= -d^2/2 and nothing overflows for a large threshold."""
+        lib = torch if t else np
+        k = self.dof
+        y = d * x
+        series = sum(y ** j / math.factorial(j) for j in range(k))
+        return lib.exp(d * d / 2 - y) * d ** (-k) * math.factorial(k - 1) * series
+
+    def _log_normaliser(self, t: bool) -> Array:
+        d = _as(self.threshold, t)
+        lib = torch if t else np
+        return lib.log(self._core_mass(d, t) + self._tail_mass(d, d, t))
+
+    def nll(self, error: Array) -> Array:
+        # Closed form: stable far in the tail, where the density underflows.
+        t = _is_torch(error, self.threshold)
+        lib = torch if t else np
+        r, d = _as(error, t), _as(self.threshold, t)
+        rho = lib.where(r <= d, 0.5 * r * r, d * r - 0.5 * d * d)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            radial = -(self.dof - 1) * lib.log(lib.abs(r)) if self.dof > 1 else 0.0 * r
+            out = radial + rho + self._log_normaliser(t)
+        return lib.where(r < 0, lib.full_like(out, math.inf), out)
+
+    def pdf(self, error: Array) -> Array:
+        t = _is_torch(error, self.threshold)
+        lib = torch if t else np
+        return lib.exp(-self.nll(error))
+
+    def p_failure(self, threshold: Array) -> Array:
+        """P(r > tau), closed form: the core's mass beyond tau (if tau < delta) plus the tail's."""
+        t = _is_torch(threshold, self.threshold)
+        lib = torch if t else np
+        tau, d = _as(threshold, t), _as(self.threshold, t)
+        tau = lib.clip(tau, 0, None) + 0 * d
+        d = d + 0 * tau
+        tail_from_d = self._tail_mass(d, d, t)
+        inside = self._core_mass(d, t) - self._core_mass(lib.minimum(tau, d), t) + tail_from_d
+        beyond = self._tail_mass(d, lib.maximum(tau, d), t)
+        return lib.where(tau <= d, inside, beyond) / (self._core_mass(d, t) + tail_from_d)

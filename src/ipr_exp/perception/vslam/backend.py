@@ -1,8 +1,10 @@
 """GTSAM back end: motion-only and local bundle adjustment with stereo factors.
 
-Each edge carries its own Huber threshold: theta_max for ORB-SLAM, and
-theta_max (1 - c) / (1 + c) for IV-SLAM with the predicted cost c of the feature's pixel.
-Outlier gates stay at the unscaled 95% chi-square quantile (REFERENCE.md section 3).
+Each edge carries its own Huber threshold, given by the caller (the tracker takes it from
+the introspection function's error distribution,
+:class:`~ipr_exp.introspection.distributions.HuberReprojection`: theta_max for ORB-SLAM,
+theta_max (1 - c) / (1 + c) for IV-SLAM). Outlier gates stay at the unscaled 95% chi-square
+quantile (REFERENCE.md section 3).
 """
 
 from __future__ import annotations
@@ -16,16 +18,6 @@ from gtsam.symbol_shorthand import L, X
 #: 95% chi-square quantile, 3 dof (stereo edge) and its square root (ORB-SLAM's Huber delta)
 CHI2_STEREO = 7.815
 THETA_MAX_STEREO = float(np.sqrt(CHI2_STEREO))
-MIN_HUBER = 1e-3
-
-
-def huber_thresholds(cost: np.ndarray | None, n: int,
-                     theta_max: float = THETA_MAX_STEREO) -> np.ndarray:
-    """Per-feature Huber thresholds theta_max (1 - c) / (1 + c); theta_max without a cost."""
-    if cost is None:
-        return np.full(n, theta_max)
-    c = np.clip(np.asarray(cost, np.float64), 0.0, 1.0)
-    return np.maximum(theta_max * (1.0 - c) / (1.0 + c), MIN_HUBER)
 
 
 def to_pose3(T: np.ndarray) -> gtsam.Pose3:

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ipr_exp.data.calib import StereoCalib
+from ipr_exp.introspection.distributions import HuberReprojection
 from ipr_exp.perception.vslam import backend
 from ipr_exp.perception.vslam.frontend import (
     TH_HIGH,
@@ -49,6 +50,15 @@ COUNT_SETTINGS = ("n_features", "max_new_points", "max_local_points", "min_init_
 #: patch; SAD refinement a 7x7 window and +-3 px)
 SETTING_FLOORS = {"patch_size": 11, "subpixel_window": 3, "subpixel_search": 3,
                   "cell_px": 8, "local_search_radius_px": 2.0}
+
+
+def costs_at(costmap: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """The cost c in [0, 1] of each feature: the cost map at its nearest pixel, so the
+    tracker and the feature ranking read a feature's cost the same way."""
+    h, w = costmap.shape[:2]
+    u = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
+    return np.clip(costmap[v, u].astype(float), 0.0, 1.0)
 
 
 @dataclass
@@ -178,10 +188,7 @@ class StereoSlam:
     def _feature_cost(self, feats: StereoFeatures, costmap: np.ndarray | None) -> np.ndarray:
         if costmap is None or len(feats) == 0:
             return np.zeros(len(feats))
-        h, w = costmap.shape[:2]
-        u = np.clip(np.rint(feats.uv[:, 0]).astype(int), 0, w - 1)
-        v = np.clip(np.rint(feats.uv[:, 1]).astype(int), 0, h - 1)
-        return np.clip(costmap[v, u].astype(float), 0.0, 1.0)
+        return costs_at(costmap, feats.uv)
 
     def _obs(self, feats: StereoFeatures, idx: np.ndarray) -> np.ndarray:
         return np.stack([feats.uv[idx, 0], feats.u_right[idx], feats.uv[idx, 1]], axis=1)
@@ -200,8 +207,9 @@ class StereoSlam:
             self.last_costmap = costmap
         feats = self.frontend.extract(left, right, costmap)
         cost = self._feature_cost(feats, costmap)
-        huber = backend.huber_thresholds(cost if self.cost_fn else None, len(feats),
-                                         self.s.theta_max)
+        # the predicted error distribution of each feature sets its Huber threshold; without
+        # a cost map every cost is 0, which gives ORB-SLAM's theta_max
+        huber = HuberReprojection.from_cost(cost, self.s.theta_max).threshold
         if self.state != "tracking":
             entry = self._initialise(index, timestamp, feats, huber)
         else:
