@@ -26,9 +26,7 @@ def test_flat_cost_map_marks_slam_tables_and_keeps_the_untrained_note(tmp_path: 
 def test_failure_table_names_the_tag_before_each_failure() -> None:
     from types import SimpleNamespace
 
-    from omegaconf import OmegaConf
-
-    from ipr_exp.experiments.ivslam import failure_table
+    from ipr_exp.evaluation.slam_hard_cases import failure_table
 
     n = 10
     poses = np.stack([np.eye(4)] * n)
@@ -40,8 +38,7 @@ def test_failure_table_names_the_tag_before_each_failure() -> None:
     seq = type("S", (), {"meta": meta, "has_tags": True, "poses": poses,
                          "__getitem__": lambda self, i: frames[i]})()
     runs = {("challenging", "city_s003", "ORB-SLAM"): SimpleNamespace(failures=[8, 3])}
-    cfg = OmegaConf.create({"loss_window_frames": 3, "dominant_share": 0.2})
-    tab = failure_table(runs, {("challenging", "city_s003"): seq}, cfg)
+    tab = failure_table(runs, {("challenging", "city_s003"): seq}, window=3, min_share=0.2)
     assert list(tab["frame"]) == [8, 3]
     assert list(tab["dominant_tag"]) == ["own_shadow", "none"]
     assert tab["tag_share"].iloc[0] == np.float64(0.75)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from evo.core import metrics
 from evo.core.filters import FilterException
 from evo.core.metrics import PoseRelation, Unit
@@ -21,6 +22,11 @@ from evo.core.trajectory import PoseTrajectory3D
 from evo.tools import file_interface
 
 MIN_SUBTRAJ_M = 1.3
+PER_TRAJECTORY_COLUMNS = ["method", "dataset", "trajectory", "delta_m", "trans_err_pct",
+                          "rot_err_deg_per_m", "failures", "distance_m", "evaluated_m",
+                          "subtrajectories", "frames", "frames_tracked"]
+AGGREGATE_COLUMNS = ["method", "dataset", "delta_m", "trans_err_pct", "rot_err_deg_per_m",
+                     "failures", "distance_m", "mdbf_m"]
 
 
 def path_length(poses: np.ndarray) -> float:
@@ -108,6 +114,31 @@ def aggregate(rows: list[dict[str, float]], delta_m: float) -> dict[str, float]:
     return {"delta_m": float(delta_m), "trans_err_pct": 100.0 * t / delta_m,
             "rot_err_deg_per_m": rr / delta_m, "failures": fails, "distance_m": dist,
             "mdbf_m": dist / max(fails, 1), "evaluated_m": float(sum(L))}
+
+
+def aggregate_table(per: pd.DataFrame, delta_m: float) -> pd.DataFrame:
+    """One :func:`aggregate` row per (method, dataset) of the per-trajectory table, in the
+    order they first appear."""
+    rows = [{"method": method, "dataset": dataset,
+             **aggregate(g.to_dict("records"), delta_m)}
+            for (method, dataset), g in per.groupby(["method", "dataset"], sort=False)]
+    return pd.DataFrame(rows)[AGGREGATE_COLUMNS]
+
+
+def subtrajectory_poses(subtrajectories: list, ref_poses: np.ndarray,
+                        times: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(estimated poses, reference poses, timestamps) of each saved sub-trajectory of a run
+    (``SubTrajectory``: its frames and poses): what :func:`trajectory_metrics` takes."""
+    out = []
+    for st in subtrajectories:
+        fr = np.array(st.frames)
+        out.append((np.stack(st.poses), ref_poses[fr], times[fr]))
+    return out
+
+
+def frames_tracked(logs: list) -> int:
+    """Frames a run initialised a map on or tracked (``FrameLog.event``)."""
+    return sum(fl.event in ("init", "tracked") for fl in logs)
 
 
 def write_tum(path: Path, poses: np.ndarray, times: np.ndarray) -> Path:

@@ -28,9 +28,10 @@ from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.data.io import write_gray_png, write_rgb_png
 from ipr_exp.data.sequence import Sequence, load_sequence
 from ipr_exp.data.splits import resolve_split, session_dirs
-from ipr_exp.evaluation import feature_ranking, slam_metrics
+from ipr_exp.evaluation import cost_signal, feature_ranking, slam_hard_cases, slam_metrics
 from ipr_exp.perception.vslam import SlamSettings, StereoSlam
 from ipr_exp.perception.vslam.logio import load_logs, save_logs
+from ipr_exp.perception.vslam.tracker import run_sequence
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
 from ipr_exp.sim.presets import easy_root
@@ -40,8 +41,6 @@ log = logging.getLogger(__name__)
 METHODS = ("ORB-SLAM", "IV-SLAM")
 UNTRAINED_NOTE = ("the cost-map net was exported untrained (the labeler labelled no "
                   "training frame), so IV-SLAM's thresholds are not introspective")
-#: a cost map that moves fewer features than this over c = 0.1 leaves IV-SLAM ~ ORB-SLAM
-MIN_COST_SIGNAL = 0.01
 
 
 # ------------------------------------------------------------------------------ layout
@@ -105,10 +104,7 @@ def run_slam(seq: Sequence, settings: SlamSettings, cost_fn: object = None) -> t
         StereoSlam, float]:
     slam = StereoSlam(settings, seq.calib, cost_fn)  # type: ignore[arg-type]
     t0 = time.perf_counter()
-    for i in range(len(seq)):
-        fr = seq[i]
-        slam.process(fr.index, fr.timestamp, fr.left, fr.right)
-    slam.finish()
+    run_sequence(slam, seq)
     return slam, time.perf_counter() - t0
 
 
@@ -253,7 +249,7 @@ def train(ctx: StageContext) -> None:
 
 
 def evaluate(ctx: StageContext) -> None:
-    from ipr_exp.experiments import ivslam_figures as figs
+    from ipr_exp.evaluation import ivslam_figures as figs
     from ipr_exp.introspection.costmap_net import CostmapPredictor
 
     work, results = _dirs(ctx)
@@ -280,14 +276,12 @@ def evaluate(ctx: StageContext) -> None:
             slam, dt = run_slam(seq, settings, cost_fn)
             timing[method] += dt - (predictor.seconds - before)
             runs[(dataset, traj, method)] = slam
-            subs = []
-            for k, st in enumerate(slam.subtrajectories):
-                est, fr = np.stack(st.poses), np.array(st.frames)
+            subs = slam_metrics.subtrajectory_poses(slam.subtrajectories, gt, seq.times)
+            for k, (est, _, times) in enumerate(subs):
                 slam_metrics.write_tum(traj_root / dataset / traj / method / f"{k:03d}.tum",
-                                       est, seq.times[fr])
-                subs.append((est, gt[fr], seq.times[fr]))
+                                       est, times)
             m = slam_metrics.trajectory_metrics(subs, len(slam.failures), delta)
-            tracked = sum(fl.event in ("init", "tracked") for fl in slam.logs)
+            tracked = slam_metrics.frames_tracked(slam.logs)
             rows.append({"method": method, "dataset": dataset, "trajectory": traj, **m,
                          "frames": len(seq), "frames_tracked": tracked})
             if tracked == 0:
@@ -306,19 +300,12 @@ def evaluate(ctx: StageContext) -> None:
             if method == "ORB-SLAM" and seq.has_depth and seq.has_tags:
                 effects.append((dataset, seq, slam))
     per = pd.DataFrame(rows)
-    cols = ["method", "dataset", "trajectory", "delta_m", "trans_err_pct",
-            "rot_err_deg_per_m", "failures", "distance_m", "evaluated_m", "subtrajectories",
-            "frames", "frames_tracked"]
-    write_table(per[cols], results, "slam_per_trajectory")
-    agg = []
-    for (method, dataset), g in per.groupby(["method", "dataset"], sort=False):
-        a = slam_metrics.aggregate(g.to_dict("records"), delta)
-        agg.append({"method": method, "dataset": dataset, **a})
-        for k in ("trans_err_pct", "rot_err_deg_per_m", "failures", "mdbf_m"):
-            ctx.tracker.log_metrics({f"{dataset}.{method}.{k}": a[k]})
-    agg_df = pd.DataFrame(agg)[["method", "dataset", "delta_m", "trans_err_pct",
-                                "rot_err_deg_per_m", "failures", "distance_m", "mdbf_m"]]
-    write_table(agg_df, results, "slam_aggregate")
+    write_table(per[slam_metrics.PER_TRAJECTORY_COLUMNS], results, "slam_per_trajectory")
+    agg = slam_metrics.aggregate_table(per, delta)
+    for a in agg.to_dict("records"):
+        ctx.tracker.log_metrics({f"{a['dataset']}.{a['method']}.{k}": a[k] for k in
+                                 ("trans_err_pct", "rot_err_deg_per_m", "failures", "mdbf_m")})
+    write_table(agg, results, "slam_aggregate")
     e = np.concatenate(errs) if errs else np.zeros(0)
     c = np.concatenate(costs) if costs else np.zeros(0)
     rank = feature_ranking.ranking_table(e, c, int(cfg.ivslam.ranking_shuffles),
@@ -331,11 +318,12 @@ def evaluate(ctx: StageContext) -> None:
         "ranked_features": len(e),
         "ranking_gap_closed": float(rank["gap_closed"].iloc[0]) if len(rank) else float("nan"),
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
-        "ivslam_mean_feature_cost": float(c.mean()) if len(c) else float("nan"),
-        "ivslam_frac_cost_over_0.1": float((c > 0.1).mean()) if len(c) else float("nan")})
+        **cost_signal.cost_summary(c)})
     _record_cost_signal(results, c, ctx.tracker)
-    write_table(failure_table(runs, {(d, _tag(q)): q for d, q in tests},
-                              ctx.cfg.ivslam.hard_case_effects), results, "slam_failures")
+    hce_cfg = ctx.cfg.ivslam.hard_case_effects
+    write_table(slam_hard_cases.failure_table(
+        runs, {(d, _tag(q)): q for d, q in tests}, int(hce_cfg.loss_window_frames),
+        float(hce_cfg.dominant_share)), results, "slam_failures")
     if effects:
         _hard_case_effects(ctx, effects, results)
     figs.per_trajectory_bars(per, results / "slam_per_trajectory.png")
@@ -347,35 +335,6 @@ def evaluate(ctx: StageContext) -> None:
         ctx.tracker.log_artifact(p, "ivslam")
 
 
-def failure_table(runs: dict[tuple[str, str, str], StereoSlam],
-                  seqs: dict[tuple[str, str], Sequence], cfg: DictConfig) -> pd.DataFrame:
-    """One row per failure: where, after how many metres, and which hard-case tag covered
-    most of the ``loss_window_frames`` frames before it ("none" under ``dominant_share``,
-    empty for data without tags)."""
-    from ipr_exp.evaluation import hard_case_effects as hce
-
-    rows = []
-    w, share_min = int(cfg.loss_window_frames), float(cfg.dominant_share)
-    for (dataset, traj, method), slam in runs.items():
-        seq = seqs[(dataset, traj)]
-        names = hce.tag_names(seq.meta) if seq.has_tags else []
-        for f in slam.failures:
-            dist = slam_metrics.path_length(seq.poses[: f + 1]) if seq.poses is not None \
-                else float("nan")
-            row = {"method": method, "dataset": dataset, "trajectory": traj, "frame": int(f),
-                   "distance_m": dist, "dominant_tag": "", "tag_share": float("nan")}
-            if names:
-                fr = np.stack([hce.tag_shares(seq[i].tags, len(names))
-                               for i in range(max(0, f - w), max(1, f))])
-                mean = fr.mean(axis=0)
-                k = int(np.argmax(mean))
-                row["dominant_tag"] = names[k] if mean[k] >= share_min else "none"
-                row["tag_share"] = float(mean[k])
-            rows.append(row)
-    return pd.DataFrame(rows, columns=["method", "dataset", "trajectory", "frame",
-                                       "distance_m", "dominant_tag", "tag_share"])
-
-
 def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None) -> None:
     """Mark the IV-SLAM tables when the cost map hardly moves a threshold (next to a note
     the train stage left about an untrained net), so equal-looking rows are read as such."""
@@ -383,11 +342,7 @@ def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None
 
     keep = [r for r in recorded_degenerate(results).get("slam_aggregate", [])
             if r == UNTRAINED_NOTE]
-    frac = float((costs > 0.1).mean()) if len(costs) else 0.0
-    if frac < MIN_COST_SIGNAL:
-        keep.append(f"the cost-map net predicts a cost over 0.1 for {100 * frac:.1f}% of the "
-                    "test features, so IV-SLAM's Huber thresholds are ORB-SLAM's almost "
-                    "everywhere and the rows differ by run-to-run noise only")
+    keep += cost_signal.cost_signal_reasons(costs)
     record_degenerate(results, "slam_aggregate", keep)
     if keep and tracker is not None:
         tracker.set_tag("degenerate.slam_aggregate", keep[-1])  # type: ignore[attr-defined]
@@ -395,42 +350,14 @@ def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None
 
 def _hard_case_effects(ctx: StageContext, runs: list[tuple[str, Sequence, StereoSlam]],
                        results: Path) -> None:
-    """ORB-SLAM's feature reprojection error (vs ground-truth points and poses) inside each
-    hard-case tag vs untagged features, and which tag dominated the frames before each
-    tracking loss; per dataset (challenging test sessions, easy preset)."""
+    """ORB-SLAM's hard-case effects per dataset, merged into the shared table."""
     from ipr_exp.evaluation import hard_case_effects as hce
 
     cfg = ctx.cfg.ivslam.hard_case_effects
-    tables = []
-    by_dataset: dict[str, list[tuple[Sequence, StereoSlam]]] = {}
-    for dataset, seq, slam in runs:
-        by_dataset.setdefault(dataset, []).append((seq, slam))
-    for dataset, items in by_dataset.items():
-        names = hce.tag_names(items[0][0].meta)
-        errs, tags, shares = [], [], []
-        w = int(cfg.loss_window_frames)
-        for seq, slam in items:
-            e, _, t = feature_ranking.gt_reprojection_errors(
-                slam.logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
-                lambda i, s=seq: s[i].tags)
-            errs.append(e)
-            tags.append(t)
-            need = sorted({i for f in slam.failures for i in range(max(0, f - w), f)})
-            fr = np.zeros((len(seq), len(names)))
-            for i in need:
-                fr[i] = hce.tag_shares(seq[i].tags, len(names))
-            shares.append(hce.precursor_shares(slam.failures, fr, w))
-        if not names:
-            continue
-        tables.append(hce.feature_effects(np.concatenate(errs), np.concatenate(tags), names,
-                                          "ORB-SLAM", dataset))
-        sh = np.concatenate(shares)
-        if len(sh):
-            tables.append(hce.loss_precursors(sh, names, "ORB-SLAM", dataset,
-                                              float(cfg.dominant_share)))
-    if tables:
-        for p in hce.write_effects(ctx.results_dir, pd.concat(tables, ignore_index=True),
-                                   ["ORB-SLAM"]):
+    table = slam_hard_cases.effects_table(runs, "ORB-SLAM", int(cfg.loss_window_frames),
+                                          float(cfg.dominant_share))
+    if table is not None:
+        for p in hce.write_effects(ctx.results_dir, table, ["ORB-SLAM"]):
             ctx.tracker.log_artifact(p, "ivslam")
 
 
