@@ -337,28 +337,16 @@ ivslam:
     _target_: ipr_exp.labelers.spatiotemporal.SpatioTemporalLabeler
     min_back: 5
     max_back: 10
-    chi2_gate: 12.59
-    info_rot: 2000.0
-    info_trans: 200.0
     info_reference_focal_px: 718.0
-    min_speed_mps: 0.3
-    min_rot_deg_s: 10.0
     min_seen: 3
     min_features: 5
-    dof: 3
     gp:
-      signal_std: 80.0
       length_scale_px: 150.0
-      noise_std: 20.0
-      bin_px: 40.0
-      stride_px: 20.0
       var_threshold: 300.0
-      reference_width: 960
   introspection:
     _target_: ipr_exp.introspection.costmap_net.CostmapNetSettings
     width_mult: 0.5
     decoder_channels: 32
-    aux_weight: 0.4
     weights_path: null
     lr: 0.02
     momentum: 0.9
@@ -367,8 +355,6 @@ ivslam:
     batch_size: 8
     input_width: 160
     resume: true
-    export_slope: 20.0
-    export_center: 0.5
   holdout: null
   delta_m: 10.0
   ranking_shuffles: 1000

@@ -2,7 +2,6 @@
 _target_: ipr_exp.introspection.costmap_net.CostmapNetSettings
 width_mult: 1.0
 decoder_channels: 64
-aux_weight: 0.4
 weights_path: null    # optional local MobileNetV2 weights (nothing is downloaded)
 lr: 0.02
 momentum: 0.9
@@ -11,6 +10,6 @@ epochs: 10
 batch_size: 8
 input_width: 320
 resume: true
-# exported cost c = sigmoid(slope (prediction - center)); the original's 20 and 0.5
-export_slope: 20.0
-export_center: 0.5
+# The original's auxiliary-head weight (0.4) and exported cost sigmoid(20 (prediction - 0.5))
+# are module constants of ipr_exp.introspection.costmap_net (AUX_WEIGHT, EXPORT_SLOPE,
+# EXPORT_CENTER), not repeated here.

@@ -2,20 +2,15 @@
 _target_: ipr_exp.labelers.spatiotemporal.SpatioTemporalLabeler
 min_back: 20          # keyframe 20-35 frames back (profiles with short sessions scale this)
 max_back: 35
-chi2_gate: 12.59      # 95%, 6 dof
-info_rot: 2000.0
-info_trans: 200.0
-info_reference_focal_px: 718.0  # the values above are KITTI's (f ~ 718 px); scaled by (f / 718)^2
-min_speed_mps: 0.3
-min_rot_deg_s: 10.0
+# The original's fixed gates are module constants of ipr_exp.labelers.spatiotemporal, not
+# repeated here: chi2_gate (CHI2_POSE_6DOF, 95% 6 dof), info_rot / info_trans
+# (POSE_INFO_ROT / POSE_INFO_TRANS), min_speed_mps / min_rot_deg_s (MIN_SPEED_MPS /
+# MIN_ROT_DEG_S) and dof (STEREO_EDGE_DOF).
+info_reference_focal_px: 718.0  # the gate's information is KITTI's (f ~ 718 px); scaled by (f / 718)^2
 min_seen: 3           # features seen fewer than 3 times are dropped
 min_features: 5
-dof: 3
 gp:                   # on a 0-255 scale, pixels at reference_width, scaled to the image
-  signal_std: 80.0
+  # the original's signal / noise std, bin, stride and reference width are module
+  # constants of ipr_exp.labelers.costmap_gp; the two below are tuned per profile
   length_scale_px: 100.0
-  noise_std: 20.0
-  bin_px: 40.0
-  stride_px: 20.0
   var_threshold: 50.0
-  reference_width: 960

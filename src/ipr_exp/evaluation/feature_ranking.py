@@ -20,6 +20,8 @@ import pandas as pd
 from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
 
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
+#: shuffles x features drawn at once for the random baseline (bounds its memory)
+SHUFFLE_CHUNK_ELEMENTS = 2_000_000
 
 
 def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
@@ -86,7 +88,7 @@ def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
     rng = np.random.default_rng(seed)
     ks = np.array([max(1, int(round(n * pct / 100))) for pct in TOP_PCT])
     rand_sum = np.zeros(len(ks))
-    chunk = max(1, min(shuffles, 2_000_000 // n))
+    chunk = max(1, min(shuffles, SHUFFLE_CHUNK_ELEMENTS // n))
     done = 0
     while done < shuffles:  # chunks keep shuffles x n within memory
         m = min(chunk, shuffles - done)

@@ -21,6 +21,18 @@ from torchvision.models import mobilenet_v2
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
 
+# The original's fixed choices (REFERENCE.md section 3); not settings in conf.
+#: loss weight of the auxiliary head on the 160-channel feature
+AUX_WEIGHT = 0.4
+#: the exported cost c = sigmoid(EXPORT_SLOPE (prediction - EXPORT_CENTER))
+EXPORT_SLOPE = 20.0
+EXPORT_CENTER = 0.5
+#: the dilated encoder's output stride: input heights are multiples of it
+OUTPUT_STRIDE = 8
+#: torchvision's MobileNetV2 input normalisation (ImageNet channel statistics)
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
 
 @dataclass
 class CostmapNetSettings:
@@ -28,7 +40,7 @@ class CostmapNetSettings:
 
     width_mult: float = 1.0
     decoder_channels: int = 64
-    aux_weight: float = 0.4
+    aux_weight: float = AUX_WEIGHT
     weights_path: str | None = None
     lr: float = 0.02
     momentum: float = 0.9
@@ -37,8 +49,8 @@ class CostmapNetSettings:
     batch_size: int = 8
     input_width: int = 320
     resume: bool = True
-    export_slope: float = 20.0
-    export_center: float = 0.5
+    export_slope: float = EXPORT_SLOPE
+    export_center: float = EXPORT_CENTER
 
 
 def _dilate(features: nn.Sequential) -> None:
@@ -85,8 +97,8 @@ class CostmapNet(nn.Module):
             c160, c320 = f160.shape[1], self.last(f160).shape[1]
         self.head = _C1(c320, decoder_channels)
         self.aux = _C1(c160, decoder_channels // 2)
-        self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1))
-        self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1))
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1))
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         size = x.shape[-2:]
@@ -96,6 +108,14 @@ class CostmapNet(nn.Module):
         main = F.interpolate(self.head(f320), size=size, mode="bilinear", align_corners=False)
         aux = F.interpolate(self.aux(f160), size=size, mode="bilinear", align_corners=False)
         return main[:, 0], aux[:, 0]
+
+
+def input_size(height: int, width: int, input_width: int) -> tuple[int, int]:
+    """(width, height) the net sees a ``height`` x ``width`` image at: ``input_width`` wide,
+    the aspect ratio kept, the height a multiple of the output stride (training and
+    inference resize the same way)."""
+    h = max(OUTPUT_STRIDE, round(height * input_width / width / OUTPUT_STRIDE) * OUTPUT_STRIDE)
+    return input_width, h
 
 
 def masked_mse(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -143,8 +163,7 @@ class CostmapDataset(torch.utils.data.Dataset):
         img = cv2.cvtColor(cv2.imread(str(img_p), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
         cost = cv2.imread(str(cost_p), cv2.IMREAD_UNCHANGED).astype(np.float32) / 255.0
         mask = (cv2.imread(str(mask_p), cv2.IMREAD_UNCHANGED) > 0).astype(np.float32)
-        h, w = img.shape[:2]
-        size = (self.width, max(8, round(h * self.width / w / 8) * 8))
+        size = input_size(*img.shape[:2], self.width)
         img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
         cost = cv2.resize(cost, size, interpolation=cv2.INTER_LINEAR)
         mask = cv2.resize(mask, size, interpolation=cv2.INTER_NEAREST)
@@ -154,9 +173,10 @@ class CostmapDataset(torch.utils.data.Dataset):
 
 class ExportedCostmap(nn.Module):
     """The deployed introspection function: eval mode, main head, sigmoid(slope (pred -
-    center)); the original's slope 20 and center 0.5 are the settings' defaults."""
+    center)); the original's slope and center are the defaults."""
 
-    def __init__(self, net: CostmapNet, slope: float = 20.0, center: float = 0.5) -> None:
+    def __init__(self, net: CostmapNet, slope: float = EXPORT_SLOPE,
+                 center: float = EXPORT_CENTER) -> None:
         super().__init__()
         self.net = net.eval()
         self.slope, self.center = float(slope), float(center)
@@ -196,7 +216,7 @@ class CostmapPredictor:
 
         t0 = time.perf_counter()
         h, w = rgb.shape[:2]
-        size = (self.width, max(8, round(h * self.width / w / 8) * 8))
+        size = input_size(h, w, self.width)
         img = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
         x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None].float() / 255.0
         c = self.model(x)[0].numpy()

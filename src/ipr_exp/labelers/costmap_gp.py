@@ -11,14 +11,24 @@ import cv2
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+# The original IV-SLAM's GP (REFERENCE.md section 3), fixed: on a 0-255 scale, pixels at
+# REFERENCE_WIDTH; the length scale and the mask's variance threshold are settings
+# (``conf/labeler/spatiotemporal.yaml``), as small images need them changed.
+SIGNAL_STD = 80.0
+NOISE_STD = 20.0
+BIN_PX = 40.0
+STRIDE_PX = 20.0
+REFERENCE_WIDTH = 960
+
 
 class CostmapGP:
     """GP settings of the original IV-SLAM (0-255 scale, pixels at ``reference_width``),
     scaled to the image width it is applied to."""
 
-    def __init__(self, signal_std: float = 80.0, length_scale_px: float = 100.0,
-                 noise_std: float = 20.0, bin_px: float = 40.0, stride_px: float = 20.0,
-                 var_threshold: float = 50.0, reference_width: int = 960) -> None:
+    def __init__(self, signal_std: float = SIGNAL_STD, length_scale_px: float = 100.0,
+                 noise_std: float = NOISE_STD, bin_px: float = BIN_PX,
+                 stride_px: float = STRIDE_PX, var_threshold: float = 50.0,
+                 reference_width: int = REFERENCE_WIDTH) -> None:
         self.signal_std = signal_std
         self.length_scale_px = length_scale_px
         self.noise_std = noise_std

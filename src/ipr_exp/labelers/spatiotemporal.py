@@ -17,11 +17,21 @@ from scipy.stats import chi2 as chi2_dist
 from ipr_exp.labelers.costmap_gp import CostmapGP
 from ipr_exp.perception.vslam.tracker import FrameLog
 
+# The original's fixed frame and motion gates (REFERENCE.md section 3); not settings in conf.
 #: 95% chi-square quantile for 6 dof: the frame gate on the relative pose error
 CHI2_POSE_6DOF = 12.59
+#: information of the relative pose error's rotation (rad) and translation (m) components,
+#: set for KITTI's camera (``info_reference_focal_px`` scales them to another camera)
+POSE_INFO_ROT = 2e3
+POSE_INFO_TRANS = 2e2
+#: a frame is labelled only while the reference moves at least this fast (either one)
+MIN_SPEED_MPS = 0.3
+MIN_ROT_DEG_S = 10.0
+#: a stereo edge's residual (u_L, u_R, v): the chi-square dof of its normalisation
+STEREO_EDGE_DOF = 3
 
 
-def normalised_chi2(chi2: np.ndarray, dof: int = 3) -> np.ndarray:
+def normalised_chi2(chi2: np.ndarray, dof: int = STEREO_EDGE_DOF) -> np.ndarray:
     """s = clamp((chi2 - q50) / (q99 - q50), 0, 1) with the chi-square quantiles of ``dof``."""
     q50, q99 = chi2_dist.ppf(0.5, dof), chi2_dist.ppf(0.99, dof)
     return np.clip((np.asarray(chi2, float) - q50) / (q99 - q50), 0.0, 1.0)
@@ -36,7 +46,8 @@ def relative_pose_error(T_a_est: np.ndarray, T_b_est: np.ndarray, T_a_ref: np.nd
     return np.concatenate([Rotation.from_matrix(E[:3, :3]).as_rotvec(), E[:3, 3]])
 
 
-def pose_chi2(e: np.ndarray, info_rot: float = 2e3, info_trans: float = 2e2) -> float:
+def pose_chi2(e: np.ndarray, info_rot: float = POSE_INFO_ROT,
+              info_trans: float = POSE_INFO_TRANS) -> float:
     """e^T diag(info_rot x3, info_trans x3) e."""
     w = np.array([info_rot] * 3 + [info_trans] * 3)
     return float(np.sum(w * np.asarray(e) ** 2))
@@ -57,10 +68,10 @@ class SpatioTemporalLabeler:
     """Turns a plain SLAM run's logs plus reference poses into dense cost-map labels."""
 
     def __init__(self, min_back: int = 20, max_back: int = 35,
-                 chi2_gate: float = CHI2_POSE_6DOF, info_rot: float = 2e3,
-                 info_trans: float = 2e2, min_speed_mps: float = 0.3,
-                 min_rot_deg_s: float = 10.0, min_seen: int = 3, min_features: int = 5,
-                 dof: int = 3, gp: dict | None = None,
+                 chi2_gate: float = CHI2_POSE_6DOF, info_rot: float = POSE_INFO_ROT,
+                 info_trans: float = POSE_INFO_TRANS, min_speed_mps: float = MIN_SPEED_MPS,
+                 min_rot_deg_s: float = MIN_ROT_DEG_S, min_seen: int = 3,
+                 min_features: int = 5, dof: int = STEREO_EDGE_DOF, gp: dict | None = None,
                  info_reference_focal_px: float | None = None) -> None:
         self.min_back, self.max_back = min_back, max_back
         self.chi2_gate = chi2_gate

@@ -18,6 +18,15 @@ from gtsam.symbol_shorthand import L, X
 #: 95% chi-square quantile, 3 dof (stereo edge) and its square root (ORB-SLAM's Huber delta)
 CHI2_STEREO = 7.815
 THETA_MAX_STEREO = float(np.sqrt(CHI2_STEREO))
+#: sigma of the priors that pin map points (motion-only BA) and fixed keyframes (local BA)
+PIN_SIGMA = 1e-6
+#: Levenberg-Marquardt stops early once an iteration improves the error less than this
+LM_RELATIVE_TOL = 1e-4
+LM_ABSOLUTE_TOL = 1e-6
+#: noise models are shared between edges whose Huber thresholds agree to this many decimals
+#: (0.01: negligible for the loss); the cache is cleared past NOISE_CACHE_SIZE models
+HUBER_DECIMALS = 2
+NOISE_CACHE_SIZE = 20000
 
 
 def to_pose3(T: np.ndarray) -> gtsam.Pose3:
@@ -56,11 +65,11 @@ _NOISE_CACHE: dict[tuple[float, float], gtsam.noiseModel.Base] = {}
 
 def _noise(sigma: float, delta: float | None) -> gtsam.noiseModel.Base:
     """Isotropic (or Huber-robust) stereo noise; models shared through a small cache."""
-    # thresholds rounded to 0.01 px: negligible for the loss, and models can be shared
-    key = (round(float(sigma), 6), -1.0 if delta is None else round(float(delta), 2))
+    key = (round(float(sigma), 6),
+           -1.0 if delta is None else round(float(delta), HUBER_DECIMALS))
     model = _NOISE_CACHE.get(key)
     if model is None:
-        if len(_NOISE_CACHE) > 20000:
+        if len(_NOISE_CACHE) > NOISE_CACHE_SIZE:
             _NOISE_CACHE.clear()
         model = _NOISE_CACHE[key] = _make_noise(sigma, delta)
     return model
@@ -78,8 +87,8 @@ def _lm_params(iterations: int) -> gtsam.LevenbergMarquardtParams:
     p = gtsam.LevenbergMarquardtParams()
     p.setMaxIterations(int(iterations))
     p.setLinearSolverType("SEQUENTIAL_CHOLESKY")
-    p.setRelativeErrorTol(1e-4)
-    p.setAbsoluteErrorTol(1e-6)
+    p.setRelativeErrorTol(LM_RELATIVE_TOL)
+    p.setAbsoluteErrorTol(LM_ABSOLUTE_TOL)
     return p
 
 
@@ -123,7 +132,7 @@ def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
     values = gtsam.Values()
     values.insert(X(0), start)
     priors = gtsam.NonlinearFactorGraph()
-    tight = gtsam.noiseModel.Isotropic.Sigma(3, 1e-6)
+    tight = gtsam.noiseModel.Isotropic.Sigma(3, PIN_SIGMA)
     for j, p in enumerate(np.asarray(points_w, float)):
         pt = gtsam.Point3(*p)
         values.insert(L(j), pt)
@@ -198,7 +207,7 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
     if n == 0:
         return problem.kf_poses, problem.points, outlier
     meas = [gtsam.StereoPoint2(*o) for o in problem.obs]
-    tight = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
+    tight = gtsam.noiseModel.Isotropic.Sigma(6, PIN_SIGMA)
     for pass_no, it in enumerate(iterations):
         robust = pass_no == 0
         graph = gtsam.NonlinearFactorGraph()

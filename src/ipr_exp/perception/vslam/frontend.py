@@ -16,6 +16,15 @@ import numpy as np
 #: ORB-SLAM2's descriptor thresholds: TH_HIGH for matching, their mean for stereo
 TH_HIGH = 100
 TH_STEREO = 75
+#: ORB-SLAM2's ComputeStereoMatches: right keypoints within this many pyramid-scaled pixels
+#: of the left one's row are candidates, and a match whose SAD exceeds this multiple of the
+#: median SAD is dropped (its 1.5 x 1.4)
+ROW_BAND_PX = 2.0
+SAD_MEDIAN_FACTOR = 1.5 * 1.4
+#: cornerSubPix: half window (a 5x5 window), criteria, and the farthest a refinement may move
+SUBPIX_HALF_WINDOW = (2, 2)
+SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 10, 0.03)
+SUBPIX_MAX_SHIFT_PX = 1.0
 
 
 @dataclass
@@ -142,15 +151,16 @@ def unique_targets(i: np.ndarray, j: np.ndarray, d: np.ndarray) -> tuple[np.ndar
     return i[first], j[first], d[first]
 
 
-def refine_corners(gray: np.ndarray, uv: np.ndarray, max_shift_px: float = 1.0) -> np.ndarray:
+def refine_corners(gray: np.ndarray, uv: np.ndarray,
+                   max_shift_px: float = SUBPIX_MAX_SHIFT_PX) -> np.ndarray:
     """Sub-pixel corner positions (OpenCV's cornerSubPix, 5x5 window). FAST gives integer
     pixels, and at low resolution their quantisation noise is what limits the pose; a
     refinement that wanders further than ``max_shift_px`` (no corner there) is not used."""
     if len(uv) == 0:
         return uv
     pts = np.ascontiguousarray(uv, np.float32).reshape(-1, 1, 2)
-    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 10, 0.03)
-    ref = cv2.cornerSubPix(gray, pts.copy(), (2, 2), (-1, -1), crit).reshape(-1, 2)
+    ref = cv2.cornerSubPix(gray, pts.copy(), SUBPIX_HALF_WINDOW, (-1, -1),
+                           SUBPIX_CRITERIA).reshape(-1, 2)
     moved = np.linalg.norm(ref - uv, axis=1)
     h, w = gray.shape
     ok = (moved <= max_shift_px) & np.all(np.isfinite(ref), axis=1) & \
@@ -266,7 +276,7 @@ class OrbFrontend:
             return u_right
         min_disp = max(cfg.min_disparity_px, self._fb / (cfg.max_depth_baselines
                                                           * self._baseline))
-        li, ri = row_band_pairs(uv[:, 1], ruv[:, 1], 2.0 * self.scales[octave])
+        li, ri = row_band_pairs(uv[:, 1], ruv[:, 1], ROW_BAND_PX * self.scales[octave])
         disp = uv[li, 0] - ruv[ri, 0]
         ok = (disp >= min_disp) & (disp <= cfg.max_disparity_px)
         ok &= np.abs(octave[li] - roct[ri]) <= 1
@@ -286,8 +296,8 @@ class OrbFrontend:
         ur0 = ruv[best[idx], 0]
         refined, sad = self._subpixel(gl, gr, uv[idx], ur0)
         good = np.isfinite(refined) & (uv[idx, 0] - refined >= min_disp)
-        if good.any():  # ORB-SLAM2: drop matches whose SAD exceeds 1.5 x 1.4 x the median
-            good &= sad <= 1.5 * 1.4 * np.median(sad[good])
+        if good.any():
+            good &= sad <= SAD_MEDIAN_FACTOR * np.median(sad[good])
         u_right[idx[good]] = refined[good]
         return u_right
 

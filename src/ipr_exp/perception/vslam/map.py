@@ -8,6 +8,14 @@ import numpy as np
 
 from ipr_exp.perception.vslam.frontend import StereoFeatures
 
+# ORB-SLAM2's MapPointCulling: a point created up to CULL_MAX_AGE keyframes ago is culled
+# when found in under MIN_FOUND_RATIO of the frames that should see it, or, from
+# CULL_OBS_AGE keyframes after its creation, when fewer than MIN_KF_OBS keyframes observe it
+CULL_MAX_AGE = 3
+CULL_OBS_AGE = 2
+MIN_FOUND_RATIO = 0.25
+MIN_KF_OBS = 2
+
 
 @dataclass
 class KeyFrame:
@@ -114,17 +122,17 @@ class Map:
         return (np.stack([m.pos for m in mps]), np.stack([m.desc for m in mps]),
                 np.array([m.octave for m in mps]), np.array([m.ref_dist for m in mps]))
 
-    def cull_points(self, current_kf: int, min_found_ratio: float = 0.25,
-                    min_kf_obs: int = 2) -> int:
+    def cull_points(self, current_kf: int, min_found_ratio: float = MIN_FOUND_RATIO,
+                    min_kf_obs: int = MIN_KF_OBS) -> int:
         """ORB-SLAM's MapPointCulling for recent points: found/visible < 0.25, or seen by
         fewer than ``min_kf_obs`` keyframes two keyframes after creation."""
         bad = []
         for pid, mp in self.points.items():
             age = current_kf - mp.first_kf
-            if age > 3:
+            if age > CULL_MAX_AGE:
                 continue
             if mp.n_found / max(mp.n_visible, 1) < min_found_ratio or (
-                    age >= 2 and len(mp.obs) < min_kf_obs):
+                    age >= CULL_OBS_AGE and len(mp.obs) < min_kf_obs):
                 bad.append(pid)
         for pid in bad:
             self.erase_point(pid)

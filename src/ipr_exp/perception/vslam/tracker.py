@@ -50,6 +50,14 @@ COUNT_SETTINGS = ("n_features", "max_new_points", "max_local_points", "min_init_
 #: patch; SAD refinement a 7x7 window and +-3 px)
 SETTING_FLOORS = {"patch_size": 11, "subpixel_window": 3, "subpixel_search": 3,
                   "cell_px": 8, "local_search_radius_px": 2.0}
+#: ORB-SLAM2's TrackWithMotionModel: with fewer than this x ``min_matches`` matches the
+#: projection search is repeated at this x the radius
+WIDEN_SEARCH = 2
+#: the PnP path is tried too when the best pose has fewer inliers than this x ``min_tracked``
+RECHECK_TRACKED = 2
+#: fewest matches RANSAC PnP (AP3P: 4 per hypothesis) is given, and its confidence
+MIN_PNP_MATCHES = 6
+PNP_CONFIDENCE = 0.99
 
 
 def costs_at(costmap: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -375,13 +383,13 @@ class StereoSlam:
     def _pnp_pose(self, feats: StereoFeatures, fidx: np.ndarray,
                   pids: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Camera pose from 2D-3D matches by RANSAC PnP (OpenCV), or None if too few agree."""
-        if len(fidx) < max(self.s.min_matches, 6):
+        if len(fidx) < max(self.s.min_matches, MIN_PNP_MATCHES):
             return None
         pos, _, _, _ = self.map.arrays(pids)
         ok, rvec, tvec, inl = cv2.solvePnPRansac(
             pos.astype(np.float64), feats.uv[fidx].astype(np.float64), self.K_cv, None,
             iterationsCount=int(self.s.pnp_iterations),
-            reprojectionError=float(self.s.pnp_reprojection_px), confidence=0.99,
+            reprojectionError=float(self.s.pnp_reprojection_px), confidence=PNP_CONFIDENCE,
             flags=cv2.SOLVEPNP_AP3P)
         if not ok or inl is None or len(inl) < self.s.min_matches:
             return None
@@ -419,8 +427,9 @@ class StereoSlam:
         taken = np.zeros(len(feats), bool)
         r = self.s.search_radius_px
         fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats, r, taken)
-        if len(fidx) < 2 * self.s.min_matches:
-            fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats, 2 * r, taken)
+        if len(fidx) < WIDEN_SEARCH * self.s.min_matches:
+            fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats,
+                                                        WIDEN_SEARCH * r, taken)
         visible.update(int(p) for p in vis)
         if len(fidx) < self.s.min_matches:
             return None
@@ -471,7 +480,8 @@ class StereoSlam:
         # prior gone wrong (e.g. far points fitting a stopped camera): try the PnP path too
         # and keep whichever explains more features.
         n_best = 0 if best is None else int(best.inliers.sum())
-        if n_best < max(2 * self.s.min_tracked, self.s.recheck_ratio * self.last_inliers):
+        if n_best < max(RECHECK_TRACKED * self.s.min_tracked,
+                        self.s.recheck_ratio * self.last_inliers):
             vis2: set[int] = set()
             alt = self._track_pnp(feats, local_pts, huber)
             if alt is not None:
