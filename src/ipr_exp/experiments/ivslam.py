@@ -320,14 +320,14 @@ def evaluate(ctx: StageContext) -> None:
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c)})
     _record_cost_signal(results, c, ctx.tracker)
+    by_key = {(d, _tag(s)): s for d, s in tests}
     hce_cfg = ctx.cfg.ivslam.hard_case_effects
-    write_table(slam_hard_cases.failure_table(
-        runs, {(d, _tag(q)): q for d, q in tests}, int(hce_cfg.loss_window_frames),
-        float(hce_cfg.dominant_share)), results, "slam_failures")
+    write_table(slam_hard_cases.failure_table(runs, by_key, int(hce_cfg.loss_window_frames),
+                                              float(hce_cfg.dominant_share)),
+                results, "slam_failures")
     if effects:
         _hard_case_effects(ctx, effects, results)
     figs.per_trajectory_bars(per, results / "slam_per_trajectory.png")
-    by_key = {(d, _tag(s)): s for d, s in tests}
     figs.trajectories(per, runs, by_key, results / "slam_trajectories.png")
     figs.feature_snapshot(runs, by_key, results / "slam_features.png")
     figs.ranking_curve(rank, results / "feature_ranking.png")
