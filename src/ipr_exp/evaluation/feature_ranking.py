@@ -17,9 +17,11 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from ipr_exp.perception.vslam.tracker import FrameLog
+from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
 
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
+#: shuffles x features drawn at once for the random baseline (bounds its memory)
+SHUFFLE_CHUNK_ELEMENTS = 2_000_000
 
 
 def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
@@ -70,10 +72,7 @@ def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
     for fl in logs:
         if fl.event == "tracked" and len(fl.uv):
             cmap = np.asarray(cost_fn(image_of(fl.index)), np.float32)
-            h, w = cmap.shape[:2]
-            u = np.clip(np.rint(fl.uv[:, 0]).astype(int), 0, w - 1)
-            v = np.clip(np.rint(fl.uv[:, 1]).astype(int), 0, h - 1)
-            fl = replace(fl, cost=np.clip(cmap[v, u].astype(float), 0.0, 1.0))
+            fl = replace(fl, cost=costs_at(cmap, fl.uv))
         out.append(fl)
     return out
 
@@ -89,7 +88,7 @@ def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
     rng = np.random.default_rng(seed)
     ks = np.array([max(1, int(round(n * pct / 100))) for pct in TOP_PCT])
     rand_sum = np.zeros(len(ks))
-    chunk = max(1, min(shuffles, 2_000_000 // n))
+    chunk = max(1, min(shuffles, SHUFFLE_CHUNK_ELEMENTS // n))
     done = 0
     while done < shuffles:  # chunks keep shuffles x n within memory
         m = min(chunk, shuffles - done)

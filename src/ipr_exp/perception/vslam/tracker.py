@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ipr_exp.data.calib import StereoCalib
+from ipr_exp.introspection.distributions import HuberReprojection
 from ipr_exp.perception.vslam import backend
 from ipr_exp.perception.vslam.frontend import (
     TH_HIGH,
@@ -49,6 +50,23 @@ COUNT_SETTINGS = ("n_features", "max_new_points", "max_local_points", "min_init_
 #: patch; SAD refinement a 7x7 window and +-3 px)
 SETTING_FLOORS = {"patch_size": 11, "subpixel_window": 3, "subpixel_search": 3,
                   "cell_px": 8, "local_search_radius_px": 2.0}
+#: ORB-SLAM2's TrackWithMotionModel: with fewer than this x ``min_matches`` matches the
+#: projection search is repeated at this x the radius
+WIDEN_SEARCH = 2
+#: the PnP path is tried too when the best pose has fewer inliers than this x ``min_tracked``
+RECHECK_TRACKED = 2
+#: fewest matches RANSAC PnP (AP3P: 4 per hypothesis) is given, and its confidence
+MIN_PNP_MATCHES = 6
+PNP_CONFIDENCE = 0.99
+
+
+def costs_at(costmap: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """The cost c in [0, 1] of each feature: the cost map at its nearest pixel, so the
+    tracker and the feature ranking read a feature's cost the same way."""
+    h, w = costmap.shape[:2]
+    u = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
+    return np.clip(costmap[v, u].astype(float), 0.0, 1.0)
 
 
 @dataclass
@@ -178,10 +196,7 @@ class StereoSlam:
     def _feature_cost(self, feats: StereoFeatures, costmap: np.ndarray | None) -> np.ndarray:
         if costmap is None or len(feats) == 0:
             return np.zeros(len(feats))
-        h, w = costmap.shape[:2]
-        u = np.clip(np.rint(feats.uv[:, 0]).astype(int), 0, w - 1)
-        v = np.clip(np.rint(feats.uv[:, 1]).astype(int), 0, h - 1)
-        return np.clip(costmap[v, u].astype(float), 0.0, 1.0)
+        return costs_at(costmap, feats.uv)
 
     def _obs(self, feats: StereoFeatures, idx: np.ndarray) -> np.ndarray:
         return np.stack([feats.uv[idx, 0], feats.u_right[idx], feats.uv[idx, 1]], axis=1)
@@ -200,8 +215,9 @@ class StereoSlam:
             self.last_costmap = costmap
         feats = self.frontend.extract(left, right, costmap)
         cost = self._feature_cost(feats, costmap)
-        huber = backend.huber_thresholds(cost if self.cost_fn else None, len(feats),
-                                         self.s.theta_max)
+        # the predicted error distribution of each feature sets its Huber threshold; without
+        # a cost map every cost is 0, which gives ORB-SLAM's theta_max
+        huber = HuberReprojection.from_cost(cost, self.s.theta_max).threshold
         if self.state != "tracking":
             entry = self._initialise(index, timestamp, feats, huber)
         else:
@@ -367,13 +383,13 @@ class StereoSlam:
     def _pnp_pose(self, feats: StereoFeatures, fidx: np.ndarray,
                   pids: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Camera pose from 2D-3D matches by RANSAC PnP (OpenCV), or None if too few agree."""
-        if len(fidx) < max(self.s.min_matches, 6):
+        if len(fidx) < max(self.s.min_matches, MIN_PNP_MATCHES):
             return None
         pos, _, _, _ = self.map.arrays(pids)
         ok, rvec, tvec, inl = cv2.solvePnPRansac(
             pos.astype(np.float64), feats.uv[fidx].astype(np.float64), self.K_cv, None,
             iterationsCount=int(self.s.pnp_iterations),
-            reprojectionError=float(self.s.pnp_reprojection_px), confidence=0.99,
+            reprojectionError=float(self.s.pnp_reprojection_px), confidence=PNP_CONFIDENCE,
             flags=cv2.SOLVEPNP_AP3P)
         if not ok or inl is None or len(inl) < self.s.min_matches:
             return None
@@ -411,8 +427,9 @@ class StereoSlam:
         taken = np.zeros(len(feats), bool)
         r = self.s.search_radius_px
         fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats, r, taken)
-        if len(fidx) < 2 * self.s.min_matches:
-            fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats, 2 * r, taken)
+        if len(fidx) < WIDEN_SEARCH * self.s.min_matches:
+            fidx, pids, vis = self.search_by_projection(T_pred, local_pts, feats,
+                                                        WIDEN_SEARCH * r, taken)
         visible.update(int(p) for p in vis)
         if len(fidx) < self.s.min_matches:
             return None
@@ -463,7 +480,8 @@ class StereoSlam:
         # prior gone wrong (e.g. far points fitting a stopped camera): try the PnP path too
         # and keep whichever explains more features.
         n_best = 0 if best is None else int(best.inliers.sum())
-        if n_best < max(2 * self.s.min_tracked, self.s.recheck_ratio * self.last_inliers):
+        if n_best < max(RECHECK_TRACKED * self.s.min_tracked,
+                        self.s.recheck_ratio * self.last_inliers):
             vis2: set[int] = set()
             alt = self._track_pnp(feats, local_pts, huber)
             if alt is not None:
