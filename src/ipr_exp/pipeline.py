@@ -18,10 +18,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from omegaconf import DictConfig
 
 from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.config import STAGE_ORDER
+from ipr_exp.data.errors import DataError
 from ipr_exp.report.provenance import (
     Stamp,
     config_hash,
@@ -53,6 +55,30 @@ class StageContext:
         path = self.work_dir / (self.part or "shared")
         path.mkdir(parents=True, exist_ok=True)
         return path
+
+    def checkpoint_dir(self, kind: str = "checkpoints", member: int | None = None) -> Path:
+        """Where a learned part keeps its checkpoints: ``<part work dir>/<kind>``, one
+        ``member<k>`` folder per member of an ensemble. Not created: a stage that only
+        reads checkpoints must not leave empty folders behind."""
+        path = self.part_work_dir() / kind
+        return path if member is None else path / f"member{member}"
+
+    def require(self, path: Path, stage: str) -> Path:
+        """``path``, or a :class:`DataError` naming the earlier stage that writes it, so
+        a stage rerun alone says what to run instead of failing deep inside numpy."""
+        if not path.exists():
+            raise DataError(f"{path.name}: missing output of the '{stage}' stage; run it "
+                            f"first ({path})")
+        return path
+
+    def load_npz(self, relpath: str | Path, stage: str) -> dict[str, np.ndarray]:
+        """Every array of an earlier stage's ``.npz`` (``relpath`` is under the part's work
+        dir), read at once so the file is closed before the stage goes on."""
+        path = self.part_work_dir() / relpath
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: not found; run the {stage} stage first")
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
 
 
 StageFn = Callable[[StageContext], None]
