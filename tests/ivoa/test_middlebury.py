@@ -13,7 +13,7 @@ from ivoa_synth import Box, Scene, stereo
 from ipr_exp.data import DataError, write_rgb_png
 from ipr_exp.data.middlebury import MiddleburyPair, read_pfm, write_pfm
 from ipr_exp.data.splits import resolve_split
-from ipr_exp.experiments.stereo_accuracy import disparity_metrics
+from ipr_exp.evaluation.perception_accuracy import disparity_metrics
 
 W, H = 160, 120
 

@@ -11,6 +11,8 @@ Two measures beside the class-wise precision / recall / F1 of ``ivoa_classificat
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ipr_exp.introspection.distributions import Piecewise
@@ -68,4 +70,61 @@ def patch_nll(dist: Piecewise, labels: np.ndarray) -> np.ndarray:
     return np.where(keep, np.asarray(dist.nll(x), dtype=np.float64), np.nan)
 
 
-__all__ = ["label_errors", "label_tolerance", "patch_nll", "ranking_scores"]
+def classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
+                        reference: str, nll: np.ndarray | None = None,
+                        nll_inf: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """``ivoa_classification.csv`` rows of one split against one reference: per-class
+    precision / recall / F1 of the argmax, AUROC / AP of the class probability (one vs
+    rest) and the mean NLL of the patches of each true class, then their macro average."""
+    from sklearn.metrics import precision_recall_fscore_support
+
+    y_pred = probs.argmax(1)
+    labels = list(range(len(CLASSES)))
+    p, r, f, s = precision_recall_fscore_support(y_true, y_pred, labels=labels, zero_division=0)
+    rank = ranking_scores(y_true, probs)
+    rows = []
+    for k, c in enumerate(CLASSES):
+        row = {"split": split, "reference": reference, "class": c, "precision": p[k],
+               "recall": r[k], "f1": f[k], "support": int(s[k]), "auroc": rank[c]["auroc"],
+               "ap": rank[c]["ap"]}
+        if nll is not None:
+            m = (y_true == k) & np.isfinite(nll)
+            row["nll"] = float(nll[m].mean()) if m.any() else float("nan")
+            row["nll_infinite"] = int(((y_true == k) & nll_inf).sum())
+        rows.append(row)
+    pm, rm, fm, _ = precision_recall_fscore_support(y_true, y_pred, labels=labels,
+                                                    average="macro", zero_division=0)
+    macro = {"split": split, "reference": reference, "class": "macro avg", "precision": pm,
+             "recall": rm, "f1": fm, "support": int(len(y_true)),
+             "auroc": float(np.nanmean([rank[c]["auroc"] for c in CLASSES])),
+             "ap": float(np.nanmean([rank[c]["ap"] for c in CLASSES]))}
+    if nll is not None:
+        fin = np.isfinite(nll)
+        macro["nll"] = float(nll[fin].mean()) if fin.any() else float("nan")
+        macro["nll_infinite"] = int(nll_inf.sum())
+    rows.append(macro)
+    return rows
+
+
+def headline_metrics(key: str, rows: list[dict[str, Any]],
+                     obstacle_rows: list[dict[str, Any]]) -> dict[str, float]:
+    """The numbers tracked per split (``ivoa_<key>_*``): macro F1 and NLL, F1 / AUROC / AP
+    of the failure classes, and obstacle errors per 100 m before and after introspection.
+    ``rows`` are the split's classification rows against its main reference,
+    ``obstacle_rows`` its two :func:`~ipr_exp.evaluation.obstacle_errors.error_rows`."""
+    macro = [r for r in rows if r["class"] == "macro avg"][0]
+    out = {f"ivoa_{key}_macro_f1": float(macro["f1"])}
+    for r in rows:
+        if r["class"] in ("FP", "FN"):
+            for col in ("f1", "auroc", "ap"):
+                out[f"ivoa_{key}_{r['class']}_{col}"] = float(r[col])
+    out[f"ivoa_{key}_nll"] = float(macro["nll"])
+    out[f"ivoa_{key}_nll_infinite"] = float(macro["nll_infinite"])
+    raw, after = obstacle_rows
+    out[f"ivoa_{key}_errors_per_100m_raw"] = raw["errors_per_100m"]
+    out[f"ivoa_{key}_errors_per_100m_introspection"] = after["errors_per_100m"]
+    return out
+
+
+__all__ = ["classification_rows", "headline_metrics", "label_errors", "label_tolerance",
+           "patch_nll", "ranking_scores"]

@@ -19,6 +19,7 @@ training sessions, against the supervisory labels, never on test sessions.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -86,4 +87,38 @@ def per_100m(count: int, distance_m: float) -> float:
     return 100.0 * count / distance_m if distance_m > 0 else float("nan")
 
 
-__all__ = ["GRID", "OperatingPoint", "choose_operating_point", "count_errors", "per_100m"]
+def driven_m(poses: np.ndarray | None, frames: np.ndarray) -> float:
+    """Distance driven over the scored frames, the denominator of errors per 100 m (NaN
+    without poses)."""
+    if poses is None or len(frames) < 2:
+        return float("nan")
+    xyz = np.asarray(poses)[np.asarray(frames, int), :3, 3]
+    return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
+
+
+def error_rows(split: str, reference: str, labels: np.ndarray, pred_obstacle: np.ndarray,
+               ref_obstacle: np.ndarray, probs: np.ndarray, op: OperatingPoint,
+               distance_m: float, method: str = "SGBM") -> list[dict[str, Any]]:
+    """``ivoa_obstacle_errors.csv`` rows of one split: F's obstacle map as it is, then
+    after acting on I_F's probabilities at ``op``."""
+    rows = []
+    for name, counts in ((method, count_errors(labels, pred_obstacle, ref_obstacle)),
+                         (f"{method} + introspection",
+                          count_errors(labels, pred_obstacle, ref_obstacle, probs, op))):
+        acted = name != method
+        rows.append({
+            "split": split, "reference": reference, "method": name,
+            "false_obstacles": counts["false_obstacles"],
+            "missed_obstacles": counts["missed_obstacles"],
+            "false_per_100m": per_100m(counts["false_obstacles"], distance_m),
+            "missed_per_100m": per_100m(counts["missed_obstacles"], distance_m),
+            "errors_per_100m": per_100m(counts["false_obstacles"]
+                                        + counts["missed_obstacles"], distance_m),
+            "distance_m": distance_m, "patches": counts["patches"],
+            "drop_fp_at": op.drop_fp_at if acted else float("nan"),
+            "flag_fn_at": op.flag_fn_at if acted else float("nan")})
+    return rows
+
+
+__all__ = ["GRID", "OperatingPoint", "choose_operating_point", "count_errors", "driven_m",
+           "error_rows", "per_100m"]

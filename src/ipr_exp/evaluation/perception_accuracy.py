@@ -6,10 +6,15 @@ Pooled over every evaluated pixel of a split (ground truth valid and within
 is counted as bad, as Middlebury does), depth MAE (m) and the failure rate of the
 paper's failure definition (|depth error| > ``threshold_m``, a missing estimate
 counted as a failure).
+
+Per image pair (``stereo_accuracy.csv``, :func:`disparity_metrics`): the same bad-k, mean
+absolute disparity and depth error, and the share of ground-truth pixels estimated.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,3 +66,24 @@ class AccuracyAccumulator:
                 "depth_mae_m": self.sum_depth / nv if self.n_valid else float("nan"),
                 "failure_rate": self.failures / n, "valid_frac": self.n_valid / n,
                 "pixels": float(self.n)}
+
+
+def disparity_metrics(pred: np.ndarray, gt: np.ndarray,
+                      depth_of: Callable[[np.ndarray], np.ndarray]) -> dict[str, float]:
+    """Metrics of one pair; ``depth_of`` maps disparity to metric depth (the dataset's
+    own rule, so Middlebury's ``doffs`` is honoured)."""
+    if pred.shape != gt.shape:
+        raise ValueError(f"disparity shapes differ: {pred.shape} vs {gt.shape}")
+    has_gt = np.isfinite(gt) & (gt > 0)
+    n = int(has_gt.sum())
+    if n == 0:
+        raise ValueError("no valid ground-truth disparity in this pair")
+    valid = has_gt & np.isfinite(pred)
+    err = np.abs(pred - gt)
+    row = {f"bad_{k}": float(1.0 - (valid & (err <= k)).sum() / n) for k in (1, 2, 4)}
+    row["mae_disp_px"] = float(err[valid].mean()) if valid.any() else math.nan
+    dp, dg = depth_of(pred), depth_of(gt)
+    ok = valid & np.isfinite(dp) & np.isfinite(dg)
+    row["mae_depth_m"] = float(np.abs(dp - dg)[ok].mean()) if ok.any() else math.nan
+    row["valid_frac"] = float(valid.sum() / n)
+    return row

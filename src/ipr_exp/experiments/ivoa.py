@@ -32,7 +32,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
 from ipr_exp.data.errors import DataError
+from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_splits
+from ipr_exp.evaluation.error_sources import BLIND_BAND, blind_band_frac, tag_fractions
 from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point
 from ipr_exp.introspection.patch_classifier import PatchClassifier
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorLabeler
@@ -43,9 +45,6 @@ from ipr_exp.report.tables import write_table
 log = logging.getLogger(__name__)
 
 EVAL_SPLITS = {"id_test": "ID", "ood_test": "OOD"}
-#: Error source of patches in SGBM's blind band; listed before the simulator's hard-case
-#: tags, so it wins a tie with a frame-wide tag such as low_light.
-BLIND_BAND = "sgbm_blind_band"
 #: Where the train stage leaves the decision rule chosen on held-out training frames.
 DECISION_RULE = "decision_rule.json"
 
@@ -57,22 +56,8 @@ def _settings(cfg: DictConfig) -> dict[str, Any]:
     return OmegaConf.to_container(cfg.ivoa, resolve=True)  # type: ignore[return-value]
 
 
-def frame_indices(n: int, max_frames: int) -> np.ndarray:
-    """Evenly spread frame indices (all frames when ``max_frames`` is 0)."""
-    if max_frames <= 0 or n <= max_frames:
-        return np.arange(n)
-    return np.unique(np.linspace(0, n - 1, max_frames).round().astype(int))
-
-
 def _file(ctx: StageContext, stage: str, split: str, seq: Any) -> Path:
     return ctx.part_work_dir() / stage / split / f"{seq.environment}__{seq.name}.npz"
-
-
-def _require(path: Path, stage: str) -> Path:
-    if not path.exists():
-        raise DataError(f"{path.name}: missing output of the '{stage}' stage; run it first "
-                        f"({path})")
-    return path
 
 
 def _detector(cfg: DictConfig, seq: Any) -> ObstacleDetector:
@@ -115,13 +100,6 @@ def perceive(ctx: StageContext) -> None:
 # ------------------------------------------------------------------------------ label
 
 
-def _tag_fractions(tags: np.ndarray | None, grid: PatchGrid, bits: list[int]) -> np.ndarray:
-    if tags is None or not bits:
-        return np.zeros((len(grid), len(bits)), np.float16)
-    return np.stack([grid.windows(((tags >> b) & 1).astype(np.float32)).mean(axis=1)
-                     for b in bits], axis=1).astype(np.float16)
-
-
 def label(ctx: StageContext) -> None:
     """L_F: per-pixel errors and per-patch labels against the supervisory sensor and GT."""
     cfg = ctx.cfg
@@ -136,7 +114,7 @@ def label(ctx: StageContext) -> None:
         counts = np.zeros(len(CLASSES), np.int64)
         abs_err: list[float] = []
         for seq in seqs:
-            data = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
+            data = np.load(ctx.require(_file(ctx, "perceive", split, seq), "perceive"))
             det = _detector(cfg, seq)
             grid = det.patch_grid(seq.width, seq.height)
             legend = {int(k): v for k, v in seq.meta.get("tag_legend", {}).items()}
@@ -168,7 +146,7 @@ def label(ctx: StageContext) -> None:
                     both = (gt.labels >= 0) & (lab.labels >= 0)
                     agree += int((gt.labels[both] == lab.labels[both]).sum())
                     total += int(both.sum())
-                out["tag_frac"].append(_tag_fractions(frame.tags, grid, bits))
+                out["tag_frac"].append(tag_fractions(frame.tags, grid, bits))
             path = _file(ctx, "label", split, seq)
             path.parent.mkdir(parents=True, exist_ok=True)
             arrays = {k: np.stack(v) for k, v in out.items() if v}
@@ -208,7 +186,7 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("x", "c", "y", "val", "pred_obs",
                                                          "ref_obs")}
     for seq in seqs:
-        lab = np.load(_require(_file(ctx, "label", split, seq), "label"))
+        lab = np.load(ctx.require(_file(ctx, "label", split, seq), "label"))
         w, h, size, stride = (int(v) for v in lab["grid"])
         grid = PatchGrid(w, h, size, stride)
         n = len(lab["frames"])
@@ -230,10 +208,6 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
     data = {k: np.concatenate(v) for k, v in out.items()}
     data["y"] = data["y"].astype(np.int64)
     return data
-
-
-def _ckpt_dir(ctx: StageContext) -> Path:
-    return ctx.part_work_dir() / "checkpoints"
 
 
 def _fingerprint(ctx: StageContext, y: np.ndarray) -> str:
@@ -280,7 +254,7 @@ def train(ctx: StageContext) -> None:
     model: PatchClassifier = instantiate(cfg.ivoa.introspection)
     data = _patches(ctx, "train", seqs, model, float(settings.get("val_fraction", 0.1)))
     x, c, y, val_mask = data["x"], data["c"], data["y"], data["val"]
-    ckpt_dir = _ckpt_dir(ctx)
+    ckpt_dir = ctx.checkpoint_dir()
     fp = _fingerprint(ctx, y)
     stamp = ckpt_dir / "fingerprint.txt"
     if ckpt_dir.exists() and (not stamp.exists() or stamp.read_text().strip() != fp):
@@ -310,46 +284,9 @@ def train(ctx: StageContext) -> None:
 # ------------------------------------------------------------------------------ evaluate
 
 
-def _classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
-                         reference: str, nll: np.ndarray | None = None,
-                         nll_inf: np.ndarray | None = None) -> list[dict[str, Any]]:
-    """Per-class precision / recall / F1 of the argmax, AUROC / AP of the class
-    probability (one vs rest) and the mean NLL of the patches of each true class."""
-    from sklearn.metrics import precision_recall_fscore_support
-
-    from ipr_exp.evaluation.ivoa_metrics import ranking_scores
-
-    y_pred = probs.argmax(1)
-    labels = list(range(len(CLASSES)))
-    p, r, f, s = precision_recall_fscore_support(y_true, y_pred, labels=labels, zero_division=0)
-    rank = ranking_scores(y_true, probs)
-    rows = []
-    for k, c in enumerate(CLASSES):
-        row = {"split": split, "reference": reference, "class": c, "precision": p[k],
-               "recall": r[k], "f1": f[k], "support": int(s[k]), "auroc": rank[c]["auroc"],
-               "ap": rank[c]["ap"]}
-        if nll is not None:
-            m = (y_true == k) & np.isfinite(nll)
-            row["nll"] = float(nll[m].mean()) if m.any() else float("nan")
-            row["nll_infinite"] = int(((y_true == k) & nll_inf).sum())
-        rows.append(row)
-    pm, rm, fm, _ = precision_recall_fscore_support(y_true, y_pred, labels=labels,
-                                                    average="macro", zero_division=0)
-    macro = {"split": split, "reference": reference, "class": "macro avg", "precision": pm,
-             "recall": rm, "f1": fm, "support": int(len(y_true)),
-             "auroc": float(np.nanmean([rank[c]["auroc"] for c in CLASSES])),
-             "ap": float(np.nanmean([rank[c]["ap"] for c in CLASSES]))}
-    if nll is not None:
-        fin = np.isfinite(nll)
-        macro["nll"] = float(nll[fin].mean()) if fin.any() else float("nan")
-        macro["nll_infinite"] = int(nll_inf.sum())
-    rows.append(macro)
-    return rows
-
-
 def _decision_rule(ctx: StageContext, model: PatchClassifier) -> OperatingPoint:
     """Restore the calibration into ``model``; return the operating point."""
-    path = _ckpt_dir(ctx) / DECISION_RULE
+    path = ctx.checkpoint_dir() / DECISION_RULE
     if not path.exists():
         log.warning("ivoa evaluate: %s missing (rerun the train stage); probabilities are "
                     "uncalibrated and the obstacle map is not corrected", path.name)
@@ -360,23 +297,6 @@ def _decision_rule(ctx: StageContext, model: PatchClassifier) -> OperatingPoint:
         return OperatingPoint(**rule["operating_point"])
     except (ValueError, TypeError, KeyError) as e:
         raise DataError(f"{path.name}: not a decision rule ({e}) ({path})") from e
-
-
-def _blind_band_frac(grid: PatchGrid, num_disparities: int) -> np.ndarray:
-    """Share of each patch inside SGBM's blind band: the left ``num_disparities`` columns,
-    where it searches no disparity and so never sees an obstacle (a sure FN source)."""
-    b = grid.boxes
-    inside = np.clip(num_disparities - b[:, 0], 0, b[:, 2] - b[:, 0])
-    return (inside / (b[:, 2] - b[:, 0])).astype(np.float32)
-
-
-def _driven_m(seq: Any, frames: np.ndarray) -> float:
-    """Distance driven over the scored frames (NaN without poses)."""
-    poses = getattr(seq, "poses", None)
-    if poses is None or len(frames) < 2:
-        return float("nan")
-    xyz = np.asarray(poses)[np.asarray(frames, int), :3, 3]
-    return float(np.linalg.norm(np.diff(xyz, axis=0), axis=1).sum())
 
 
 class _SplitScores:
@@ -400,14 +320,19 @@ def evaluate(ctx: StageContext) -> None:
     """ID / OOD classification, ranking, NLL, obstacle errors, figures, error clusters."""
     from ipr_exp.evaluation import ivoa_figures as figs
     from ipr_exp.evaluation.clustering import cluster_failures
-    from ipr_exp.evaluation.ivoa_metrics import label_tolerance, patch_nll
+    from ipr_exp.evaluation.ivoa_metrics import (
+        classification_rows,
+        headline_metrics,
+        label_tolerance,
+        patch_nll,
+    )
     from ipr_exp.evaluation.label_persistence import persistence_rows
-    from ipr_exp.evaluation.obstacle_errors import count_errors, per_100m
+    from ipr_exp.evaluation.obstacle_errors import driven_m, error_rows
 
     cfg = ctx.cfg
     settings = _settings(cfg)
     model: PatchClassifier = instantiate(cfg.ivoa.introspection)
-    model.load(_require(_ckpt_dir(ctx) / "last.ckpt", "train"))
+    model.load(ctx.require(ctx.checkpoint_dir() / "last.ckpt", "train"))
     op = _decision_rule(ctx, model)
     sgbm = instantiate(cfg.ivoa.perception)
     tol_m, tol_frac = float(cfg.ivoa.labeler.tolerance_m), float(cfg.ivoa.labeler.tolerance_frac)
@@ -431,16 +356,16 @@ def evaluate(ctx: StageContext) -> None:
         best: dict[str, Any] | None = None
         session_labels: list[np.ndarray] = []
         for seq in seqs:
-            lab = np.load(_require(_file(ctx, "label", split, seq), "label"))
+            lab = np.load(ctx.require(_file(ctx, "label", split, seq), "label"))
             session_labels.append(lab["labels_gt"] if "labels_gt" in lab.files
                                   else lab["labels"])
-            per = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
+            per = np.load(ctx.require(_file(ctx, "perceive", split, seq), "perceive"))
             w, h, size, stride = (int(v) for v in lab["grid"])
             grid = PatchGrid(w, h, size, stride)
             tag_names = [BLIND_BAND] + [str(t) for t in lab["tag_names"]]
-            band = _blind_band_frac(grid, sgbm.range_for(seq.calib, w))
+            band = blind_band_frac(grid, sgbm.range_for(seq.calib, w))
             has_gt = "labels_gt" in lab.files
-            acc.distance_m += _driven_m(seq, lab["frames"])
+            acc.distance_m += driven_m(getattr(seq, "poses", None), lab["frames"])
             for j, i in enumerate(lab["frames"]):
                 frame = seq[int(i)]
                 crops, centres = model.frame_inputs(frame.left, grid)
@@ -483,42 +408,19 @@ def evaluate(ctx: StageContext) -> None:
         persistence += [{**r, "reference": reference}
                         for r in persistence_rows(session_labels, name)]
         yt, pt, nll = acc.cat("truth"), acc.cat("probs"), acc.cat("nll")
-        rows += _classification_rows(yt, pt, name, reference, nll, np.isinf(nll))
+        mine = classification_rows(yt, pt, name, reference, nll, np.isinf(nll))
+        rows += mine
         if has_gt:
-            rows += _classification_rows(acc.cat("sup"), acc.cat("sup_probs"), name,
-                                         "supervisory")
+            rows += classification_rows(acc.cat("sup"), acc.cat("sup_probs"), name,
+                                        "supervisory")
         confusions[name] = (yt, pt.argmax(1))
         curves[name] = (yt, pt)
         if best is not None:
             qualitative.append(best)
-        pred_obs, ref_obs = acc.cat("pred_obs"), acc.cat("ref_obs")
-        for method, counts in (("SGBM", count_errors(yt, pred_obs, ref_obs)),
-                               ("SGBM + introspection",
-                                count_errors(yt, pred_obs, ref_obs, pt, op))):
-            obstacle_rows.append({
-                "split": name, "reference": reference, "method": method,
-                "false_obstacles": counts["false_obstacles"],
-                "missed_obstacles": counts["missed_obstacles"],
-                "false_per_100m": per_100m(counts["false_obstacles"], acc.distance_m),
-                "missed_per_100m": per_100m(counts["missed_obstacles"], acc.distance_m),
-                "errors_per_100m": per_100m(counts["false_obstacles"]
-                                            + counts["missed_obstacles"], acc.distance_m),
-                "distance_m": acc.distance_m, "patches": counts["patches"],
-                "drop_fp_at": op.drop_fp_at if method != "SGBM" else float("nan"),
-                "flag_fn_at": op.flag_fn_at if method != "SGBM" else float("nan")})
-        key = name.lower()
-        mine = [r for r in rows if r["split"] == name and r["reference"] == reference]
-        macro = [r for r in mine if r["class"] == "macro avg"][0]
-        metrics[f"ivoa_{key}_macro_f1"] = float(macro["f1"])
-        for r in mine:
-            if r["class"] in ("FP", "FN"):
-                for col in ("f1", "auroc", "ap"):
-                    metrics[f"ivoa_{key}_{r['class']}_{col}"] = float(r[col])
-        metrics[f"ivoa_{key}_nll"] = float(macro["nll"])
-        metrics[f"ivoa_{key}_nll_infinite"] = float(macro["nll_infinite"])
-        raw, after = obstacle_rows[-2], obstacle_rows[-1]
-        metrics[f"ivoa_{key}_errors_per_100m_raw"] = raw["errors_per_100m"]
-        metrics[f"ivoa_{key}_errors_per_100m_introspection"] = after["errors_per_100m"]
+        split_errors = error_rows(name, reference, yt, acc.cat("pred_obs"),
+                                  acc.cat("ref_obs"), pt, op, acc.distance_m)
+        obstacle_rows += split_errors
+        metrics.update(headline_metrics(name.lower(), mine, split_errors))
     if not rows:
         raise DataError("ivoa evaluate: dataset has neither id_test nor ood_test sessions")
     table = write_table(pd.DataFrame(rows), ctx.results_dir, "ivoa_classification")
@@ -576,7 +478,7 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
                            float(hc.bad_px), min_depth_m=float(sgbm.min_depth_m),
                            max_depth_m=float(hc.max_depth_m))
         for seq in seqs:
-            per = np.load(_require(_file(ctx, "perceive", split, seq), "perceive"))
+            per = np.load(ctx.require(_file(ctx, "perceive", split, seq), "perceive"))
             fb = seq.calib.fx * seq.calib.baseline_m
             for j, i in enumerate(per["frames"]):
                 frame = seq[int(i)]

@@ -24,30 +24,11 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from ipr_exp.data.errors import DataError
+from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_splits
-from ipr_exp.experiments.ivoa import frame_indices
+from ipr_exp.evaluation.perception_accuracy import disparity_metrics
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
-
-
-def disparity_metrics(pred: np.ndarray, gt: np.ndarray, depth_of: Any) -> dict[str, float]:
-    """Metrics of one pair; ``depth_of`` maps disparity to metric depth."""
-    if pred.shape != gt.shape:
-        raise ValueError(f"disparity shapes differ: {pred.shape} vs {gt.shape}")
-    has_gt = np.isfinite(gt) & (gt > 0)
-    n = int(has_gt.sum())
-    if n == 0:
-        raise ValueError("no valid ground-truth disparity in this pair")
-    valid = has_gt & np.isfinite(pred)
-    err = np.abs(pred - gt)
-    row = {f"bad_{k}": float(1.0 - (valid & (err <= k)).sum() / n) for k in (1, 2, 4)}
-    row["mae_disp_px"] = float(err[valid].mean()) if valid.any() else math.nan
-    dp, dg = depth_of(pred), depth_of(gt)
-    ok = valid & np.isfinite(dp) & np.isfinite(dg)
-    row["mae_depth_m"] = float(np.abs(dp - dg)[ok].mean()) if ok.any() else math.nan
-    row["valid_frac"] = float(valid.sum() / n)
-    return row
-
 
 #: table names of the perception functions this part knows
 METHOD_NAMES = {"SGBMDepth": "SGBM", "TrainedStereoNet": "GA-Net-like"}
