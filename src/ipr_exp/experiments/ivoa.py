@@ -8,7 +8,8 @@ Stages and the files they exchange (all under ``ctx.part_work_dir()``):
   label noise, against ground truth -> ``label/<split>/<...>.npz`` (per-pixel error
   maps, per-patch labels, obstacle distances, hard-case tag fractions per patch);
 - ``train``: I_F = patch classifier on the train split's supervisory labels ->
-  ``checkpoints/last.ckpt`` (resumable);
+  ``checkpoints/last.ckpt``, stamped with the trainer's fingerprint (config, data, seed):
+  a rerun with the same stamp resumes or reuses it, another stamp retrains;
 - ``evaluate``: ID (``id_test``) and OOD (``ood_test``) classification against ground
   truth and supervisory labels, figures, and clustering of predicted failures.
 
@@ -17,10 +18,8 @@ Stages read the dataset and files of earlier stages only, so each one can be rer
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
-import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -41,6 +40,7 @@ from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorL
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
+from ipr_exp.training.trainer import discard_stale_checkpoints, fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -210,14 +210,14 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
     return data
 
 
-def _fingerprint(ctx: StageContext, y: np.ndarray) -> str:
-    """Training data + introspection config + seed: a stale checkpoint must not resume."""
-    h = hashlib.sha256()
-    h.update(json.dumps(OmegaConf.to_container(ctx.cfg.ivoa.introspection, resolve=True),
-                        sort_keys=True).encode())
-    h.update(str(int(ctx.cfg.seed)).encode())
-    h.update(np.ascontiguousarray(y).tobytes())
-    return h.hexdigest()[:16]
+def _stamp(ctx: StageContext, data: dict[str, np.ndarray]) -> str:
+    """What makes I_F's weights, in the trainer's one fingerprint rule: its config, the
+    trainer's, the seed and the training patches (inputs, positions, labels, held-out
+    mask). Checkpoints of another stamp are discarded, never resumed."""
+    cfg = ctx.cfg
+    return fingerprint(OmegaConf.to_container(cfg.ivoa.introspection, resolve=True),
+                       OmegaConf.to_container(cfg.trainer, resolve=True), int(cfg.seed),
+                       data["x"], data["c"], data["y"], data["val"])
 
 
 def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray],
@@ -255,13 +255,7 @@ def train(ctx: StageContext) -> None:
     data = _patches(ctx, "train", seqs, model, float(settings.get("val_fraction", 0.1)))
     x, c, y, val_mask = data["x"], data["c"], data["y"], data["val"]
     ckpt_dir = ctx.checkpoint_dir()
-    fp = _fingerprint(ctx, y)
-    stamp = ckpt_dir / "fingerprint.txt"
-    if ckpt_dir.exists() and (not stamp.exists() or stamp.read_text().strip() != fp):
-        log.info("training data or config changed: discarding old checkpoints")
-        shutil.rmtree(ckpt_dir)
-    ckpt_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(stamp, fp + "\n")
+    discard_stale_checkpoints(ckpt_dir, _stamp(ctx, data))
     from ipr_exp.tracking import lightning_logger
 
     start = time.perf_counter()
