@@ -233,7 +233,7 @@ stereo_uncertainty:
     min_sigma_m: 0.02
     max_log_sigma: 6.0
   labeler:
-    _target_: ipr_exp.labelers.cross_sensor.CrossSensorLabeler
+    _target_: ipr_exp.labelers.cross_sensor.CrossSensorPixelLabeler
     reference: supervisory
   mc_dropout:
     _target_: ipr_exp.baselines.mc_dropout.MCDropout

@@ -1,3 +1,3 @@
 # Per-pixel cross-sensor errors of F's depth against the supervisory sensor (IPr's labels).
-_target_: ipr_exp.labelers.cross_sensor.CrossSensorLabeler
+_target_: ipr_exp.labelers.cross_sensor.CrossSensorPixelLabeler
 reference: supervisory

@@ -104,9 +104,7 @@ def label(ctx: StageContext) -> None:
     """L_F: per-pixel errors and per-patch labels against the supervisory sensor and GT."""
     cfg = ctx.cfg
     labeler: CrossSensorLabeler = instantiate(cfg.ivoa.labeler)
-    gt_labeler = CrossSensorLabeler(reference="depth", tolerance_m=labeler.tolerance_m,
-                                    tolerance_frac=labeler.tolerance_frac,
-                                    min_valid_frac=labeler.min_valid_frac)
+    gt_labeler = labeler.with_reference("depth")  # the same rule, to measure label noise
     metrics: dict[str, float] = {}
     summary: dict[str, Any] = {}
     for split, seqs in _splits(ctx).items():
@@ -125,12 +123,12 @@ def label(ctx: StageContext) -> None:
                 "error_map")}
             for j, i in enumerate(data["frames"]):
                 frame = seq[int(i)]
-                ref = frame.supervisory if labeler.reference == "supervisory" else frame.depth
+                ref = labeler.supervision_of(frame)
                 if ref is None:
                     raise DataError(f"{seq.name}: no '{labeler.reference}' depth to label "
                                     f"against ({seq.path})")
                 pred = data["depth"][j]
-                lab = labeler.label(pred, ref, K, det, grid)
+                lab = labeler.error_samples(pred, ref, K=K, detector=det, grid=grid)
                 out["labels"].append(lab.labels)
                 out["pred_dist"].append(lab.pred_dist)
                 out["ref_dist"].append(lab.ref_dist)
@@ -140,7 +138,8 @@ def label(ctx: StageContext) -> None:
                     abs_err.append(float(np.nanmean(np.abs(err))))
                 counts += np.bincount(lab.labels[lab.labels >= 0], minlength=len(CLASSES))
                 if frame.depth is not None:
-                    gt = gt_labeler.label(pred, frame.depth, K, det, grid)
+                    gt = gt_labeler.error_samples(pred, frame.depth, K=K, detector=det,
+                                                  grid=grid)
                     out["labels_gt"].append(gt.labels)
                     out["gt_dist"].append(gt.ref_dist)
                     both = (gt.labels >= 0) & (lab.labels >= 0)

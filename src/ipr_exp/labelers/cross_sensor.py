@@ -16,14 +16,21 @@ NaN handling: NaN in F's depth means "no estimate" and can never make an obstacl
 missed obstacle is exactly the FN failure); NaN in the reference means "no return".
 A patch whose reference is valid on fewer than ``min_valid_frac`` of its pixels gets
 no label (``UNKNOWN``), because the supervisory sensor cannot vouch for it.
+
+Two labelers share the rule: :class:`CrossSensorLabeler` gives the per-patch labels
+(IVOA), :class:`CrossSensorPixelLabeler` the per-pixel errors (IPr on the learned stereo
+net).
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from ipr_exp.labelers.base import Labeler
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid, check_depth
 
 #: Class order of labels, classifier outputs and tables.
@@ -67,17 +74,30 @@ def classify(pred_dist: np.ndarray, ref_dist: np.ndarray, tolerance_m: float = 0
     return out
 
 
-class CrossSensorLabeler:
-    """Per-pixel depth error maps and per-patch TP / TN / FP / FN labels."""
+REFERENCES = ("supervisory", "depth")
 
-    def __init__(self, reference: str = "supervisory", tolerance_m: float = 0.5,
-                 tolerance_frac: float = 0.1, min_valid_frac: float = 0.5) -> None:
-        if reference not in ("supervisory", "depth"):
-            raise ValueError(f"labeler.reference must be 'supervisory' or 'depth' (ground "
-                             f"truth), got {reference!r}")
-        self.reference = reference
-        self.tolerance_m, self.tolerance_frac = float(tolerance_m), float(tolerance_frac)
-        self.min_valid_frac = float(min_valid_frac)
+
+def _check_reference(reference: str) -> str:
+    if reference not in REFERENCES:
+        raise ValueError(f"labeler.reference must be 'supervisory' or 'depth' (ground "
+                         f"truth), got {reference!r}")
+    return reference
+
+
+class _CrossSensor(Labeler):
+    """What both cross-sensor labelers share: the depth map they trust (a frame's
+    ``supervisory`` sensor, or its ground-truth ``depth`` to measure label noise) and the
+    signed per-pixel error against it."""
+
+    def __init__(self, reference: str = "supervisory") -> None:
+        self.reference = _check_reference(reference)
+
+    def with_reference(self, reference: str) -> Any:
+        """The same rule against another supervision (ground truth, to measure how noisy
+        the supervisory labels are)."""
+        other = copy.copy(self)
+        other.reference = _check_reference(reference)
+        return other
 
     @staticmethod
     def error_map(pred: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -86,9 +106,38 @@ class CrossSensorLabeler:
         ref = check_depth(ref, np.shape(ref), "reference depth")
         return pred - ref
 
+
+class CrossSensorPixelLabeler(_CrossSensor):
+    """Error samples per pixel: the signed depth error of F against the reference."""
+
+    def error_samples(self, estimate: np.ndarray, supervision: np.ndarray,
+                      **_: Any) -> np.ndarray:
+        """``estimate - supervision`` per pixel (NaN where either is invalid)."""
+        return self.error_map(estimate, supervision)
+
+
+class CrossSensorLabeler(_CrossSensor):
+    """Error samples per image patch: TP / TN / FP / FN from the obstacle distances of F
+    and of the reference (beside the per-pixel error map of the shared rule)."""
+
+    def __init__(self, reference: str = "supervisory", tolerance_m: float = 0.5,
+                 tolerance_frac: float = 0.1, min_valid_frac: float = 0.5) -> None:
+        super().__init__(reference)
+        self.tolerance_m, self.tolerance_frac = float(tolerance_m), float(tolerance_frac)
+        self.min_valid_frac = float(min_valid_frac)
+
     def label(self, pred: np.ndarray, ref: np.ndarray, K: np.ndarray,
               detector: ObstacleDetector, grid: PatchGrid | None = None) -> PatchLabels:
-        """Label every patch of one frame; ``ref`` defines the expected image size."""
+        """Label every patch of one frame (:meth:`error_samples` by position)."""
+        return self.error_samples(pred, ref, K=K, detector=detector, grid=grid)
+
+    def error_samples(self, estimate: np.ndarray, supervision: np.ndarray, *,
+                      K: np.ndarray, detector: ObstacleDetector,
+                      grid: PatchGrid | None = None) -> PatchLabels:
+        """Label every patch of one frame: F's depth ``estimate`` against the reference
+        depth ``supervision`` (which defines the expected image size), seen by a camera
+        ``K`` through the obstacle ``detector``'s patch ``grid``."""
+        pred, ref = estimate, supervision
         ref = check_depth(ref, np.shape(ref), "reference depth")
         pred = check_depth(pred, ref.shape, "estimated depth")
         grid = grid or detector.patch_grid(ref.shape[1], ref.shape[0])

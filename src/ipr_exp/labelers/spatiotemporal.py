@@ -9,11 +9,13 @@ normalised with the chi-square quantiles of the edge's dof.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2 as chi2_dist
 
+from ipr_exp.labelers.base import Labeler
 from ipr_exp.labelers.costmap_gp import CostmapGP
 from ipr_exp.perception.vslam.tracker import FrameLog
 
@@ -53,8 +55,20 @@ class FrameLabel:
     status: str  # "labelled", "no_keyframe", "pose_gate", "motion_gate", "few_features"
 
 
-class SpatioTemporalLabeler:
-    """Turns a plain SLAM run's logs plus reference poses into dense cost-map labels."""
+class SpatioTemporalLabeler(Labeler):
+    """Turns a plain SLAM run's logs plus reference poses into dense cost-map labels.
+
+    Its error samples are per tracked frame (:class:`FrameLabel`): the frame gate needs
+    the keyframe poses before it, so one logged estimate is a whole run's frame logs.
+    """
+
+    #: a session's reference trajectory (lidar-SLAM stand-in); ground truth where the
+    #: dataset has no other (real KITTI / EuRoC, as in the paper)
+    reference = "reference_poses"
+
+    def supervision_of(self, logged: Any) -> Any:
+        ref = getattr(logged, self.reference, None)
+        return ref if ref is not None else getattr(logged, "poses", None)
 
     def __init__(self, min_back: int = 20, max_back: int = 35,
                  chi2_gate: float = CHI2_POSE_6DOF, info_rot: float = 2e3,
@@ -108,6 +122,14 @@ class SpatioTemporalLabeler:
 
     def label_frames(self, logs: list[FrameLog], ref_poses: np.ndarray,
                      times: np.ndarray, focal_px: float | None = None) -> list[FrameLabel]:
+        """:meth:`error_samples` by position."""
+        return self.error_samples(logs, ref_poses, times=times, focal_px=focal_px)
+
+    def error_samples(self, estimate: list[FrameLog], supervision: np.ndarray, *,
+                      times: np.ndarray, focal_px: float | None = None) -> list[FrameLabel]:
+        """Labels of every tracked frame of one SLAM run (its frame logs) against the
+        reference poses, with the frames' ``times`` and the camera's ``focal_px``."""
+        logs, ref_poses = estimate, supervision
         out = []
         for i, fl in enumerate(logs):
             if fl.event != "tracked" or fl.T_wc is None:
