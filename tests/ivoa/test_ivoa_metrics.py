@@ -117,3 +117,51 @@ def test_label_persistence_tells_fixed_causes_from_noise() -> None:
     assert rows["FP"]["cell_oracle_f1"] < 0.5
     assert rows["FN"]["patches"] == 20 and rows["FP"]["share"] == pytest.approx(
         (noisy == FP).sum() / 399)
+
+
+def test_label_noise_counts_only_patches_both_references_label() -> None:
+    from ipr_exp.evaluation.label_noise import LabelAgreement, pooled_noise_rate
+
+    acc = LabelAgreement()
+    assert np.isnan(acc.noise_rate)
+    acc.add(np.array([TP, TN, FP, -1, FN]), np.array([TP, FP, FP, TN, -1]))
+    assert (acc.agree, acc.total) == (2, 3) and acc.noise_rate == pytest.approx(1 / 3)
+    assert pooled_noise_rate([(3, 1 / 3), (1, 0.0), (0, float("nan"))]) == pytest.approx(0.25)
+    assert np.isnan(pooled_noise_rate([(0, float("nan"))]))
+
+
+def test_obstacle_rows_and_headline_metrics_of_one_split() -> None:
+    from ipr_exp.evaluation.ivoa_metrics import classification_rows, headline_metrics
+    from ipr_exp.evaluation.obstacle_errors import driven_m, error_rows
+
+    poses = np.repeat(np.eye(4)[None], 4, axis=0)
+    poses[:, 0, 3] = [0.0, 3.0, 3.0, 7.0]
+    assert driven_m(poses, np.array([0, 1, 3])) == pytest.approx(7.0)
+    assert np.isnan(driven_m(None, np.array([0, 1])))
+    y = np.array([TP, TN, FP, FN])
+    probs = np.eye(4)[[TP, TN, FP, TN]]
+    pred_obs, ref_obs = np.array([1, 0, 1, 0], bool), np.array([1, 0, 0, 1], bool)
+    raw, after = error_rows("ID", "ground_truth", y, pred_obs, ref_obs, probs,
+                            OperatingPoint(drop_fp_at=0.5), 50.0)
+    assert (raw["method"], after["method"]) == ("SGBM", "SGBM + introspection")
+    assert (raw["false_obstacles"], raw["missed_obstacles"]) == (1, 1)
+    assert (after["false_obstacles"], after["missed_obstacles"]) == (0, 1)
+    assert raw["errors_per_100m"] == pytest.approx(4.0) and np.isnan(raw["drop_fp_at"])
+    rows = classification_rows(y, probs, "ID", "ground_truth", np.zeros(4), np.zeros(4, bool))
+    assert [r["class"] for r in rows] == ["TP", "TN", "FP", "FN", "macro avg"]
+    m = headline_metrics("id", rows, [raw, after])
+    assert m["ivoa_id_FP_f1"] == 1.0 and m["ivoa_id_FN_f1"] == 0.0
+    assert m["ivoa_id_errors_per_100m_introspection"] == pytest.approx(2.0)
+
+
+def test_blind_band_share_of_each_patch() -> None:
+    from ipr_exp.evaluation.error_sources import blind_band_frac, tag_fractions
+    from ipr_exp.perception.obstacles import PatchGrid
+
+    grid = PatchGrid(32, 8, 8, 8)  # four patches side by side
+    assert blind_band_frac(grid, 12).tolist() == [1.0, 0.5, 0.0, 0.0]
+    tags = np.zeros((8, 32), np.uint16)
+    tags[:, :4] = 1 << 1
+    frac = tag_fractions(tags, grid, [0, 1])
+    assert frac.shape == (4, 2) and frac[:, 0].sum() == 0 and frac[0, 1] == 0.5
+    assert tag_fractions(None, grid, [0, 1]).shape == (4, 2)

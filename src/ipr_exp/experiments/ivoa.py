@@ -34,6 +34,7 @@ from ipr_exp.data.errors import DataError
 from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_splits
 from ipr_exp.evaluation.error_sources import BLIND_BAND, blind_band_frac, tag_fractions
+from ipr_exp.evaluation.label_noise import LabelAgreement, pooled_noise_rate
 from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point
 from ipr_exp.introspection.patch_classifier import PatchClassifier
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorLabeler
@@ -108,7 +109,7 @@ def label(ctx: StageContext) -> None:
     metrics: dict[str, float] = {}
     summary: dict[str, Any] = {}
     for split, seqs in _splits(ctx).items():
-        agree = total = 0
+        agreement = LabelAgreement()
         counts = np.zeros(len(CLASSES), np.int64)
         abs_err: list[float] = []
         for seq in seqs:
@@ -142,9 +143,7 @@ def label(ctx: StageContext) -> None:
                                                   grid=grid)
                     out["labels_gt"].append(gt.labels)
                     out["gt_dist"].append(gt.ref_dist)
-                    both = (gt.labels >= 0) & (lab.labels >= 0)
-                    agree += int((gt.labels[both] == lab.labels[both]).sum())
-                    total += int(both.sum())
+                    agreement.add(lab.labels, gt.labels)
                 out["tag_frac"].append(tag_fractions(frame.tags, grid, bits))
             path = _file(ctx, "label", split, seq)
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -154,18 +153,16 @@ def label(ctx: StageContext) -> None:
                     fh, frames=data["frames"], boxes=grid.boxes,
                     grid=np.array([grid.width, grid.height, grid.size, grid.stride]),
                     tag_names=np.array([legend[b] for b in bits], dtype=str), **arrays)
-        noise = 1.0 - agree / total if total else float("nan")
+        noise = agreement.noise_rate
         summary[split] = {"class_counts": dict(zip(CLASSES, counts.tolist(), strict=True)),
-                          "label_noise_rate": noise, "compared_patches": total}
+                          "label_noise_rate": noise, "compared_patches": agreement.total}
         metrics[f"label_noise_rate_{split}"] = noise
         metrics[f"depth_mae_vs_reference_{split}"] = (float(np.mean(abs_err)) if abs_err
                                                       else float("nan"))
         for name, c in zip(CLASSES, counts, strict=True):
             metrics[f"labels_{split}_{name}"] = float(c)
-    agree_all = sum(s["compared_patches"] * (1 - s["label_noise_rate"]) for s in summary.values()
-                    if s["compared_patches"])
-    total_all = sum(s["compared_patches"] for s in summary.values())
-    metrics["label_noise_rate"] = 1 - agree_all / total_all if total_all else float("nan")
+    metrics["label_noise_rate"] = pooled_noise_rate(
+        [(s["compared_patches"], s["label_noise_rate"]) for s in summary.values()])
     path = ctx.part_work_dir() / "label" / "summary.json"
     atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
     ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
