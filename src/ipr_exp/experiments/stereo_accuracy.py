@@ -48,6 +48,8 @@ def _methods(cfg: Any) -> dict[str, Any]:
 
 
 def evaluate(ctx: StageContext) -> None:
+    """``stereo_accuracy.csv``: every method on every kept image pair of every split, so
+    the learned net and SGBM are compared on the very same pairs."""
     cfg = ctx.cfg
     methods = _methods(cfg)
     settings = OmegaConf.to_container(cfg.stereo_accuracy, resolve=True)
