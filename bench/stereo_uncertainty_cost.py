@@ -15,7 +15,6 @@ import argparse
 import sys
 import tempfile
 from pathlib import Path
-from types import SimpleNamespace
 
 import pandas as pd
 import torch
@@ -35,6 +34,7 @@ from ipr_exp.evaluation.compute_cost import (  # noqa: E402
 from ipr_exp.experiments.stereo_uncertainty import build_methods  # noqa: E402
 from ipr_exp.introspection.pixel_net import PixelNetModule  # noqa: E402
 from ipr_exp.methods.base import MethodStage  # noqa: E402
+from ipr_exp.pipeline import StageContext  # noqa: E402
 from ipr_exp.report.tables import to_markdown, write_table  # noqa: E402
 from ipr_exp.training.stereo_module import StereoNetModule  # noqa: E402
 
@@ -86,11 +86,12 @@ def main() -> None:
     h, w = SIZES[args.profile]
     fxb = (h / 2) / 0.5773502691896258 * 0.5  # fy = (H/2)/tan(30 deg), baseline 0.5 m
     with tempfile.TemporaryDirectory() as tmp:
-        work = args.work_dir or Path(tmp)
+        work = args.work_dir or Path(tmp) / "stereo_uncertainty"
         if not args.work_dir:
             _fresh_work_dir(part, work)
-        ctx = SimpleNamespace(cfg=cfg, part="stereo_uncertainty", part_work_dir=lambda: work)
-        stage = MethodStage(ctx, part)  # type: ignore[arg-type]
+        # the part's work folder is <work_dir>/stereo_uncertainty, as in a pipeline run
+        ctx = StageContext(cfg, None, Path(tmp), work.parent, Path(tmp), work.name)
+        stage = MethodStage(ctx, part)
         cost = ComputeCost(runs=args.runs, threads=args.threads, device=args.device)
         rows = cost.measure([(m.name, m.cost_recipe(stage)) for m in build_methods(part)],
                             perception_recipe(str(stage.stereo_files()[0])), h, w, fxb)

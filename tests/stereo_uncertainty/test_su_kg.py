@@ -7,7 +7,6 @@ gradient, a loss that ignores sigma or a method that never trains fails here."""
 from __future__ import annotations
 
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import torch
@@ -18,6 +17,7 @@ from ipr_exp.baselines.kg_variance import KGVariance, VarianceHeadStereoNet
 from ipr_exp.methods.base import MethodStage
 from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.perception.stereo_tensors import images_to_tensor
+from ipr_exp.pipeline import StageContext
 from ipr_exp.training.checkpoints import load_net_checkpoint
 
 NET = dict(max_disp=16, channels=8, cost_channels=4, dropout=0.0, downsample=4,
@@ -49,8 +49,7 @@ def _stage(tmp_path: Path) -> MethodStage:
                                "num_threads": 1},
         "stereo_uncertainty": {"schedule": {"stereo_crop": [16, 48]},
                                "evaluation": {"max_depth_m": 50.0, "threshold_m": 1.0}}})
-    ctx = SimpleNamespace(cfg=cfg, tracker=None, part="stereo_uncertainty",
-                          part_work_dir=lambda: tmp_path)
+    ctx = StageContext(cfg, None, tmp_path, tmp_path, tmp_path, "stereo_uncertainty")
     return MethodStage(ctx, cfg.stereo_uncertainty)  # type: ignore[arg-type]
 
 
@@ -77,7 +76,7 @@ def test_kg_learns_a_larger_sigma_where_matching_is_impossible(tmp_path: Path,
     assert abs(gap_before) < 0.2, gap_before
     assert gap_after > np.log(2.0), (gap_before, gap_after)  # sigma over 2x larger
     # the exported checkpoint is the class the config named, with its head
-    net = load_net_checkpoint(tmp_path / "kg" / "last.ckpt")
+    net = load_net_checkpoint(tmp_path / "stereo_uncertainty" / "kg" / "last.ckpt")
     assert isinstance(net, VarianceHeadStereoNet) and isinstance(net.base, GANetLike)
     # the method's perceive gives depth and sigma maps and KG's own accuracy
     got = kg.perceive(held_out, "id_test")

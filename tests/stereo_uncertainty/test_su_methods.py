@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import ast
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -19,6 +18,7 @@ from ipr_exp.experiments.stereo_uncertainty import build_methods, merged_order
 from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.methods.base import MethodOutput, MethodStage, UncertaintyMethod
 from ipr_exp.perception.stereo_net import GANetLike
+from ipr_exp.pipeline import StageContext
 from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
 from ipr_exp.training.stereo_module import StereoNetModule
 
@@ -51,7 +51,7 @@ def _stage(tmp_path: Path) -> MethodStage:
     cfg = OmegaConf.create({"seed": 0, "stereo_uncertainty": {
         "evaluation": {"_target_": "ipr_exp.evaluation.failure_prediction.FailurePrediction",
                        "threshold_m": 1.0, "max_depth_m": 20.0}}})
-    ctx = SimpleNamespace(cfg=cfg, part="stereo_uncertainty", part_work_dir=lambda: tmp_path)
+    ctx = StageContext(cfg, None, tmp_path, tmp_path, tmp_path, "stereo_uncertainty")
     return MethodStage(ctx, cfg.stereo_uncertainty)  # type: ignore[arg-type]
 
 
@@ -88,8 +88,9 @@ def test_sampling_method_calibrates_sigma_h_and_gives_two_rows(tmp_path: Path) -
     var = rng.uniform(0, 0.5, depth.shape).astype(np.float32)
     true_sigma_h = 0.4
     mean = depth + rng.normal(0, 1, depth.shape) * np.sqrt(var + true_sigma_h ** 2)
-    (tmp_path / "perceive").mkdir()
-    np.savez(tmp_path / "perceive" / "calibration.npz", depth=depth,
+    work = tmp_path / "stereo_uncertainty" / "perceive"
+    work.mkdir(parents=True)
+    np.savez(work / "calibration.npz", depth=depth,
              ens_mean=mean.astype(np.float32), ens_var=var)
     method = EnsembleMethod(members=2, uncalibrated_sigma_m=0.1)
     state = method.fit(_stage(tmp_path))

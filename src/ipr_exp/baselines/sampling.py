@@ -117,7 +117,7 @@ class SamplingMethod(UncertaintyMethod):
     def fit(self, stage: MethodStage) -> dict[str, Any]:
         """sigma_h by NLL on (a subset of) the training frames, against ground truth: the
         paper calibrates on its training data."""
-        data = stage.load("perceive/calibration.npz", "perceive")
+        data = stage.ctx.load_npz("perceive/calibration.npz", "perceive")
         ev: FailurePrediction = instantiate(stage.cfg.evaluation)
         mean, var = data[f"{self.key}_mean"], data[f"{self.key}_var"]
         ok = ev.in_range(data["depth"], mean)

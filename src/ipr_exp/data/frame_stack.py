@@ -9,14 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from ipr_exp.data.errors import DataError
+from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.sequence import Sequence
-
-
-def frame_indices(n: int, max_frames: int) -> list[int]:
-    """Evenly spaced frames (all if ``max_frames`` <= 0 or >= n)."""
-    if max_frames <= 0 or max_frames >= n:
-        return list(range(n))
-    return sorted({int(round(i)) for i in np.linspace(0, n - 1, max_frames)})
 
 
 def load_frames(seqs: list[Sequence], max_frames: int, need_supervisory: bool) -> dict:

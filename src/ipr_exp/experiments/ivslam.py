@@ -149,15 +149,16 @@ def label(ctx: StageContext) -> None:
         if seq is None:
             raise ValueError(f"{npz}: no training sequence '{npz.stem}' in this config's "
                              f"dataset (has: {', '.join(by_tag) or 'none'}); rerun perceive")
-        # real KITTI / EuRoC: ground truth plays the reference, as in the paper
-        ref = seq.reference_poses if seq.reference_poses is not None else seq.poses
+        # the labeler's supervision: reference poses, or on real KITTI / EuRoC ground
+        # truth plays the reference, as in the paper
+        ref = labeler.supervision_of(seq)
         if ref is None:
             raise ValueError(f"{seq.path}: reference or ground-truth poses needed for labels")
         logs, _, _ = load_logs(npz)
         kf_index = {fl.index for fl in logs if fl.keyframe and fl.event == "tracked"}
         keyframes += len(kf_index)
         shape = (seq.height, seq.width)
-        for lab in labeler.label_frames(logs, ref, seq.times, seq.calib.fx):
+        for lab in labeler.error_samples(logs, ref, times=seq.times, focal_px=seq.calib.fx):
             status_counts[lab.status] = status_counts.get(lab.status, 0) + 1
             if lab.status != "labelled":
                 continue

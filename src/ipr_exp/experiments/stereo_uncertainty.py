@@ -36,7 +36,9 @@ from omegaconf import DictConfig
 from torch import nn
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
-from ipr_exp.data.frame_stack import frame_indices, load_frames, subset_frames
+from ipr_exp.data.errors import DataError
+from ipr_exp.data.frame_stack import load_frames, subset_frames
+from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_split
 from ipr_exp.evaluation.compute_cost import (
     COLUMNS,
@@ -55,6 +57,7 @@ from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
 from ipr_exp.evaluation.sparsification import (
     sparsification_figure,
 )
+from ipr_exp.labelers.base import Labeler
 from ipr_exp.methods.base import (
     MethodStage,
     UncertaintyMethod,
@@ -222,11 +225,13 @@ def perceive(ctx: StageContext) -> None:
 
 def label(ctx: StageContext) -> None:
     cfg = _part_cfg(ctx)
-    data = _stage(ctx).load("perceive/train.npz", "perceive")
-    labeler = instantiate(cfg.labeler)
-    ref_key = "supervisory" if labeler.reference == "supervisory" else "depth"
-    errors = np.stack([labeler.error_map(p, r)
-                       for p, r in zip(data["f_depth"], data[ref_key], strict=True)])
+    data = ctx.load_npz("perceive/train.npz", "perceive")
+    labeler: Labeler = instantiate(cfg.labeler)
+    if labeler.reference not in data:
+        raise DataError(f"stereo_uncertainty.labeler.reference={labeler.reference!r}: "
+                        f"perceive keeps {sorted(data)} per frame")
+    errors = np.stack([labeler.error_samples(p, r) for p, r in
+                       zip(data["f_depth"], data[labeler.reference], strict=True)])
     out_dir = ctx.part_work_dir() / "label"
     out_dir.mkdir(parents=True, exist_ok=True)
     with atomic_open(out_dir / "train_errors.npz") as fh:
@@ -277,7 +282,7 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
     by_split: dict[str, PixelEffects] = {}
     for split in ("id_test", "ood_test"):
         seqs = resolve_split(ctx.cfg.dataset, split)
-        data = _stage(ctx).load(f"perceive/{split}.npz", "perceive")
+        data = ctx.load_npz(f"perceive/{split}.npz", "perceive")
         if not seqs or not any(s.has_tags for s in seqs) or "tags" not in data:
             continue
         eff = PixelEffects(tag_names(seqs[0].meta), float(hc.failure_threshold_m),
@@ -293,16 +298,11 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
 
 def _accuracy_table(ctx: StageContext, work: Path) -> pd.DataFrame:
     """perception_accuracy.csv: F, every Ensemble member and SGBM on ID / OOD."""
-    rows = json.loads(_read_text(work / "perceive" / "perception_accuracy.json", "perceive"))
+    rows = json.loads(ctx.require(work / "perceive" / "perception_accuracy.json",
+                                  "perceive").read_text())
     df = pd.DataFrame(rows)[ACCURACY_COLUMNS]
     ctx.tracker.log_artifact(write_table(df, ctx.results_dir, "perception_accuracy"), "tables")
     return df
-
-
-def _read_text(path: Path, stage: str) -> str:
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: not found; run the {stage} stage first")
-    return path.read_text()
 
 
 def guard_degenerate(ctx: StageContext, stem: str, failure_rate: float,
@@ -336,7 +336,7 @@ def evaluate(ctx: StageContext) -> None:
     ev: FailurePrediction = instantiate(cfg.evaluation)
     work = ctx.part_work_dir()
     accuracy = _accuracy_table(ctx, work)
-    states = json.loads(_read_text(work / "train" / STATES_FILE, "train"))
+    states = json.loads(ctx.require(work / "train" / STATES_FILE, "train").read_text())
     methods = build_methods(cfg)
     missing = [m.name for m in methods if m.name not in states]
     if missing:
@@ -348,7 +348,7 @@ def evaluate(ctx: StageContext) -> None:
     metrics: dict[str, float] = {}
     for split, stem in (("id_test", "failure_prediction_id"),
                         ("ood_test", "failure_prediction_ood")):
-        data = stage.load(f"perceive/{split}.npz", "perceive")
+        data = stage.ctx.load_npz(f"perceive/{split}.npz", "perceive")
         outputs = [o for m in methods for o in m.outputs(stage, split, data, states[m.name])]
         orders.append([o.row for o in outputs])
         table = []

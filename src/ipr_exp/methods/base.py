@@ -66,8 +66,8 @@ class PerceiveResult:
 
 @dataclass
 class MethodStage:
-    """What a method's hook gets: the stage context and the part's config, with the
-    part's file conventions (one place for them)."""
+    """What a method's hook gets: the stage context (its shared helpers: ``load_npz``,
+    ``checkpoint_dir``) and the part's config, with the part's member conventions."""
 
     ctx: StageContext
     cfg: DictConfig
@@ -80,12 +80,9 @@ class MethodStage:
     def seed(self) -> int:
         return int(self.ctx.cfg.seed)
 
-    def ckpt_dir(self, kind: str, member: int) -> Path:
-        return self.work / kind / f"member{member}"
-
     def member_ckpts(self, kind: str, members: int, stage: str) -> list[Path]:
         """The last checkpoint of every member of ``kind``; missing ones name the stage."""
-        paths = [self.ckpt_dir(kind, m) / LAST for m in range(members)]
+        paths = [self.ctx.checkpoint_dir(kind, m) / LAST for m in range(members)]
         missing = [p for p in paths if not p.exists()]
         if missing:
             what = kind.replace("_", " ")
@@ -105,14 +102,6 @@ class MethodStage:
                                         f"(listed in {record}) are gone; run perceive again")
             return files
         return self.member_ckpts("stereo_net", int(self.cfg.ensemble.members), "perceive")
-
-    def load(self, relpath: str, stage: str) -> dict[str, np.ndarray]:
-        """Arrays an earlier stage wrote under the part's work folder."""
-        path = self.work / relpath
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: not found; run the {stage} stage first")
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
 
 
 #: a zero-argument function that runs a method once on fixed inputs (compute cost)

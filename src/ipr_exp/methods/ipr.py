@@ -53,8 +53,8 @@ class IPr(UncertaintyMethod):
         return int(stage.cfg.schedule.introspection_members)
 
     def fit(self, stage: MethodStage) -> dict[str, Any]:
-        data = stage.load("perceive/train.npz", "perceive")
-        errors = stage.load("label/train_errors.npz", "label")["error"]
+        data = stage.ctx.load_npz("perceive/train.npz", "perceive")
+        errors = stage.ctx.load_npz("label/train_errors.npz", "label")["error"]
         if not np.isfinite(errors).any():
             raise DataError("stereo_uncertainty: no pixel has a supervisory depth; cannot "
                             "train the introspection function")
@@ -79,7 +79,7 @@ class IPr(UncertaintyMethod):
             stamp = fingerprint(net_kwargs, intro_sched, trainer_cfg, seed, errors,
                                 data["f_disp"])
             fit_resumable(module, loader, settings, int(sched.introspection_epochs),
-                          stage.ckpt_dir("pixel_net", k), seed,
+                          stage.ctx.checkpoint_dir("pixel_net", k), seed,
                           logger=lightning_logger(stage.ctx.tracker), stamp=stamp)
         return {"members": self._members(stage)}
 

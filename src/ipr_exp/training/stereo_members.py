@@ -125,7 +125,7 @@ def train_stereo_members(stage: MethodStage, frames: dict,
         loader = seeded_loader(ds, batch, seed)  # and data order
         stamp = _stereo_stamp(stage, net_kwargs, module_kwargs, seed, epochs, fit_disp,
                               fit["left"])
-        fit_resumable(module, loader, settings, epochs, stage.ckpt_dir("stereo_net", m),
+        fit_resumable(module, loader, settings, epochs, stage.ctx.checkpoint_dir("stereo_net", m),
                       seed,
                       logger=lightning_logger(ctx.tracker), stamp=stamp,
                       val_loader=val_loader)
@@ -144,7 +144,7 @@ def train_stereo_members(stage: MethodStage, frames: dict,
             if val is not None else []})
         log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
     _learning_curve(ctx, curves, val)
-    _record_members(ctx, [stage.ckpt_dir("stereo_net", m) / LAST
+    _record_members(ctx, [stage.ctx.checkpoint_dir("stereo_net", m) / LAST
                           for m in range(members)])
     return nets
 
