@@ -22,6 +22,7 @@ stages:
       - src/ipr_exp/config_ranges.py
       - src/ipr_exp/report
       - src/ipr_exp/training/checkpoints.py
+      - src/ipr_exp/components.py
     params:
       - seed
       - sim

@@ -93,3 +93,26 @@ def test_piecewise_rejects_unnormalised_parameters() -> None:
         Piecewise(0.1, 0.1, 0.1, alpha=0.5, r_max=10.0)
     with pytest.raises(ValueError, match="alpha"):
         Piecewise(0.0, 1.0, 0.0, alpha=12.0, r_max=10.0)
+
+
+def test_every_family_can_be_masked_and_ranked() -> None:
+    """FailurePrediction.score works on any family: masked() keeps the chosen estimates in
+    order, spread() ranks them (Piecewise: its standard deviation, checked numerically)."""
+    from ipr_exp.introspection.distributions import Gaussian, HuberReprojection, Piecewise
+
+    mask = np.array([True, False, True])
+    g = Gaussian(np.array([1.0, 2.0, 3.0]))
+    np.testing.assert_array_equal(g.masked(mask).spread(), [1.0, 3.0])
+    pw = Piecewise.from_probs(np.array([0.7, 0.1, 0.2]), np.array([0.1, 0.1, 0.1]),
+                              np.array([0.1, 0.7, 0.1]), np.array([0.1, 0.1, 0.6]),
+                              alpha=np.array([0.5, 0.5, 1.0]), r_max=20.0)
+    x = np.linspace(-20, 20, 400_001)
+    for i in range(3):
+        dens = pw.masked(np.arange(3) == i).pdf(x[:, None])[:, 0]
+        mean = np.trapezoid(x * dens, x)
+        std = np.sqrt(np.trapezoid((x - mean) ** 2 * dens, x))
+        assert pw.spread()[i] == pytest.approx(std, rel=1e-3)
+    assert pw.masked(mask).spread().shape == (2,)
+    h = HuberReprojection(np.array([2.8, 0.5, 1.0]))
+    assert list(np.argsort(h.spread())) == [0, 2, 1]  # the lowest threshold is least sure
+    np.testing.assert_array_equal(h.masked(mask).threshold, [2.8, 1.0])

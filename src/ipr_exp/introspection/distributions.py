@@ -174,6 +174,22 @@ class Piecewise(ErrorDistribution):
         central = 2 * lib.clip(a - lib.clip(tau, 0, None), 0, None)  # central part outside tau
         return (fp + fn) * tails_in + tt * central
 
+    def masked(self, mask: np.ndarray) -> Piecewise:
+        alpha = self.alpha if np.ndim(self.alpha) == 0 else self.alpha[mask]
+        return Piecewise(self.theta_FP[mask], self.theta_T[mask], self.theta_FN[mask],
+                         alpha, self.r_max)
+
+    def spread(self) -> Array:
+        """The density's standard deviation (its three uniform pieces' moments)."""
+        t, lib = self._lib()
+        a, r = self.alpha, self.r_max
+        fp, tt, fn = (_as(v, t) for v in (self.theta_FP, self.theta_T, self.theta_FN))
+        # per piece: mass * mean, mass * second moment (uniform on [lo, hi])
+        tail = (r - a)
+        mean = (fn - fp) * tail * (r + a) / 2
+        second = (fp + fn) * tail * (r * r + r * a + a * a) / 3 + tt * 2 * a * (a * a) / 3
+        return lib.sqrt(lib.clip(second - mean * mean, 0, None))
+
     def p_classes(self) -> dict[str, Array]:
         """Probability mass of each piece: FP, T (= TP + TN) and FN."""
         width = self.r_max - self.alpha
@@ -290,3 +306,11 @@ class HuberReprojection(ErrorDistribution):
         inside = self._core_mass(d, t) - self._core_mass(lib.minimum(tau, d), t) + tail_from_d
         beyond = self._tail_mass(d, lib.maximum(tau, d), t)
         return lib.where(tau <= d, inside, beyond) / (self._core_mass(d, t) + tail_from_d)
+
+    def masked(self, mask: np.ndarray) -> HuberReprojection:
+        return HuberReprojection(self.threshold[mask], self.dof)
+
+    def spread(self) -> Array:
+        """Orders features from sure to unsure: a lower threshold is a less trusted one
+        (its residuals get the heavier, Laplacian tail), so the spread is 1 / delta."""
+        return 1.0 / self.threshold
