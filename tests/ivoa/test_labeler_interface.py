@@ -18,6 +18,9 @@ from ipr_exp.experiments import ivoa
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.labelers.cross_sensor import (
     FN,
+    FP,
+    TN,
+    TP,
     UNKNOWN,
     CrossSensorLabeler,
     CrossSensorPixelLabeler,
@@ -62,7 +65,7 @@ def test_every_configured_labeler_is_a_labeler(name: str) -> None:
     assert isinstance(labeler, Labeler) and labeler.reference
 
 
-def test_cross_sensor_error_samples_are_the_labels_and_errors_of_before() -> None:
+def test_cross_sensor_error_samples_by_patch_and_by_pixel() -> None:
     rng = np.random.default_rng(0)
     ref = rng.uniform(2, 12, (72, 96)).astype(np.float32)
     pred = ref + rng.normal(0, 1, ref.shape).astype(np.float32)
@@ -70,9 +73,8 @@ def test_cross_sensor_error_samples_are_the_labels_and_errors_of_before() -> Non
     det = ObstacleDetector()
     lab = CrossSensorLabeler(tolerance_m=0.3)
     got = lab.error_samples(pred, ref, K=K, detector=det)
-    old = lab.label(pred, ref, K, det)
-    assert np.array_equal(got.labels, old.labels)
-    assert np.array_equal(got.ref_dist, old.ref_dist, equal_nan=True)
+    assert got.labels.shape == got.ref_dist.shape
+    assert np.isin(got.labels, [TP, TN, FP, FN, UNKNOWN]).all()
     pixel = CrossSensorPixelLabeler()
     assert np.array_equal(pixel.error_samples(pred, ref),
                           CrossSensorLabeler.error_map(pred, ref), equal_nan=True)

@@ -44,7 +44,7 @@ def _scene_depth(boxes: list[Box]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _labels(pred: np.ndarray, ref: np.ndarray, K: np.ndarray) -> np.ndarray:
-    return CrossSensorLabeler().label(pred, ref, K, ObstacleDetector()).labels
+    return CrossSensorLabeler().error_samples(pred, ref, K=K, detector=ObstacleDetector()).labels
 
 
 def test_frame_labels_tp_tn_fn_fp() -> None:
@@ -106,7 +106,8 @@ def test_wrong_size_depth_map_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match=r"estimated depth: depth map has shape \(10, 10\)"):
         _labels(np.ones((10, 10), np.float32), ref, K)
     with pytest.raises(ValueError, match="reference depth"):
-        CrossSensorLabeler().label(ref, np.ones((4, 4, 3)), K, ObstacleDetector())
+        CrossSensorLabeler().error_samples(ref, np.ones((4, 4, 3)), K=K,
+                                           detector=ObstacleDetector())
     with pytest.raises(ValueError, match="reference"):
         CrossSensorLabeler(reference="lidar")
 
@@ -128,7 +129,8 @@ def test_registered_supervisory_sensor_labels_like_ground_truth() -> None:
     pred[np.abs(gt - 4.0) < 0.5] -= 1.5  # some FP for both labelers to find
     lab = CrossSensorLabeler()
     det = ObstacleDetector()
-    a, b = lab.label(pred, sup, K, det).labels, lab.label(pred, gt, K, det).labels
+    a = lab.error_samples(pred, sup, K=K, detector=det).labels
+    b = lab.error_samples(pred, gt, K=K, detector=det).labels
     both = (a != UNKNOWN) & (b != UNKNOWN)
     assert both.sum() > 100 and (a[both] != b[both]).mean() < 0.03
     assert (a == FP).any()

@@ -56,15 +56,15 @@ def test_frame_gate_on_constructed_poses() -> None:
     lab = SpatioTemporalLabeler(min_back=20, max_back=35)
     good = _logs(ref)
     drift = _logs(np.stack([_T(0.0, (0.02 * i, 0, 0.5 * i)) for i in range(40)]))
-    labels = {fl.index: fl for fl in lab.label_frames(good, ref, times)}
+    labels = {fl.index: fl for fl in lab.error_samples(good, ref, times=times)}
     assert labels[10].status == "no_keyframe"  # nothing 20-35 frames back yet
     assert labels[30].status == "labelled" and labels[30].gate_chi2 == pytest.approx(0.0)
     # 0.02 m/frame lateral drift over 25 frames: 0.5 m -> chi2 = 200 * 0.25 = 50 > 12.59
-    dl = {fl.index: fl for fl in lab.label_frames(drift, ref, times)}
+    dl = {fl.index: fl for fl in lab.error_samples(drift, ref, times=times)}
     assert dl[30].status == "pose_gate" and dl[30].gate_chi2 > 12.59
     # the motion gate: a robot standing still is not labelled
     still = np.stack([np.eye(4)] * 40)
-    sl = {fl.index: fl for fl in lab.label_frames(_logs(still), still, times)}
+    sl = {fl.index: fl for fl in lab.error_samples(_logs(still), still, times=times)}
     assert sl[30].status == "motion_gate"
     # the information follows the camera: at a quarter of KITTI's focal length the pose is
     # 4x less precise, so the same drift scores 1/16 of the chi2 and passes the gate

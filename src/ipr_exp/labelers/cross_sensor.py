@@ -126,11 +126,6 @@ class CrossSensorLabeler(_CrossSensor):
         self.tolerance_m, self.tolerance_frac = float(tolerance_m), float(tolerance_frac)
         self.min_valid_frac = float(min_valid_frac)
 
-    def label(self, pred: np.ndarray, ref: np.ndarray, K: np.ndarray,
-              detector: ObstacleDetector, grid: PatchGrid | None = None) -> PatchLabels:
-        """Label every patch of one frame (:meth:`error_samples` by position)."""
-        return self.error_samples(pred, ref, K=K, detector=detector, grid=grid)
-
     def error_samples(self, estimate: np.ndarray, supervision: np.ndarray, *,
                       K: np.ndarray, detector: ObstacleDetector,
                       grid: PatchGrid | None = None) -> PatchLabels:

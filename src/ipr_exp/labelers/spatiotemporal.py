@@ -131,11 +131,6 @@ class SpatioTemporalLabeler(Labeler):
             return "motion_gate", c2
         return "labelled", c2
 
-    def label_frames(self, logs: list[FrameLog], ref_poses: np.ndarray,
-                     times: np.ndarray, focal_px: float | None = None) -> list[FrameLabel]:
-        """:meth:`error_samples` by position."""
-        return self.error_samples(logs, ref_poses, times=times, focal_px=focal_px)
-
     def error_samples(self, estimate: list[FrameLog], supervision: np.ndarray, *,
                       times: np.ndarray, focal_px: float | None = None) -> list[FrameLabel]:
         """Labels of every tracked frame of one SLAM run (its frame logs) against the
