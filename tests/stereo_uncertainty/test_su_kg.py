@@ -82,3 +82,34 @@ def test_kg_learns_a_larger_sigma_where_matching_is_impossible(tmp_path: Path,
     got = kg.perceive(held_out, "id_test")
     assert got.arrays["kg_sigma"].shape == held_out["depth"].shape
     assert (got.arrays["kg_sigma"] > 0).all() and "KG" in got.accuracy
+
+
+def test_kgs_extra_cost_is_its_head_alone_and_the_head_is_the_nets_own(tmp_path: Path) -> None:
+    """compute cost times KG's ``uncertainty`` part as the head and sigma propagation on
+    F's disparity (like IPr's I_F), never as a clipped difference of two noisy medians;
+    the head it runs is the one the full pass runs."""
+    torch.manual_seed(0)
+    net = VarianceHeadStereoNet(NET, "ipr_exp.perception.stereo_net.GANetLike").eval()
+    data = _pairs(2, seed=3)
+    left, right = images_to_tensor(data["left"]), images_to_tensor(data["right"])
+    with torch.no_grad():
+        outs, log_sigma = net(left, right, all_outputs=True)
+        assert torch.equal(net.log_sigma(left, outs), log_sigma)
+    path = tmp_path / "kg.ckpt"
+    torch.save({"hyper_parameters": {
+        "architecture": "ipr_exp.baselines.kg_variance.VarianceHeadStereoNet",
+        "net_kwargs": net.hparams_dict},
+        "state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}}, path)
+    recipe = {"kg": str(path), "min_sigma_m": 0.05}
+    disp = torch.full(left.shape[:1] + left.shape[-2:], 8.0)
+    inputs = {"left": left, "right": right, "disp": disp, "depth": 60.0 / disp,
+              "fx_baseline": 60.0}
+    head = KGVariance.cost_runner(recipe, "uncertainty", inputs, "cpu")
+    total = KGVariance.cost_runner(recipe, "total", inputs, "cpu")
+    assert head is not None and total is not None
+    assert KGVariance.cost_runner(recipe, "perception", inputs, "cpu") is None
+    with torch.no_grad():
+        depth, sigma = head()
+        assert torch.allclose(depth, torch.full_like(depth, 7.5))
+        assert (sigma > 0.05).all() and sigma.shape == disp.shape
+        assert len(total()) == 3  # disparity, depth, sigma of the full pass

@@ -82,11 +82,15 @@ class VarianceHeadStereoNet(nn.Module):
                 ) -> tuple[torch.Tensor | list[torch.Tensor], torch.Tensor]:
         """(disparity (B, H, W), or every stage's with ``all_outputs``; log sigma_d)."""
         outs = self.base(left, right, all_outputs=True)
+        log_sigma = self.log_sigma(left, outs)
+        return (outs if all_outputs else outs[-1]), log_sigma
+
+    def log_sigma(self, left: torch.Tensor, outs: list[torch.Tensor]) -> torch.Tensor:
+        """The head alone, on the base net's stage outputs: KG's cost beyond F's pass."""
         final = outs[-1]
         x = torch.cat([left, final[:, None] / self.max_disp,
                        (final - outs[0])[:, None] / self.max_disp], dim=1)
-        log_sigma = self.head(x)[:, 0].clamp(-self.max_log_sigma, self.max_log_sigma)
-        return (outs if all_outputs else final), log_sigma
+        return self.head(x)[:, 0].clamp(-self.max_log_sigma, self.max_log_sigma)
 
 
 class KGModule(StereoNetModule):
@@ -187,10 +191,14 @@ class KGVariance(UncertaintyMethod):
                         fxb: torch.Tensor | float) -> tuple[torch.Tensor, ...]:
         """Disparity, depth and the depth error's sigma (first-order propagation)."""
         disp, log_sigma = net(left, right)
+        return (disp, *self.depth_sigma(net, disp, log_sigma, fxb))
+
+    def depth_sigma(self, net: nn.Module, disp: torch.Tensor, log_sigma: torch.Tensor,
+                    fxb: torch.Tensor | float) -> tuple[torch.Tensor, torch.Tensor]:
         depth = disparity_to_depth(disp, 1.0, net.min_disparity) * fxb
         sigma = self.min_sigma_m + torch.exp(log_sigma) * depth / disp.clamp(
             min=net.min_disparity)
-        return disp, depth, sigma
+        return depth, sigma
 
     @torch.no_grad()
     def perceive(self, frames: dict, split: str) -> PerceiveResult:
@@ -222,11 +230,17 @@ class KGVariance(UncertaintyMethod):
     @staticmethod
     def cost_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
                     device: str) -> Runner | None:
-        """One pass of the net with its head; not separable from F's pass (its extra cost
-        is the head and the larger fine-tuned net's total minus F's pass)."""
-        if mode != "total":
+        """``total``: one pass of the net with its head; ``uncertainty``: the head and the
+        sigma propagation alone, on F's disparity as the stage outputs (like IPr's I_F)."""
+        if mode not in ("total", "uncertainty"):
             return None
         net = load_net_checkpoint(Path(recipe["kg"])).to(device).eval()
         kg = KGVariance(min_sigma_m=float(recipe["min_sigma_m"]))
         left, right, fxb = inputs["left"], inputs["right"], float(inputs["fx_baseline"])
-        return lambda: kg.depth_and_sigma(net, left, right, fxb)
+        if mode == "total":
+            return lambda: kg.depth_and_sigma(net, left, right, fxb)
+        outs = [inputs["disp"], inputs["disp"]]
+
+        def head() -> tuple[torch.Tensor, torch.Tensor]:
+            return kg.depth_sigma(net, outs[-1], net.log_sigma(left, outs), fxb)
+        return head

@@ -77,8 +77,8 @@ SECTION_NOTES: dict[str, str] = {
     "random, 1 = ideal).",
     "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
     "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
-    "the sampling baselines; KG's head, measured as its total minus F's pass, so within "
-    "timing noise of 0), which is what the paper's table gives and what it is compared with; "
+    "the sampling baselines; KG's variance head and sigma propagation alone, on F's "
+    "disparity), which is what the paper's table gives and what it is compared with; "
     "total_*: perception and uncertainty together. Memory excludes the input tensors.",
 }
 
