@@ -20,3 +20,17 @@ def fast_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     proc = run_cli(["experiment=paper", "profile=fast", f"paths.root={root}"], cwd=root)
     (root / "console.txt").write_text(proc.stdout + proc.stderr)
     return root
+
+
+#: fixtures too costly to build once per xdist worker, or whose tests run in order (the
+#: DVC project is built by its first test): their tests share one worker
+#: (``make test`` runs ``pytest -n 2 --dist loadgroup``)
+SHARED_FIXTURES = {"fast_run": "fast_run", "project": "dvc_project"}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        for fixture, group in SHARED_FIXTURES.items():
+            if fixture in getattr(item, "fixturenames", ()):
+                item.add_marker(pytest.mark.xdist_group(group))
+                break

@@ -38,6 +38,11 @@ def at_fast(args: list[str]) -> list[str]:
     return [a for a in args if not a.startswith("profile=")] + ["profile=fast"]
 
 
+#: sessions of 3 frames instead of the profile's 12: a README command rots in its keys,
+#: options and folder rules, which 3 frames exercise as well as 12 (4x less rendering)
+SHORT = ["sim.frames_per_session=3"]
+
+
 COMMANDS = readme_commands((REPO / "README.md").read_text())
 
 
@@ -62,7 +67,7 @@ def test_every_runnable_readme_command_runs_at_fast_profile(tmp_path: Path) -> N
         cmd = at_fast(args)
         if not any(a.startswith("stages=") for a in cmd):
             cmd.append("stages=[simulate,report]")
-        run_cli([*cmd, f"paths.root={tmp_path}"], cwd=tmp_path)
+        run_cli([*cmd, *SHORT, f"paths.root={tmp_path}"], cwd=tmp_path)
     # the seed sweep rendered one dataset per seed, side by side, each complete
     folders = sorted(p.name for p in (tmp_path / "simdata" / "fast").glob("seed*"))
     assert {f.split("-")[0] for f in folders} >= {"seed0", "seed1", "seed2"}
