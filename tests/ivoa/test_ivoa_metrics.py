@@ -149,6 +149,10 @@ def test_obstacle_rows_and_headline_metrics_of_one_split() -> None:
     assert raw["errors_per_100m"] == pytest.approx(4.0) and np.isnan(raw["drop_fp_at"])
     rows = classification_rows(y, probs, "ID", "ground_truth", np.zeros(4), np.zeros(4, bool))
     assert [r["class"] for r in rows] == ["TP", "TN", "FP", "FN", "macro avg"]
+    # the decision rule's classes, when given, are what precision / recall / F1 score
+    ruled = classification_rows(y, probs, "ID", "ground_truth", y_pred=y)
+    assert ruled[3]["f1"] == 1.0 and ruled[-1]["f1"] == 1.0
+    assert ruled[3]["auroc"] == rows[3]["auroc"]
     m = headline_metrics("id", rows, [raw, after])
     assert m["ivoa_id_FP_f1"] == 1.0 and m["ivoa_id_FN_f1"] == 0.0
     assert m["ivoa_id_errors_per_100m_introspection"] == pytest.approx(2.0)

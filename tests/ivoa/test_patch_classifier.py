@@ -14,7 +14,10 @@ from ipr_exp.introspection.patch_classifier import (
     InverseFrequencySampler,
     PatchClassifier,
     build_alexnet,
+    macro_f1,
+    weighted_argmax,
 )
+from ipr_exp.labelers.cross_sensor import FN, FP, TN, TP
 
 logging.getLogger("lightning").setLevel(logging.ERROR)
 COLOURS = np.array([[200, 30, 30], [30, 200, 30], [30, 30, 200], [200, 200, 30]])
@@ -155,6 +158,70 @@ def test_calibration_keeps_sharp_correct_probabilities() -> None:
     raw = np.where(np.arange(4)[None, :] == labels[:, None], 0.97, 0.01).astype(np.float32)
     assert m.calibrate(raw, labels, np.array([10, 970, 10, 10]))["prior_power"] == 0.0
     np.testing.assert_array_equal(m._restore_prior(raw), raw)
+
+
+def _rare_class_probs(seed: int, n: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """Calibrated-looking probabilities where TN always has the largest one, but FP rows
+    carry ~3x TN rows' p(FP) and FN rows ~2.5x their p(FN): plain argmax never says FP or
+    FN, a weight of ~10 on FP and ~20 on FN separates them."""
+    rng = np.random.default_rng(seed)
+    y = rng.choice(4, n, p=[0.05, 0.85, 0.07, 0.03])
+    mean = np.array([[0.60, 0.35, 0.03, 0.02],   # TP
+                     [0.02, 0.90, 0.05, 0.03],   # TN
+                     [0.02, 0.80, 0.15, 0.03],   # FP
+                     [0.02, 0.90, 0.01, 0.07]])  # FN
+    p = mean[y] * rng.uniform(0.9, 1.1, (n, 4))
+    return (p / p.sum(axis=1, keepdims=True)).astype(np.float32), y
+
+
+def test_decision_rule_weights_recover_a_class_plain_argmax_never_picks() -> None:
+    """Weights chosen on one held-out sample lift FP and FN out of TN's shadow, and raise
+    macro F1 on another sample of the same kind (what the test sessions are to training)."""
+    probs, y = _rare_class_probs(seed=0)
+    test_probs, test_y = _rare_class_probs(seed=1)
+    assert not np.isin(probs.argmax(1), (FP, FN)).any()
+    m = PatchClassifier()
+    np.testing.assert_array_equal(m.decide(test_probs), test_probs.argmax(1))  # before: argmax
+    w = m.choose_decision_rule(probs, y)
+    assert w[TN] == 1.0 and w[FP] > 1.0 and w[FN] > 1.0
+    pred = m.decide(test_probs)
+    assert (pred == FP).any() and (pred == FN).any()
+    before, after = macro_f1(test_y, test_probs.argmax(1)), macro_f1(test_y, pred)
+    assert after > before + 0.3 and after > 0.9
+    # deterministic, and restored from the calibration dict as chosen
+    np.testing.assert_array_equal(PatchClassifier().choose_decision_rule(probs, y), w)
+    restored = PatchClassifier()
+    restored.set_calibration(m.calibration())
+    np.testing.assert_array_equal(restored.decide(test_probs), pred)
+
+
+def test_decision_rule_keeps_weight_1_for_a_class_absent_from_held_out_labels() -> None:
+    """No FN label to score: its weight stays 1 even where calling the mislabelled-as-TN
+    FP rows 'FN' would raise macro F1 (by cleaning TN's precision)."""
+    rng = np.random.default_rng(0)
+    y = rng.choice([TP, TN, FP], 1000, p=[0.1, 0.8, 0.1])
+    probs = np.where(y[:, None] == TP, [0.7, 0.2, 0.05, 0.05], [0.05, 0.8, 0.05, 0.1])
+    probs[y == FP] = [0.05, 0.6, 0.05, 0.3]  # p(FP) uninformative, p(FN) high
+    trap = weighted_argmax(probs, np.array([1.0, 1.0, 1.0, 4.0]))
+    assert macro_f1(y, trap) > macro_f1(y, probs.argmax(1))  # what a blind search would take
+    w = PatchClassifier().choose_decision_rule(probs, y)
+    assert w[FN] == 1.0 and w[TN] == 1.0
+    np.testing.assert_array_equal(PatchClassifier().choose_decision_rule(probs[:0], y[:0]),
+                                  np.ones(4))
+
+
+def test_old_calibration_without_class_weights_loads_as_plain_argmax() -> None:
+    """decision_rule.json files written before the weights decide by argmax."""
+    m = PatchClassifier()
+    m.class_weights = np.array([1.0, 1.0, 8.0, 8.0])
+    m.set_calibration({"class_prior": [0.03, 0.95, 0.01, 0.01], "prior_power": 1.0})
+    assert m.prior_power == 1.0
+    np.testing.assert_array_equal(m.class_weights, np.ones(4))
+    probs, _ = _rare_class_probs(seed=0, n=200)
+    np.testing.assert_array_equal(m.decide(probs), probs.argmax(1))
+    assert m.calibration()["class_weights"] == [1.0, 1.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="class_weights"):
+        m.set_calibration({"class_weights": [1.0, 0.0, 2.0, 2.0]})
 
 
 def test_frame_inputs_are_the_patches_and_their_context() -> None:

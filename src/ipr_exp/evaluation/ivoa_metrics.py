@@ -3,7 +3,8 @@
 Two measures beside the class-wise precision / recall / F1 of ``ivoa_classification.csv``:
 
 - ranking quality per failure class (FP, FN): AUROC and average precision, one-vs-rest on
-  the predicted class probability (scikit-learn), which do not depend on a decision rule;
+  the predicted class probability (scikit-learn), which do not depend on the decision rule
+  (precision / recall / F1 do);
 - the NLL of the piecewise error distribution on every labelled patch, with the bin
   edges at the labels' own tolerance ``max(tolerance_m, tolerance_frac * reference
   distance)``, so the distribution is scored on exactly the event the label records.
@@ -72,13 +73,16 @@ def patch_nll(dist: Piecewise, labels: np.ndarray) -> np.ndarray:
 
 def classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
                         reference: str, nll: np.ndarray | None = None,
-                        nll_inf: np.ndarray | None = None) -> list[dict[str, Any]]:
+                        nll_inf: np.ndarray | None = None,
+                        y_pred: np.ndarray | None = None) -> list[dict[str, Any]]:
     """``ivoa_classification.csv`` rows of one split against one reference: per-class
-    precision / recall / F1 of the argmax, AUROC / AP of the class probability (one vs
-    rest) and the mean NLL of the patches of each true class, then their macro average."""
+    precision / recall / F1 of the predicted class ``y_pred`` (the decision rule's,
+    ``PatchClassifier.decide``; plain argmax of ``probs`` when None), AUROC / AP of the
+    class probability (one vs rest) and the mean NLL of the patches of each true class,
+    then their macro average."""
     from sklearn.metrics import precision_recall_fscore_support
 
-    y_pred = probs.argmax(1)
+    y_pred = probs.argmax(1) if y_pred is None else np.asarray(y_pred)
     labels = list(range(len(CLASSES)))
     p, r, f, s = precision_recall_fscore_support(y_true, y_pred, labels=labels, zero_division=0)
     rank = ranking_scores(y_true, probs)

@@ -36,7 +36,7 @@ from ipr_exp.data.splits import resolve_splits
 from ipr_exp.evaluation.error_sources import BLIND_BAND, blind_band_frac, tag_fractions
 from ipr_exp.evaluation.label_noise import LabelAgreement, pooled_noise_rate
 from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point
-from ipr_exp.introspection.patch_classifier import PatchClassifier
+from ipr_exp.introspection.patch_classifier import PatchClassifier, macro_f1
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorLabeler
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
 from ipr_exp.pipeline import StageContext
@@ -216,25 +216,33 @@ def _stamp(ctx: StageContext, data: dict[str, np.ndarray]) -> str:
                        data["x"], data["c"], data["y"], data["val"])
 
 
-def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray],
-               ckpt_dir: Path) -> tuple[dict[str, Any], OperatingPoint]:
+def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray], ckpt_dir: Path
+               ) -> tuple[dict[str, Any], OperatingPoint, dict[str, float]]:
     """The decision rule, chosen on the held-out training frames: the class prior given
-    back to the probabilities (by NLL), then the thresholds for acting on them."""
+    back to the probabilities (by NLL), the per-class weights that turn them into a class
+    (by macro F1), then the thresholds for acting on them; with the held-out macro F1 of
+    plain argmax and of the weighted rule (metrics)."""
     val = data["val"]
     counts = np.bincount(data["y"][~val], minlength=len(CLASSES))
+    metrics: dict[str, float] = {}
     if not val.any():
         log.warning("ivoa train: no held-out training frames (ivoa.val_fraction); "
-                    "probabilities stay uncalibrated and the obstacle map is never corrected")
-        calib, op = model.calibration(), OperatingPoint()
+                    "probabilities stay uncalibrated, classes are the plain argmax and the "
+                    "obstacle map is never corrected")
+        op = OperatingPoint()
     else:
+        y = data["y"][val]
         raw = model.predict_proba(data["x"][val], data["c"][val], calibrated=False)
-        calib = model.calibrate(raw, data["y"][val], counts)
+        model.calibrate(raw, y, counts)
         probs = model.calibrated(raw)
-        op = choose_operating_point(data["y"][val], data["pred_obs"][val],
-                                    data["ref_obs"][val], probs)
+        model.choose_decision_rule(probs, y)
+        metrics = {"heldout_macro_f1_argmax": macro_f1(y, probs.argmax(1)),
+                   "heldout_macro_f1": macro_f1(y, model.decide(probs))}
+        op = choose_operating_point(y, data["pred_obs"][val], data["ref_obs"][val], probs)
+    calib = model.calibration()
     out = {"calibration": calib, "operating_point": op.to_dict()}
     atomic_write_text(ckpt_dir / DECISION_RULE, json.dumps(out, indent=2) + "\n")
-    return calib, op
+    return calib, op, metrics
 
 
 # ------------------------------------------------------------------------------ train
@@ -259,10 +267,13 @@ def train(ctx: StageContext) -> None:
               logger=lightning_logger(ctx.tracker), centres=c[~val_mask],
               val=(x[val_mask], y[val_mask], c[val_mask]),
               settings=instantiate(cfg.trainer))
-    calib, op = _calibrate(model, data, ckpt_dir)
+    calib, op, held_out = _calibrate(model, data, ckpt_dir)
     counts = np.bincount(y[~val_mask], minlength=len(CLASSES))
     ctx.tracker.log_metrics({"train_seconds": time.perf_counter() - start,
                              "prior_power": float(calib["prior_power"]),
+                             **{f"class_weight_{c}": float(w) for c, w in
+                                zip(CLASSES, calib["class_weights"], strict=True)},
+                             **held_out,
                              "operating_point_drop_fp_at": op.drop_fp_at,
                              "operating_point_flag_fn_at": op.flag_fn_at,
                              "train_patches": float((~val_mask).sum()),
@@ -275,11 +286,13 @@ def train(ctx: StageContext) -> None:
 
 
 def _decision_rule(ctx: StageContext, model: PatchClassifier) -> OperatingPoint:
-    """Restore the calibration into ``model``; return the operating point."""
+    """Restore the calibration (class prior and class weights) into ``model``; return the
+    operating point."""
     path = ctx.checkpoint_dir() / DECISION_RULE
     if not path.exists():
         log.warning("ivoa evaluate: %s missing (rerun the train stage); probabilities are "
-                    "uncalibrated and the obstacle map is not corrected", path.name)
+                    "uncalibrated, classes are the plain argmax and the obstacle map is not "
+                    "corrected", path.name)
         return OperatingPoint()
     try:
         rule = json.loads(path.read_text())
@@ -362,7 +375,7 @@ def evaluate(ctx: StageContext) -> None:
                 t0 = time.perf_counter()
                 probs = model.predict_proba(crops, centres)
                 infer_ms.append((time.perf_counter() - t0) * 1000)
-                pred = probs.argmax(1)
+                pred = model.decide(probs)
                 truth = lab["labels_gt"][j] if has_gt else lab["labels"][j]
                 ref_d = lab["gt_dist"][j] if has_gt else lab["ref_dist"][j]
                 known = truth != UNKNOWN
@@ -398,12 +411,14 @@ def evaluate(ctx: StageContext) -> None:
         persistence += [{**r, "reference": reference}
                         for r in persistence_rows(session_labels, name)]
         yt, pt, nll = acc.cat("truth"), acc.cat("probs"), acc.cat("nll")
-        mine = classification_rows(yt, pt, name, reference, nll, np.isinf(nll))
+        mine = classification_rows(yt, pt, name, reference, nll, np.isinf(nll),
+                                   y_pred=model.decide(pt))
         rows += mine
         if has_gt:
-            rows += classification_rows(acc.cat("sup"), acc.cat("sup_probs"), name,
-                                        "supervisory")
-        confusions[name] = (yt, pt.argmax(1))
+            sp = acc.cat("sup_probs")
+            rows += classification_rows(acc.cat("sup"), sp, name, "supervisory",
+                                        y_pred=model.decide(sp))
+        confusions[name] = (yt, model.decide(pt))
         curves[name] = (yt, pt)
         if best is not None:
             qualitative.append(best)

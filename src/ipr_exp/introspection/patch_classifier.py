@@ -34,6 +34,65 @@ log = logging.getLogger(__name__)
 _ALEXNET_CHANNELS = (64, 192, 384, 256, 256)
 #: How much of the training class prior the calibration may restore (0 = none).
 PRIOR_POWERS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: Per-class weights the decision rule may give TP, FP and FN (TN's stays 1): half octaves
+#: from 1/4 to 1024, enough to lift a class whose calibrated probability is 1 / 500 of TN's.
+CLASS_WEIGHTS = tuple(float(2.0 ** (k / 2)) for k in range(-4, 21))
+#: Coordinate-ascent sweeps over TP, FP, FN when choosing the class weights (at most).
+WEIGHT_SWEEPS = 4
+
+
+def macro_f1(labels: np.ndarray, pred: np.ndarray) -> float:
+    """scikit-learn's macro F1 over the four classes (a class never true nor predicted
+    scores 0, so it shifts every rule alike)."""
+    from sklearn.metrics import f1_score
+
+    return float(f1_score(labels, pred, labels=list(range(len(CLASSES))), average="macro",
+                          zero_division=0))
+
+
+def weighted_argmax(probs: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
+    """The decision rule: the class maximising ``weights[c] * probs[:, c]`` (plain argmax
+    for weights None or all 1)."""
+    p = np.asarray(probs, np.float64)
+    if weights is not None:
+        p = p * np.asarray(weights, np.float64)[None, :]
+    return p.argmax(axis=1)
+
+
+def choose_class_weights(probs: np.ndarray, labels: np.ndarray,
+                         grid: Sequence[float] = CLASS_WEIGHTS,
+                         sweeps: int = WEIGHT_SWEEPS) -> np.ndarray:
+    """Per-class weights of :func:`weighted_argmax` that maximise macro F1 on ``labels``.
+
+    TN's weight is fixed to 1; TP, FP and FN are searched on ``grid`` one at a time
+    (coordinate ascent, at most ``sweeps`` sweeps). A weight moves only for a strictly
+    higher macro F1, and the grid is tried nearest 1 first, so ties keep the mildest
+    weight: the search is deterministic. A class absent from ``labels`` keeps weight 1
+    (nothing to score it on).
+    """
+    labels = np.asarray(labels, np.int64)
+    probs = np.asarray(probs, np.float64)
+    w = np.ones(len(CLASSES))
+    if not len(labels):
+        return w
+    present = set(np.unique(labels).tolist())
+    free = [c for c in (TP, FP, FN) if c in present]
+    order = sorted((float(v) for v in grid), key=lambda v: (abs(np.log(v)), v))
+    best = macro_f1(labels, weighted_argmax(probs, w))
+    for _ in range(int(sweeps)):
+        moved = False
+        for c in free:
+            for v in order:
+                if v == w[c]:
+                    continue
+                trial = w.copy()
+                trial[c] = v
+                score = macro_f1(labels, weighted_argmax(probs, trial))
+                if score > best + 1e-12:
+                    best, w, moved = score, trial, True
+        if not moved:
+            break
+    return w
 
 
 def build_alexnet(input_size: int = 32, width_mult: float = 0.25,
@@ -218,6 +277,7 @@ class PatchClassifier:
         self.module: PatchClassifierModule | None = None
         self.class_prior: np.ndarray | None = None
         self.prior_power = 0.0
+        self.class_weights = np.ones(len(CLASSES))
 
     # -- inputs ------------------------------------------------------------------------------
 
@@ -380,10 +440,23 @@ class PatchClassifier:
         self.prior_power = min(finite, key=finite.get) if finite else 0.0
         return self.calibration()
 
+    def choose_decision_rule(self, probs: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """Choose the per-class weights of :meth:`decide` by macro F1 on held-out training
+        frames (``probs`` calibrated, their ``labels``), never on test sessions; see
+        :func:`choose_class_weights`. The probabilities themselves are left as they are."""
+        self.class_weights = choose_class_weights(probs, labels)
+        return self.class_weights
+
+    def decide(self, probs: np.ndarray) -> np.ndarray:
+        """The predicted class of each row of (calibrated) ``probs``: the argmax of
+        ``class_weights * probs`` (plain argmax before :meth:`choose_decision_rule`)."""
+        return weighted_argmax(probs, self.class_weights)
+
     def calibration(self) -> dict[str, Any]:
         """What :meth:`set_calibration` restores (JSON-ready)."""
         return {"class_prior": None if self.class_prior is None else
-                self.class_prior.tolist(), "prior_power": self.prior_power}
+                self.class_prior.tolist(), "prior_power": self.prior_power,
+                "class_weights": self.class_weights.tolist()}
 
     def set_calibration(self, calibration: dict[str, Any]) -> None:
         prior = calibration.get("class_prior")
@@ -392,6 +465,13 @@ class PatchClassifier:
             raise ValueError(f"calibration: class_prior needs {len(CLASSES)} values, got "
                              f"{self.class_prior.tolist()}")
         self.prior_power = float(calibration.get("prior_power", 0.0))
+        # Files written before the decision rule had weights decide by plain argmax.
+        weights = calibration.get("class_weights")
+        w = np.ones(len(CLASSES)) if weights is None else np.asarray(weights, np.float64)
+        if w.shape != (len(CLASSES),) or not (np.isfinite(w) & (w > 0)).all():
+            raise ValueError(f"calibration: class_weights needs {len(CLASSES)} positive "
+                             f"values, got {np.asarray(weights).tolist()}")
+        self.class_weights = w
 
     def embed(self, patches: np.ndarray, centres: np.ndarray | None = None) -> np.ndarray:
         """(N, h2) embeddings for clustering predicted failures."""

@@ -40,12 +40,13 @@ SECTIONS: list[tuple[str, str]] = [
 #: what a reader needs to know to read a table (shown above it)
 SECTION_NOTES: dict[str, str] = {
     "ivoa_classification": "Per patch of the left image. precision / recall / F1 of the "
-    "argmax class; auroc / ap: the class probability as a one-vs-rest ranking (AP of a "
-    "guess = the class's share of the support); nll: mean negative log density of the "
-    "piecewise error distribution over the patches of that true class (macro row: all "
-    "labelled patches), its central piece as wide as the label's tolerance max(0.5 m, "
-    "0.1 x distance); nll_infinite: patches whose piece got probability 0 (left out of "
-    "the mean).",
+    "predicted class (argmax of the class probabilities times per-class weights chosen "
+    "for macro F1 on held-out training frames); auroc / ap: the class probability as a "
+    "one-vs-rest ranking (AP of a guess = the class's share of the support); nll: mean "
+    "negative log density of the piecewise error distribution over the patches of that "
+    "true class (macro row: all labelled patches), its central piece as wide as the "
+    "label's tolerance max(0.5 m, 0.1 x distance); nll_infinite: patches whose piece got "
+    "probability 0 (left out of the mean).",
     "ivoa_label_persistence": "Per failure class on the test sessions: its share of the "
     "labelled patches; persistence = P(the same grid cell has it in the next frame | it has "
     "it now); cell_oracle_f1 = F1 of predicting it wherever its rate on that very session "
