@@ -8,7 +8,7 @@ run: setup
 	MUJOCO_GL=egl .venv/bin/ipr-exp
 
 test: setup
-	MUJOCO_GL=egl .venv/bin/python -m pytest -q -n 2 --dist loadgroup
+	MUJOCO_GL=egl .venv/bin/python -m pytest -q -n 2 --dist loadfile
 
 lint: setup
 	.venv/bin/ruff check src tests bench

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 from pathlib import Path
 
 import pytest
 import torchvision  # noqa: F401
+from filelock import FileLock
 from helpers import run_cli
 
 # torchvision (and the triton it pulls in) must be loaded before a test creates a
@@ -15,22 +18,21 @@ from helpers import run_cli
 
 @pytest.fixture(scope="session")
 def fast_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One real ``ipr-exp experiment=paper profile=fast`` run; returns its project root."""
-    root = tmp_path_factory.mktemp("fast_run")
-    proc = run_cli(["experiment=paper", "profile=fast", f"paths.root={root}"], cwd=root)
-    (root / "console.txt").write_text(proc.stdout + proc.stderr)
+    """One real ``ipr-exp experiment=paper profile=fast`` run; returns its project root.
+
+    ``make test`` runs the suite on 2 workers (pytest-xdist, ``--dist loadfile``): the
+    first worker to need the run makes it in the folder the workers share, under a file
+    lock, and the others wait and read it (its tests only read it, except one rerun of
+    the simulate stage, which takes the project lock)."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # shared by every worker of this session
+    root = base / "fast_run_shared"
+    with FileLock(str(root) + ".lock"):
+        if not (root / "console.txt").exists():
+            shutil.rmtree(root, ignore_errors=True)  # a run that failed half-way
+            root.mkdir(parents=True)
+            proc = run_cli(["experiment=paper", "profile=fast", f"paths.root={root}"],
+                           cwd=root)
+            (root / "console.txt").write_text(proc.stdout + proc.stderr)
     return root
-
-
-#: fixtures too costly to build once per xdist worker, or whose tests run in order (the
-#: DVC project is built by its first test): their tests share one worker
-#: (``make test`` runs ``pytest -n 2 --dist loadgroup``)
-SHARED_FIXTURES = {"fast_run": "fast_run", "project": "dvc_project"}
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    for item in items:
-        for fixture, group in SHARED_FIXTURES.items():
-            if fixture in getattr(item, "fixturenames", ()):
-                item.add_marker(pytest.mark.xdist_group(group))
-                break

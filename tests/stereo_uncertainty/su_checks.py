@@ -28,7 +28,13 @@ def check_results(results: Path) -> None:
     assert list(cost.columns[:7]) == COST_COLS
     assert list(cost["method"]) == ["IPr", "Ensemble", "MCDropout", "KG"]
     assert cost.loc[0, "time_ratio_vs_ipr"] == 1.0
-    assert (cost["time_ms"] > 0).all() and (cost["runs"] >= 30).all()
+    assert (cost["runs"] >= 30).all() and (cost["total_time_ms"] > 0).all()
+    # IPr's I_F and KG's head are timed on their own; the sampling baselines' extra is
+    # their total minus F's pass, clipped at 0: at a tiny net the batched passes cost
+    # about one pass, and the difference of two medians can read 0 on a busy machine
+    timed_alone = cost["method"].isin(["IPr", "KG"])
+    assert (cost.loc[timed_alone, "time_ms"] > 0).all(), cost
+    assert (cost["time_ms"] >= 0).all(), cost
     # tensor peaks are exact and deterministic: 2 more batched passes of the stereo net
     # allocate more than one pass of the small introspection net
     assert (cost["memory_mb"] > 0).all()

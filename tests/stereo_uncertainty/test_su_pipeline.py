@@ -73,4 +73,4 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
     assert "from the committed weights" in proc.stdout + proc.stderr
     used = json.loads((work / "perceive" / "stereo_members.json").read_text())
     assert [Path(p).name for p in used] == ["member0.pt", "member1.pt", "member2.pt"]
-    assert pd.read_csv(results / "compute_cost.csv")["time_ms"].gt(0).all()
+    assert pd.read_csv(results / "compute_cost.csv")["total_time_ms"].gt(0).all()
