@@ -3,9 +3,14 @@
 SGBM (the configured `perception=sgbm`) on a synthetic textured stereo pair with the
 paper-profile camera (fovy 60 deg, 0.5 m baseline), then the patch classifier
 (`introspection=patch_classifier`, untrained weights: cost does not depend on them) on
-every patch of the frame in one batch. Usage:
+every patch of the frame in one batch; with `perception_input` (the config's default) the
+classifier's time includes turning SGBM's depth into its input planes (inverse depth,
+validity, obstacle pixels). Usage:
 
-    .venv/bin/python bench/ivoa_speed.py [--threads N] [--repeats R]
+    .venv/bin/python bench/ivoa_speed.py [--threads N] [--repeats R] [OVERRIDE ...]
+
+OVERRIDEs are Hydra overrides of the config, e.g. `ivoa.introspection.perception_input=false`
+for the image-only classifier.
 """
 
 from __future__ import annotations
@@ -33,13 +38,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of the config")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     import cv2
 
     cv2.setNumThreads(args.threads)
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=["experiment=ivoa", "profile=paper"])
+        cfg = compose("config", overrides=["experiment=ivoa", "profile=paper",
+                                              *args.overrides])
     w, h = 640, 480
     scene = Scene(boxes=[Box(-1.5, 0.0, 5, 6, 1.2), Box(1.0, 2.5, 8, 9, 0.8)], seed=1)
     left, right, _, _, K = stereo(scene, w, h, baseline=0.5)
@@ -52,9 +59,9 @@ def main() -> None:
     t_sgbm, t_cls = [], []
     for k in range(args.repeats + 3):
         t0 = time.perf_counter()
-        sgbm(left, right, calib)
+        depth = sgbm(left, right, calib)
         t1 = time.perf_counter()
-        model.predict_proba(*model.frame_inputs(left, grid))
+        model.predict_proba(*model.frame_inputs(left, grid, depth, K, det))
         t2 = time.perf_counter()
         if k >= 3:  # warm-up
             t_sgbm.append((t1 - t0) * 1000)
@@ -62,7 +69,8 @@ def main() -> None:
     total = np.array(t_sgbm) + np.array(t_cls)
     print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} "
           f"torch threads, {len(grid)} patches of {grid.size}px, SGBM "
-          f"{sgbm.range_for(calib, w)} disparities ({sgbm.mode})")
+          f"{sgbm.range_for(calib, w)} disparities ({sgbm.mode}), classifier input "
+          f"{model.channels} channels (perception_input={model.perception_input})")
     print(f"sgbm_ms median {np.median(t_sgbm):.1f}  classifier_ms median {np.median(t_cls):.1f}"
           f"  total_ms median {np.median(total):.1f} (min {total.min():.1f})")
 

@@ -9,6 +9,11 @@ _target_: ipr_exp.introspection.patch_classifier.PatchClassifier
 input_size: 32
 context: 3.0
 coords: true
+# F's own output over the same window as extra input planes (docs/IVOA.md): inverse depth
+# (perception_min_depth_m / depth, 0 where F has none), F has a depth, and F's obstacle
+# pixels (the ivoa.obstacles detector). false = the original's image-only input.
+perception_input: true
+perception_min_depth_m: ${ivoa.perception.min_depth_m}
 hflip: false
 stem_stride: 2
 width_mult: 0.25

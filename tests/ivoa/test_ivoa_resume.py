@@ -36,3 +36,22 @@ def test_same_stamp_reuses_another_config_or_data_retrains(tmp_path: Path) -> No
     ivoa.label(stage_context(tmp_path, ["ivoa.labeler.min_valid_frac=0.99"]))
     _, relabelled = _train(tmp_path, ["ivoa.introspection.lr=0.001"])
     assert relabelled not in (stamp, other) and not marker.exists()
+
+
+def test_perception_input_is_in_the_stamp() -> None:
+    """Switching the classifier's input (image only vs image + F's output) changes the
+    fingerprint through the introspection config it stamps, so it retrains."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    from helpers import compose_cfg
+
+    data = {"x": np.zeros((2, 4, 4, 3), np.uint8), "c": np.zeros((2, 2), np.float32),
+            "y": np.zeros(2, np.int64), "val": np.zeros(2, bool)}
+    stamps = {}
+    for value in (True, False):
+        cfg = compose_cfg(["experiment=ivoa", "profile=fast",
+                           f"ivoa.introspection.perception_input={value}"])
+        assert cfg.ivoa.introspection.perception_input is value
+        stamps[value] = ivoa._stamp(SimpleNamespace(cfg=cfg), data)
+    assert stamps[True] != stamps[False]

@@ -267,3 +267,122 @@ def test_fit_trains_through_the_trainer_config_it_is_given(tmp_path: Path) -> No
     m.fit(x, y, tmp_path / "ckpt", seed=0, settings=Spy())
     assert built == [m.epochs]
     assert (tmp_path / "ckpt" / "last.ckpt").exists()
+
+
+# -- perception_input: F's output as input planes ----------------------------------------
+
+
+def _blob_scene() -> tuple[np.ndarray, np.ndarray, np.ndarray, object, object]:
+    """A 96x72 image, F's depth 20 m everywhere (beyond obstacle range) except one 2 m blob
+    over exactly the patch at row 2, column 3 (pixels u 27..38, v 18..29), with no depth in
+    the left 9 columns; camera 1.6 m above the road."""
+    from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
+
+    img = np.random.default_rng(0).integers(0, 255, (72, 96, 3)).astype(np.uint8)
+    depth = np.full((72, 96), 20.0, np.float32)
+    depth[18:30, 27:39] = 2.0
+    depth[:, :9] = np.nan
+    K = np.array([[50.0, 0, 48], [0, 50.0, 36], [0, 0, 1]])
+    return img, depth, K, ObstacleDetector(camera_height_m=1.6), PatchGrid(96, 72, 12, 9)
+
+
+def test_frame_inputs_stack_fs_output_on_the_same_window() -> None:
+    """F's planes (inverse depth, valid, obstacle) follow RGB in each window, cut with the
+    same indices: the near blob fills the centre of its own patch's window and sits at
+    the matching offset in its neighbour's, and the RGB channels are the image-only ones."""
+    img, depth, K, det, grid = _blob_scene()
+    blob = 2 * grid.shape[1] + 3  # row-major patch index of the blob's patch
+    # context 1, input = patch size: every window is the patch itself
+    m = PatchClassifier(input_size=12, context=1.0, perception_input=True,
+                        perception_min_depth_m=1.0)
+    x, c = m.frame_inputs(img, grid, depth, K, det)
+    assert x.shape == (len(grid), 12, 12, 6) and x.dtype == np.uint8 and m.channels == 6
+    np.testing.assert_array_equal(x[..., :3], grid.crops(img))
+    np.testing.assert_array_equal(c, grid.centres())
+    assert (x[blob, ..., 3] == 128).all()   # 1.0 m / 2 m -> 0.5 -> 128
+    assert (x[blob, ..., 4] == 255).all()   # F has a depth
+    assert (x[blob, ..., 5] == 255).all()   # 1.84-2.32 m above the road: obstacle
+    others = [k for k, b in enumerate(grid.boxes)
+              if b[0] >= 39 or b[2] <= 27 or b[1] >= 30 or b[3] <= 18]
+    assert len(others) > 50 and (x[others, ..., 5] == 0).all()
+    far = [k for k in others if grid.boxes[k][0] >= 9]
+    assert (x[far, ..., 3] == 13).all() and (x[far, ..., 4] == 255).all()  # 1/20 -> 13
+    assert (x[0, :, :9, 3:] == 0).all() and (x[0, :, 9:, 4] == 255).all()  # no depth: 0
+    # context 3: the windows are resized by 1/3, the 12 px blob becomes 4 px
+    wide = PatchClassifier(input_size=12, context=3.0, perception_input=True,
+                           perception_min_depth_m=1.0)
+    xw, _ = wide.frame_inputs(img, grid, depth, K, det)
+    image_only, _ = PatchClassifier(input_size=12, context=3.0).frame_inputs(img, grid)
+    np.testing.assert_array_equal(xw[..., :3], image_only)
+    centre = np.zeros((12, 12), bool)
+    centre[4:8, 4:8] = True
+    np.testing.assert_array_equal(xw[blob, ..., 5], np.where(centre, 255, 0))
+    # the right neighbour's window (9 px = 3 small px further right) holds it at cols 1-4
+    right = np.zeros((12, 12), bool)
+    right[4:8, 1:5] = True
+    np.testing.assert_array_equal(xw[blob + 1, ..., 5], np.where(right, 255, 0))
+    assert (xw[blob, 4:8, 4:8, 3] == 128).all()
+
+
+def test_image_only_inputs_are_unchanged() -> None:
+    """perception_input false (the original's input): F's depth is ignored, the windows
+    are byte for byte what they were, RGB only, and the first convolution reads RGB +
+    position as before (old checkpoints load)."""
+    img, depth, K, det, grid = _blob_scene()
+    for context in (1.0, 3.0):
+        m = PatchClassifier(input_size=12, context=context)
+        x, c = m.frame_inputs(img, grid)
+        xd, cd = m.frame_inputs(img, grid, depth, K, det)
+        assert x.shape == (len(grid), 12, 12, 3) and m.channels == 3
+        assert x.tobytes() == xd.tobytes() and c.tobytes() == cd.tobytes()
+        assert m.prepare(x).shape == (len(grid), 3, 12, 12)
+    stem = PatchClassifier(coords=True).new_module(0).net.features[0]
+    assert stem.in_channels == 5
+    stem = PatchClassifier(coords=True, perception_input=True).new_module(0).net.features[0]
+    assert stem.in_channels == 8
+    with pytest.raises(ValueError, match="needs F's depth"):
+        PatchClassifier(perception_input=True).frame_inputs(img, grid)
+
+
+def test_checkpoint_without_perception_input_loads_as_image_only(tmp_path: Path) -> None:
+    """A checkpoint written before the option (no such hyperparameter) is image-only; a
+    config that disagrees with its checkpoint is a clear error."""
+    x, y = _toy(64)
+    m = PatchClassifier(input_size=16, width_mult=0.25, hidden=[16, 8], epochs=1,
+                        samples_per_epoch=64)
+    m.fit(x, y, tmp_path / "ckpt", seed=0)
+    ckpt = torch.load(tmp_path / "ckpt" / "last.ckpt", map_location="cpu", weights_only=False)
+    del ckpt["hyper_parameters"]["perception_input"]
+    torch.save(ckpt, tmp_path / "old.ckpt")
+    old = PatchClassifier(input_size=16)
+    old.load(tmp_path / "old.ckpt")
+    assert torch.equal(_weights(old), _weights(m))
+    np.testing.assert_array_equal(old.predict_proba(x[:8]), m.predict_proba(x[:8]))
+    with pytest.raises(ValueError, match="perception_input=False"):
+        PatchClassifier(input_size=16, perception_input=True).load(tmp_path / "old.ckpt")
+
+
+def test_learns_what_only_fs_output_tells(tmp_path: Path) -> None:
+    """Windows whose RGB says nothing (noise of one distribution), labelled FP where F
+    claims an obstacle in the window's centre and TN where F sees road: learnable with F's
+    planes, chance without (what a ghost obstacle on a dark road is to the image)."""
+    rng = np.random.default_rng(5)
+    n, s = 1200, 16
+    y = np.where(rng.random(n) < 0.5, FP, TN)
+    x = np.zeros((n, s, s, 6), np.uint8)
+    x[..., :3] = rng.integers(60, 90, (n, s, s, 3))
+    x[..., 3] = 40                  # road at ~7 m
+    x[..., 4] = 255
+    ghost = y == FP
+    x[ghost, 6:10, 6:10, 3] = 110     # F's ghost: nearer ...
+    x[ghost, 6:10, 6:10, 5] = 255     # ... and an obstacle pixel
+    accs = {}
+    for perception in (True, False):
+        m = PatchClassifier(input_size=s, width_mult=0.25, hidden=[64, 32], epochs=3,
+                            samples_per_epoch=900, batch_size=32, perception_input=perception)
+        xs = x if perception else np.ascontiguousarray(x[..., :3])
+        m.fit(xs[:900], y[:900], tmp_path / f"p{perception}", seed=0)
+        pred = m.predict_proba(xs[900:]).argmax(1)
+        accs[perception] = float((pred == y[900:]).mean())
+    assert accs[True] >= 0.95
+    assert accs[False] <= 0.7

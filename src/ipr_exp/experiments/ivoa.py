@@ -172,12 +172,27 @@ def label(ctx: StageContext) -> None:
 # ------------------------------------------------------------------------------ patches
 
 
+def _f_depths(ctx: StageContext, split: str, seq: Any, model: PatchClassifier,
+              frames: np.ndarray) -> np.ndarray | None:
+    """F's depth maps of ``frames`` (the perceive stage's), where the classifier reads
+    them (``perception_input``); None where it reads the image only."""
+    if not model.perception_input:
+        return None
+    path = ctx.require(_file(ctx, "perceive", split, seq), "perceive")
+    per = np.load(path)
+    if not np.array_equal(per["frames"], frames):
+        raise DataError(f"{seq.name}: the perceive and label stages ran on different frames "
+                        f"(rerun label) ({path})")
+    return per["depth"]
+
+
 def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassifier,
              val_fraction: float = 0.0) -> dict[str, np.ndarray]:
     """Network inputs of every labelled patch, with its supervisory label and distances.
 
     ``val`` marks the patches of the last ``val_fraction`` of each session's frames: held
     out to monitor training and to choose the operating point (never test sessions).
+    With ``perception_input`` the inputs hold F's depth of the frame (perceive stage).
     """
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("x", "c", "y", "val", "pred_obs",
                                                          "ref_obs")}
@@ -187,10 +202,13 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
         grid = PatchGrid(w, h, size, stride)
         n = len(lab["frames"])
         first_val = n - int(np.floor(n * val_fraction))
+        depths = _f_depths(ctx, split, seq, model, lab["frames"])
+        det = _detector(ctx.cfg, seq)
         for j, i in enumerate(lab["frames"]):
             y = lab["labels"][j]
             keep = y != UNKNOWN
-            x, c = model.frame_inputs(seq[int(i)].left, grid)
+            x, c = model.frame_inputs(seq[int(i)].left, grid,
+                                      None if depths is None else depths[j], seq.calib.K, det)
             out["x"].append(x[keep])
             out["c"].append(c[keep])
             out["y"].append(y[keep])
@@ -198,7 +216,8 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
             out["pred_obs"].append(np.isfinite(lab["pred_dist"][j])[keep])
             out["ref_obs"].append(np.isfinite(lab["ref_dist"][j])[keep])
     if not out["x"]:
-        return {"x": np.zeros((0, 1, 1, 3), np.uint8), "c": np.zeros((0, 2), np.float32),
+        return {"x": np.zeros((0, 1, 1, model.channels), np.uint8),
+                "c": np.zeros((0, 2), np.float32),
                 "y": np.zeros(0, np.int64), "val": np.zeros(0, bool),
                 "pred_obs": np.zeros(0, bool), "ref_obs": np.zeros(0, bool)}
     data = {k: np.concatenate(v) for k, v in out.items()}
@@ -207,9 +226,10 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
 
 
 def _stamp(ctx: StageContext, data: dict[str, np.ndarray]) -> str:
-    """What makes I_F's weights, in the trainer's one fingerprint rule: its config, the
-    trainer's, the seed and the training patches (inputs, positions, labels, held-out
-    mask). Checkpoints of another stamp are discarded, never resumed."""
+    """What makes I_F's weights, in the trainer's one fingerprint rule: its config (with
+    ``perception_input``), the trainer's, the seed and the training patches (inputs with
+    any planes of F's output, positions, labels, held-out mask). Checkpoints of another
+    stamp are discarded, never resumed."""
     cfg = ctx.cfg
     return fingerprint(OmegaConf.to_container(cfg.ivoa.introspection, resolve=True),
                        OmegaConf.to_container(cfg.trainer, resolve=True), int(cfg.seed),
@@ -368,10 +388,15 @@ def evaluate(ctx: StageContext) -> None:
             tag_names = [BLIND_BAND] + [str(t) for t in lab["tag_names"]]
             band = blind_band_frac(grid, sgbm.range_for(seq.calib, w))
             has_gt = "labels_gt" in lab.files
+            det = _detector(cfg, seq)
+            if not np.array_equal(per["frames"], lab["frames"]):
+                raise DataError(f"{seq.name}: the perceive and label stages ran on different "
+                                f"frames (rerun label)")
             acc.distance_m += driven_m(getattr(seq, "poses", None), lab["frames"])
             for j, i in enumerate(lab["frames"]):
                 frame = seq[int(i)]
-                crops, centres = model.frame_inputs(frame.left, grid)
+                crops, centres = model.frame_inputs(frame.left, grid, per["depth"][j],
+                                                    seq.calib.K, det)
                 t0 = time.perf_counter()
                 probs = model.predict_proba(crops, centres)
                 infer_ms.append((time.perf_counter() - t0) * 1000)
@@ -403,7 +428,6 @@ def evaluate(ctx: StageContext) -> None:
                     fail["split"].append(np.full(len(failed), name))
                 score = int(np.isin(pred[known], (FP, FN)).sum())
                 if best is None or score > best["score"]:
-                    det = _detector(cfg, seq)
                     best = {"score": score, "image": frame.left, "pred": pred, "grid": grid,
                             "truth": truth, "split": name, "title": f"{seq.name}#{int(i)}",
                             "obstacles": det.grid(per["depth"][j], seq.calib.K)}

@@ -8,6 +8,10 @@ max-pools, ``avgpool``, ``classifier``) with channel widths and the first convol
 sized for our small patches, trained from scratch (no weights can be downloaded), with
 the head of the original code: Dropout-F->h1-ReLU-Dropout-h1->h2-ReLU-h2->4 (REFERENCE.md
 section 4), cross-entropy, SGD with momentum, and inverse class-frequency sampling.
+
+With ``perception_input`` the network also reads F's own output over the same window
+(:data:`PERCEPTION_CHANNELS`), as the paper's IPr reads F's disparity: a departure from
+the original IVOA, which reads the image only (docs/IVOA.md).
 """
 
 from __future__ import annotations
@@ -32,6 +36,10 @@ from ipr_exp.training.trainer import TrainerSettings
 log = logging.getLogger(__name__)
 
 _ALEXNET_CHANNELS = (64, 192, 384, 256, 256)
+#: Planes of F's output stacked onto the image window with ``perception_input``: inverse
+#: depth scaled by F's minimum depth (1 at F's nearest depth, 0 where F has none), F has
+#: a depth, and F's depth makes an obstacle pixel (ObstacleDetector.obstacles).
+PERCEPTION_CHANNELS = ("inverse_depth", "valid", "obstacle")
 #: How much of the training class prior the calibration may restore (0 = none).
 PRIOR_POWERS = (0.0, 0.25, 0.5, 0.75, 1.0)
 #: Per-class weights the decision rule may give TP, FP and FN (TN's stays 1): half octaves
@@ -134,12 +142,16 @@ def build_alexnet(input_size: int = 32, width_mult: float = 0.25,
     return model
 
 
-def to_input(patches: np.ndarray | torch.Tensor, input_size: int) -> torch.Tensor:
-    """uint8 (N, s, s, 3) RGB patches -> float (N, 3, input_size, input_size) in [-1, 1]."""
+def to_input(patches: np.ndarray | torch.Tensor, input_size: int,
+             channels: int = 3) -> torch.Tensor:
+    """uint8 (N, s, s, C) patches (RGB, then any planes of F's output) -> float
+    (N, C, input_size, input_size) in [-1, 1]."""
     x = torch.as_tensor(np.asarray(patches) if not isinstance(patches, torch.Tensor)
                         else patches)
-    if x.ndim != 4 or x.shape[-1] != 3:
-        raise ValueError(f"patches must be (N, s, s, 3) RGB, got {tuple(x.shape)}")
+    if x.ndim != 4 or x.shape[-1] != channels:
+        what = "RGB" if channels == 3 else f"RGB + {channels - 3} planes of F's output"
+        raise ValueError(f"patches must be (N, s, s, {channels}) {what}, got "
+                         f"{tuple(x.shape)}")
     x = x.permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
     if x.shape[-1] != input_size or x.shape[-2] != input_size:
         x = Fn.interpolate(x, size=(input_size, input_size), mode="bilinear",
@@ -189,14 +201,19 @@ class PatchClassifierModule(L.LightningModule):
     def __init__(self, input_size: int = 32, width_mult: float = 0.25,
                  hidden: Sequence[int] = (2048, 256), dropout: float = 0.5, lr: float = 0.005,
                  momentum: float = 0.9, weight_decay: float = 0.0, seed: int = 0,
-                 coords: bool = False, hflip: bool = True, stem_stride: int = 1) -> None:
+                 coords: bool = False, hflip: bool = True, stem_stride: int = 1,
+                 perception_input: bool = False) -> None:
         super().__init__()
         self.save_hyperparameters()
+        # The window's RGB and F's planes (perception_input), then the position planes.
+        in_channels = (3 + (len(PERCEPTION_CHANNELS) if perception_input else 0)
+                       + (2 if coords else 0))
         self.net = build_alexnet(input_size, width_mult, list(hidden), dropout,
-                                 in_channels=5 if coords else 3, stem_stride=stem_stride)
+                                 in_channels=in_channels, stem_stride=stem_stride)
 
     def inputs(self, x: torch.Tensor, centres: torch.Tensor | None) -> torch.Tensor:
-        """Network input from float patches in [-1, 1] and their centres."""
+        """Network input from float windows in [-1, 1] (RGB, then F's planes with
+    ``perception_input``) and their centres."""
         if not self.hparams.coords:
             return x
         if centres is None:
@@ -250,9 +267,12 @@ class PatchClassifier:
 
     ``context`` is the side of the window the network sees, in patch sizes (1 = the
     patch alone, as the original); ``coords`` adds the patch's image position as two
-    input planes. ``alpha_m`` and ``r_max_m`` are the paper's constant error threshold
-    and the depth estimator's maximum range, used to turn class probabilities into
-    densities.
+    input planes; ``perception_input`` adds F's output over the same window
+    (:data:`PERCEPTION_CHANNELS`; inverse depth as ``perception_min_depth_m / depth``,
+    F's minimum depth), so the network judges the obstacle or free space F claims rather
+    than guessing whether F fails in this frame. ``alpha_m`` and ``r_max_m`` are the
+    paper's constant error threshold and the depth estimator's maximum range, used to turn
+    class probabilities into densities.
     """
 
     def __init__(self, input_size: int = 32, width_mult: float = 0.25,
@@ -261,7 +281,8 @@ class PatchClassifier:
                  epochs: int = 10, samples_per_epoch: int = 0, alpha_m: float = 0.5,
                  r_max_m: float = 10.0, infer_batch_size: int = 1024,
                  context: float = 1.0, coords: bool = False,
-                 hflip: bool = True, stem_stride: int = 1) -> None:
+                 hflip: bool = True, stem_stride: int = 1, perception_input: bool = False,
+                 perception_min_depth_m: float = 1.0) -> None:
         if context < 1.0:
             raise ValueError(f"patch_classifier.context must be >= 1 (patch sizes), got "
                              f"{context}")
@@ -274,6 +295,11 @@ class PatchClassifier:
         self.infer_batch_size = int(infer_batch_size)
         self.context, self.coords, self.hflip = float(context), bool(coords), bool(hflip)
         self.stem_stride = int(stem_stride)
+        if perception_min_depth_m <= 0:
+            raise ValueError(f"patch_classifier.perception_min_depth_m must be positive, got "
+                             f"{perception_min_depth_m}")
+        self.perception_input = bool(perception_input)
+        self.perception_min_depth_m = float(perception_min_depth_m)
         self.module: PatchClassifierModule | None = None
         self.class_prior: np.ndarray | None = None
         self.prior_power = 0.0
@@ -281,12 +307,45 @@ class PatchClassifier:
 
     # -- inputs ------------------------------------------------------------------------------
 
-    def frame_inputs(self, image: np.ndarray, grid: Any) -> tuple[np.ndarray, np.ndarray]:
+    @property
+    def channels(self) -> int:
+        """Channels of a window as :meth:`frame_inputs` returns it (RGB [+ F's planes])."""
+        return 3 + (len(PERCEPTION_CHANNELS) if self.perception_input else 0)
+
+    def perception_planes(self, depth: np.ndarray, K: np.ndarray,
+                          detector: Any) -> np.ndarray:
+        """(H, W, 3) float32 planes of F's depth map in [0, 1] (:data:`PERCEPTION_CHANNELS`).
+
+        Inverse depth ``min_depth / depth`` clipped to [0, 1] (0 where F has no depth: the
+        validity plane tells that apart from far), F has a depth, and the obstacle pixels
+        ``detector`` (an :class:`~ipr_exp.perception.obstacles.ObstacleDetector`) finds in
+        F's depth with the camera matrix ``K``.
+        """
+        from ipr_exp.perception.obstacles import check_depth
+
+        depth = check_depth(depth, depth.shape, "patch_classifier.perception_input")
+        valid = np.isfinite(depth)
+        inv = np.zeros(depth.shape, np.float32)
+        np.divide(self.perception_min_depth_m, depth, out=inv, where=valid)
+        obstacle, _ = detector.obstacles(depth, K)
+        return np.stack([np.clip(inv, 0.0, 1.0), valid.astype(np.float32),
+                         obstacle.astype(np.float32)], axis=-1)
+
+    def frame_inputs(self, image: np.ndarray, grid: Any, depth: np.ndarray | None = None,
+                     K: np.ndarray | None = None,
+                     detector: Any = None) -> tuple[np.ndarray, np.ndarray]:
         """(windows, centres) of every patch of one left image, as the network reads them.
 
         The image is resized once so that a context window spans ``input_size`` pixels,
         then every window is cut from it: the same input as cropping each window and
         resizing it, at a fraction of the cost (the per-frame budget is 100 ms).
+
+        With ``perception_input``, ``depth`` (F's depth map of this image, NaN = none),
+        ``K`` and ``detector`` give :meth:`perception_planes`, resized alike (area
+        averaging: a plane's pixel is the fraction of valid / obstacle pixels under it)
+        and stacked after RGB before the windows are cut, so each window holds F's output
+        over exactly its image pixels: uint8 (P, s, s, 6). Without it they are ignored and
+        the windows are RGB only, (P, s, s, 3).
         """
         import cv2
 
@@ -295,8 +354,22 @@ class PatchClassifier:
         if image.shape[:2] != (grid.height, grid.width):
             raise ValueError(f"image is {image.shape[1]}x{image.shape[0]} but the patch "
                              f"grid is for {grid.width}x{grid.height}")
+        interp = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
         small = cv2.resize(np.ascontiguousarray(image), None, fx=scale, fy=scale,
-                           interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+                           interpolation=interp)
+        if self.perception_input:
+            if depth is None or K is None or detector is None:
+                raise ValueError("patch_classifier.perception_input: frame_inputs needs F's "
+                                 "depth map, the camera matrix K and the obstacle detector")
+            if np.shape(depth) != image.shape[:2]:
+                raise ValueError(f"depth map is {np.shape(depth)} but the image is "
+                                 f"{image.shape[:2]}")
+            planes = cv2.resize(self.perception_planes(depth, K, detector), None, fx=scale,
+                                fy=scale, interpolation=interp)
+            planes = np.clip(np.round(planes * 255.0), 0, 255).astype(np.uint8)
+            if small.ndim == 2:
+                small = small[..., None]
+            small = np.concatenate([small, planes], axis=-1)
         s = self.input_size
         pad = s  # a window never reaches farther than its own side past the border
         small = np.pad(small, ((pad, pad), (pad, pad)) + ((0, 0),) * (small.ndim - 2),
@@ -313,16 +386,18 @@ class PatchClassifier:
     def new_module(self, seed: int) -> PatchClassifierModule:
         return PatchClassifierModule(self.input_size, self.width_mult, self.hidden, self.dropout,
                                      self.lr, self.momentum, self.weight_decay, seed,
-                                     self.coords, self.hflip, self.stem_stride)
+                                     self.coords, self.hflip, self.stem_stride,
+                                     self.perception_input)
 
     def prepare(self, patches: np.ndarray) -> torch.Tensor:
-        """Resize once to the network input and keep uint8 (N, 3, S, S): small in memory."""
+        """Resize once to the network input and keep uint8 (N, C, S, S): small in memory."""
         out = []
         for i in range(0, len(patches), 4096):
-            x = to_input(patches[i:i + 4096], self.input_size)
+            x = to_input(patches[i:i + 4096], self.input_size, self.channels)
             out.append(((x + 1.0) * 127.5).round_().clamp_(0, 255).to(torch.uint8))
         if not out:
-            return torch.zeros((0, 3, self.input_size, self.input_size), dtype=torch.uint8)
+            return torch.zeros((0, self.channels, self.input_size, self.input_size),
+                               dtype=torch.uint8)
         return torch.cat(out)
 
     @staticmethod
@@ -377,7 +452,13 @@ class PatchClassifier:
 
     def load(self, ckpt: Path) -> PatchClassifierModule:
         """Load a trained checkpoint (what the evaluate stage reads)."""
-        self.module = PatchClassifierModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+        module = PatchClassifierModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+        # Checkpoints written before perception_input read the image only.
+        has = bool(module.hparams.get("perception_input", False))
+        if has != self.perception_input:
+            raise ValueError(f"{ckpt}: trained with perception_input={has}, but the config "
+                             f"says {self.perception_input} (rerun the train stage)")
+        self.module = module
         self.module.eval()
         return self.module
 
@@ -391,12 +472,14 @@ class PatchClassifier:
         with torch.inference_mode():
             for i in range(0, len(patches), self.infer_batch_size):
                 sl = slice(i, i + self.infer_batch_size)
-                outs.append(fn(to_input(patches[sl], self.input_size), c[sl]).float().numpy())
+                x = to_input(patches[sl], self.input_size, self.channels)
+                outs.append(fn(x, c[sl]).float().numpy())
         return np.concatenate(outs) if outs else np.zeros((0, 0), np.float32)
 
     def predict_proba(self, patches: np.ndarray, centres: np.ndarray | None = None,
                       calibrated: bool = True) -> np.ndarray:
-        """(N, 4) class probabilities in CLASSES order for uint8 (N, s, s, 3) patches.
+        """(N, 4) class probabilities in CLASSES order for uint8 (N, s, s, C) windows as
+        :meth:`frame_inputs` gives them.
 
         ``calibrated``: with the class prior restored as :meth:`calibrate` chose (no
         change before it ran).
