@@ -169,6 +169,8 @@ ivoa:
     input_size: 32
     context: 3.0
     coords: true
+    perception_input: true
+    perception_min_depth_m: ${ivoa.perception.min_depth_m}
     hflip: false
     stem_stride: 2
     width_mult: 0.25
