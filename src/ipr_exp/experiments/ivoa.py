@@ -172,12 +172,9 @@ def label(ctx: StageContext) -> None:
 # ------------------------------------------------------------------------------ patches
 
 
-def _f_depths(ctx: StageContext, split: str, seq: Any, model: PatchClassifier,
-              frames: np.ndarray) -> np.ndarray | None:
-    """F's depth maps of ``frames`` (the perceive stage's), where the classifier reads
-    them (``perception_input``); None where it reads the image only."""
-    if not model.perception_input:
-        return None
+def _f_depths(ctx: StageContext, split: str, seq: Any, frames: np.ndarray) -> np.ndarray:
+    """F's depth maps of ``frames`` (the perceive stage's), read once per session (an
+    npz member is decompressed again on every access)."""
     path = ctx.require(_file(ctx, "perceive", split, seq), "perceive")
     per = np.load(path)
     if not np.array_equal(per["frames"], frames):
@@ -202,7 +199,8 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
         grid = PatchGrid(w, h, size, stride)
         n = len(lab["frames"])
         first_val = n - int(np.floor(n * val_fraction))
-        depths = _f_depths(ctx, split, seq, model, lab["frames"])
+        depths = (_f_depths(ctx, split, seq, lab["frames"]) if model.perception_input
+                  else None)
         det = _detector(ctx.cfg, seq)
         for j, i in enumerate(lab["frames"]):
             y = lab["labels"][j]
@@ -382,20 +380,17 @@ def evaluate(ctx: StageContext) -> None:
             lab = np.load(ctx.require(_file(ctx, "label", split, seq), "label"))
             session_labels.append(lab["labels_gt"] if "labels_gt" in lab.files
                                   else lab["labels"])
-            per = np.load(ctx.require(_file(ctx, "perceive", split, seq), "perceive"))
+            depths = _f_depths(ctx, split, seq, lab["frames"])
             w, h, size, stride = (int(v) for v in lab["grid"])
             grid = PatchGrid(w, h, size, stride)
             tag_names = [BLIND_BAND] + [str(t) for t in lab["tag_names"]]
             band = blind_band_frac(grid, sgbm.range_for(seq.calib, w))
             has_gt = "labels_gt" in lab.files
             det = _detector(cfg, seq)
-            if not np.array_equal(per["frames"], lab["frames"]):
-                raise DataError(f"{seq.name}: the perceive and label stages ran on different "
-                                f"frames (rerun label)")
             acc.distance_m += driven_m(getattr(seq, "poses", None), lab["frames"])
             for j, i in enumerate(lab["frames"]):
                 frame = seq[int(i)]
-                crops, centres = model.frame_inputs(frame.left, grid, per["depth"][j],
+                crops, centres = model.frame_inputs(frame.left, grid, depths[j],
                                                     seq.calib.K, det)
                 t0 = time.perf_counter()
                 probs = model.predict_proba(crops, centres)
@@ -430,7 +425,7 @@ def evaluate(ctx: StageContext) -> None:
                 if best is None or score > best["score"]:
                     best = {"score": score, "image": frame.left, "pred": pred, "grid": grid,
                             "truth": truth, "split": name, "title": f"{seq.name}#{int(i)}",
-                            "obstacles": det.grid(per["depth"][j], seq.calib.K)}
+                            "obstacles": det.grid(depths[j], seq.calib.K)}
         reference = "ground_truth" if has_gt else "supervisory"
         persistence += [{**r, "reference": reference}
                         for r in persistence_rows(session_labels, name)]
@@ -509,9 +504,10 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
         for seq in seqs:
             per = np.load(ctx.require(_file(ctx, "perceive", split, seq), "perceive"))
             fb = seq.calib.fx * seq.calib.baseline_m
+            depths = per["depth"]  # once: each access of an npz member decompresses it
             for j, i in enumerate(per["frames"]):
                 frame = seq[int(i)]
-                eff.add(per["depth"][j], frame.depth, frame.tags, fb, textured_mask(frame.left),
+                eff.add(depths[j], frame.depth, frame.tags, fb, textured_mask(frame.left),
                         border_px=sgbm.range_for(seq.calib, frame.left.shape[1]))
         by_split[split] = eff
     if not by_split:
