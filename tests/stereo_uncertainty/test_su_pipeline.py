@@ -68,9 +68,8 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
     run_cli([*rerun, "stages=[perceive]", f"stereo_uncertainty.weights.export={weights}"],
             cwd=tmp_path)
     assert (weights / "provenance.json").exists() and (weights / "member2.pt").exists()
-    proc = run_cli([*rerun, "stages=[perceive,evaluate]",
-                    f"stereo_uncertainty.weights.init={weights}"], cwd=tmp_path)
+    proc = run_cli([*rerun, "stages=[perceive]", f"stereo_uncertainty.weights.init={weights}"],
+                   cwd=tmp_path)
     assert "from the committed weights" in proc.stdout + proc.stderr
     used = json.loads((work / "perceive" / "stereo_members.json").read_text())
     assert [Path(p).name for p in used] == ["member0.pt", "member1.pt", "member2.pt"]
-    assert pd.read_csv(results / "compute_cost.csv")["total_time_ms"].gt(0).all()

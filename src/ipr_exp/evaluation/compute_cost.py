@@ -20,7 +20,8 @@ deviation (and the 10-90 % spread) in ms. On a GPU each run is timed with CUDA e
 on the CPU with ``time.perf_counter`` (monotonic) and torch's intra-op threads fixed to
 ``threads``.
 
-Memory: measured in a fresh subprocess per method and mode so that nothing earlier in the
+Memory: measured in a fresh process per method and mode (forked from a server that has
+imported torch and Lightning and done nothing else) so that nothing earlier in the
 process (other models, allocator caches) is counted, over building the method's networks
 (weights) and running it once (peak activations). The input tensors (the image pair, and
 for I_F alone F's disparity and depth) are made before the measured span and not
@@ -40,10 +41,8 @@ members in one batched / vectorised pass, so their memory grows linearly with S 
 from __future__ import annotations
 
 import json
-import os
 import resource
 import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -248,18 +247,72 @@ def measure_memory_here(spec: CostSpec) -> dict[str, float]:
     return {"memory_mb": tensor_peak_mb(build_and_run), "memory_rss_mb": rss}
 
 
+#: What the measuring processes' parent (the fork server) imports once: every measurement is
+#: a fork of it, so none pays the ~10 s of importing torch and Lightning again, and none
+#: holds anything of an earlier measurement.
+FORKSERVER_PRELOAD = ["torch", "lightning", __name__]
+#: glibc then maps every buffer over this size and unmaps it on free, so the resident set
+#: follows the live tensors instead of glibc's retained heap
+MMAP_THRESHOLD_BYTES = 65536
+
+
+def _set_mmap_threshold(nbytes: int) -> None:
+    """``mallopt(M_MMAP_THRESHOLD, nbytes)`` where the C library is glibc; elsewhere no-op
+    (the resident-set figure then includes the allocator's retained heap)."""
+    import ctypes
+
+    try:
+        ctypes.CDLL("libc.so.6").mallopt(-3, int(nbytes))  # M_MMAP_THRESHOLD = -3
+    except (OSError, AttributeError):
+        pass
+
+
+def _measure_in_child(spec: dict[str, Any], conn: Any) -> None:
+    """Body of one measuring process: the result, or the error's traceback, to ``conn``."""
+    import traceback
+
+    try:
+        _set_mmap_threshold(MMAP_THRESHOLD_BYTES)
+        conn.send(("ok", measure_memory_here(CostSpec(**spec))))
+    except BaseException:  # noqa: BLE001  (reported to the parent, which raises)
+        conn.send(("error", traceback.format_exc()[-2000:]))
+    finally:
+        conn.close()
+
+
 def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]:
-    """Run :func:`measure_memory_here` in a fresh interpreter and return its result."""
-    # a fixed mmap threshold: glibc then maps every large buffer and unmaps it on free, so
-    # the resident set follows the live tensors instead of glibc's retained heap
-    env = {**os.environ, "OMP_NUM_THREADS": str(max(1, spec.threads)),
-           "MALLOC_MMAP_THRESHOLD_": "65536"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "ipr_exp.evaluation.compute_cost", json.dumps(spec.__dict__)],
-        capture_output=True, text=True, timeout=timeout_s, env=env)
-    if proc.returncode != 0:
-        raise RuntimeError(f"memory measurement of {spec.method} failed:\n{proc.stderr[-2000:]}")
-    return {k: float(v) for k, v in json.loads(proc.stdout.strip().splitlines()[-1]).items()}
+    """Run :func:`measure_memory_here` in a fresh process and return its result.
+
+    The process is forked from a fork server that has imported torch and Lightning and
+    nothing else (no model, no tensor, no thread pool started), so it starts as clean as a
+    new interpreter, without paying for the imports once per method and mode.
+    """
+    import multiprocessing as mp
+
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_measure_in_child, args=(dict(spec.__dict__), send),
+                       name=f"memory of {spec.method} ({spec.mode})", daemon=True)
+    proc.start()
+    send.close()
+    try:
+        if not recv.poll(timeout_s):
+            raise RuntimeError(f"memory measurement of {spec.method} ({spec.mode}) took over "
+                               f"{timeout_s:.0f} s")
+        status, payload = recv.recv()
+    except EOFError as e:  # the process died without a word (killed, out of memory)
+        raise RuntimeError(f"memory measurement of {spec.method} ({spec.mode}) died "
+                           f"(exit code {proc.exitcode})") from e
+    finally:
+        if proc.is_alive():
+            proc.join(5.0)
+        if proc.is_alive():
+            proc.kill()
+        recv.close()
+    if status != "ok":
+        raise RuntimeError(f"memory measurement of {spec.method} failed:\n{payload}")
+    return {k: float(v) for k, v in payload.items()}
 
 
 class ComputeCost:
@@ -362,6 +415,6 @@ def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
     save_figure(fig, path, dpi=110)
 
 
-if __name__ == "__main__":
-    spec = CostSpec(**json.loads(sys.argv[1]))
-    print(json.dumps(measure_memory_here(spec)))
+if __name__ == "__main__":  # one measurement by hand: python -m ... '<CostSpec as JSON>'
+    _set_mmap_threshold(MMAP_THRESHOLD_BYTES)
+    print(json.dumps(measure_memory_here(CostSpec(**json.loads(sys.argv[1])))))

@@ -1,0 +1,24 @@
+"""Cost runners for the compute-cost process tests, importable by dotted path in the
+measuring process (as a method's ``cost_recipe`` names its runner)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import torch
+
+
+def allocating_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
+                      device: str) -> Callable[[], Any]:
+    """4 MB of "weights" kept, a 4 MB temporary per run: 8 MB live at the peak."""
+    weights = torch.ones(1_000_000)
+
+    def run() -> Any:
+        return (weights * 2).sum()
+    return run
+
+
+def failing_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
+                   device: str) -> Callable[[], Any]:
+    raise FileNotFoundError("no weights at member0.pt")

@@ -1,0 +1,25 @@
+"""Memory is measured in a process of its own: clean, and its errors reach the caller."""
+
+from __future__ import annotations
+
+import pytest
+
+from ipr_exp.evaluation.compute_cost import CostSpec, measure_memory
+
+
+def _spec(runner: str) -> CostSpec:
+    return CostSpec("M", "total", 16, 16, "cpu", 1, {"runner": f"su_cost_runners.{runner}"})
+
+
+def test_a_method_measured_in_its_own_process_costs_its_tensors() -> None:
+    mem = measure_memory(_spec("allocating_runner"))
+    assert mem["memory_mb"] == pytest.approx(8e6 / 2 ** 20, rel=0.05)  # weights + temporary
+    assert 0.0 <= mem["memory_rss_mb"] < 50.0  # not the ~500 MB of torch and Lightning
+    # each measurement forks the same clean server: the same figure again
+    assert measure_memory(_spec("allocating_runner"))["memory_mb"] == mem["memory_mb"]
+
+
+def test_a_failing_runner_is_an_error_naming_the_method_and_the_cause() -> None:
+    with pytest.raises(RuntimeError, match=r"memory measurement of M failed(.|\n)*no weights "
+                                           r"at member0\.pt"):
+        measure_memory(_spec("failing_runner"))
