@@ -15,6 +15,12 @@ from omegaconf import OmegaConf
 
 pytestmark = pytest.mark.slow
 DVC = str(Path(sys.executable).parent / "dvc")
+#: a smaller learned stereo net and schedule than profile=fast's: what is tested here is
+#: DVC's wiring of the stages, and the net's own numbers are the stereo tests' business
+TINY = ["stereo_uncertainty.perception.max_disp=16", "stereo_uncertainty.perception.channels=4",
+        "stereo_uncertainty.perception.cost_channels=2",
+        "stereo_uncertainty.schedule.train_frames_per_session=3",
+        "stereo_uncertainty.schedule.eval_frames_per_session=2"]
 
 
 def _sh(args: list[str], cwd: Path) -> str:
@@ -36,7 +42,7 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
             (root / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(REPO / rel, root / rel)
     (root / ".venv").symlink_to(Path(sys.executable).parents[1])
-    params = OmegaConf.to_container(compose_cfg(["profile=fast", "experiment=paper"]),
+    params = OmegaConf.to_container(compose_cfg(["profile=fast", "experiment=paper", *TINY]),
                                     enum_to_str=True)
     (root / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     _sh(["git", "init", "-q"], root)
