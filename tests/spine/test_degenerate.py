@@ -42,3 +42,18 @@ def test_degenerate_tables_are_named_and_healthy_ones_are_not(tmp_path):
 
 def test_no_tables_no_notes(tmp_path):
     assert degenerate_notes(tmp_path) == []
+
+
+def test_a_calibrated_baseline_flagged_constant_names_its_sigma_h(tmp_path):
+    """MC-Dropout at profile=default: sigma_h 1.69 m, every pixel p(failure) > 0.5."""
+    import json
+
+    _write(tmp_path, "failure_prediction_id", [
+        {"method": "IPr", "failure_rate": 0.26, "predicted_failure_rate": 0.33},
+        {"method": "MCDropout", "failure_rate": 0.26, "predicted_failure_rate": 1.0}])
+    (tmp_path / "stereo_uncertainty_metrics.json").write_text(json.dumps(
+        {"train": {"sigma_h/MCDropout": 1.6912, "sigma_h/Ensemble": 0.78}}))
+    (note,) = degenerate_notes(tmp_path)
+    assert "MCDropout predict(s) one constant class" in note
+    assert "sigma_h (MCDropout 1.69 m)" in note and "Ensemble" not in note
+    assert "1.48 x the failure threshold" in note

@@ -45,8 +45,9 @@ def degenerate_notes(results_dir: Path) -> list[str]:
         if "predicted_failure_rate" in df:
             const = df[df["predicted_failure_rate"].isin([0.0, 1.0])]["method"].tolist()
             if const:
+                cause = _sigma_h_cause(results_dir, const)
                 notes.append(f"`{stem}`: {', '.join(const)} predict(s) one constant class "
-                             "(no pixel or every pixel a failure).")
+                             f"(no pixel or every pixel a failure){cause}.")
     slam = _read(results_dir, "slam_aggregate")
     if slam is not None and {"method", "dataset"} <= set(slam.columns):
         cols = [c for c in ("trans_err_pct", "rot_err_deg_per_m", "failures", "mdbf_m")
@@ -83,6 +84,31 @@ def degenerate_notes(results_dir: Path) -> list[str]:
                              f"({r.split}): it does not work where nothing hard is in view, "
                              "so its hard-case ratios say little.")
     return notes
+
+
+#: a Gaussian error distribution puts p(|error| > threshold) over 0.5 at every pixel once
+#: its sigma exceeds this many thresholds: 1 / (sqrt(2) erfinv(0.5))
+SIGMA_ALL_FAILURES = 1.4826
+
+
+def _sigma_h_cause(results_dir: Path, methods: list[str]) -> str:
+    """Why a calibrated Gaussian baseline predicts failure everywhere, when its fitted
+    sigma_h (the learned-stereo part's metrics) says it; empty otherwise."""
+    import json
+
+    path = results_dir / "stereo_uncertainty_metrics.json"
+    try:
+        train = json.loads(path.read_text()).get("train", {})
+    except (OSError, ValueError):
+        return ""
+    fitted = {m: float(train[f"sigma_h/{m}"]) for m in methods if f"sigma_h/{m}" in train}
+    if not fitted:
+        return ""
+    what = ", ".join(f"{m} {s:.2f} m" for m, s in fitted.items())
+    return (f": its NLL-calibrated sigma_h ({what}) alone is that wide. From sigma "
+            f"{SIGMA_ALL_FAILURES:.2f} x the failure threshold on, a Gaussian gives every "
+            "pixel p(failure) > 0.5: the samples' own spread is too small beside the errors, "
+            "so the NLL fit widens sigma_h for all")
 
 
 #: where a part records the tables it found degenerate (table stem -> reasons)
