@@ -22,3 +22,12 @@ def allocating_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
 def failing_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
                    device: str) -> Callable[[], Any]:
     raise FileNotFoundError("no weights at member0.pt")
+
+
+def dying_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
+                 device: str) -> Callable[[], Any]:
+    """Writes to the C-level stderr, as torch's profiler does, then dies without a word."""
+    import os
+
+    os.write(2, b"ERROR: last words on stderr\n")
+    os._exit(3)

@@ -23,3 +23,10 @@ def test_a_failing_runner_is_an_error_naming_the_method_and_the_cause() -> None:
     with pytest.raises(RuntimeError, match=r"memory measurement of M failed(.|\n)*no weights "
                                            r"at member0\.pt"):
         measure_memory(_spec("failing_runner"))
+
+
+def test_a_dying_process_is_an_error_with_its_exit_code_and_its_own_output() -> None:
+    """Its output goes to a log of its own (torch's profiler writes "ERROR" lines there on
+    a machine without a GPU), and the error quotes it."""
+    with pytest.raises(RuntimeError, match=r"died \(exit code 3\)(.|\n)*last words on stderr"):
+        measure_memory(_spec("dying_runner"))

@@ -41,6 +41,7 @@ members in one batched / vectorised pass, so their memory grows linearly with S 
 from __future__ import annotations
 
 import json
+import os
 import resource
 import statistics
 import sys
@@ -267,10 +268,19 @@ def _set_mmap_threshold(nbytes: int) -> None:
         pass
 
 
-def _measure_in_child(spec: dict[str, Any], conn: Any) -> None:
-    """Body of one measuring process: the result, or the error's traceback, to ``conn``."""
+def _measure_in_child(spec: dict[str, Any], conn: Any, log_path: str) -> None:
+    """Body of one measuring process: the result, or the error's traceback, to ``conn``.
+
+    Its output goes to ``log_path``, not the run's console: torch's profiler writes
+    start/stop lines and, on a machine without a GPU, an "ERROR ... gpuGetDeviceCount"
+    line to the C-level stderr, which would read as a failure of the run.
+    """
     import traceback
 
+    log = os.open(log_path, os.O_WRONLY | os.O_APPEND)
+    for fd in (1, 2):
+        os.dup2(log, fd)
+    os.close(log)
     try:
         _set_mmap_threshold(MMAP_THRESHOLD_BYTES)
         conn.send(("ok", measure_memory_here(CostSpec(**spec))))
@@ -288,28 +298,35 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]
     new interpreter, without paying for the imports once per method and mode.
     """
     import multiprocessing as mp
+    import tempfile
 
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
+    fd, log_path = tempfile.mkstemp(prefix="ipr_exp_memory_", suffix=".log")
+    os.close(fd)
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_measure_in_child, args=(dict(spec.__dict__), send),
+    proc = ctx.Process(target=_measure_in_child, args=(dict(spec.__dict__), send, log_path),
                        name=f"memory of {spec.method} ({spec.mode})", daemon=True)
-    proc.start()
-    send.close()
+    what = f"memory measurement of {spec.method} ({spec.mode})"
     try:
-        if not recv.poll(timeout_s):
-            raise RuntimeError(f"memory measurement of {spec.method} ({spec.mode}) took over "
-                               f"{timeout_s:.0f} s")
-        status, payload = recv.recv()
-    except EOFError as e:  # the process died without a word (killed, out of memory)
-        raise RuntimeError(f"memory measurement of {spec.method} ({spec.mode}) died "
-                           f"(exit code {proc.exitcode})") from e
-    finally:
-        if proc.is_alive():
+        proc.start()
+        send.close()
+        try:
+            if not recv.poll(timeout_s):
+                raise RuntimeError(f"{what} took over {timeout_s:.0f} s")
+            status, payload = recv.recv()
+        except EOFError as e:  # died without a word (killed, out of memory, a crash)
             proc.join(5.0)
-        if proc.is_alive():
-            proc.kill()
-        recv.close()
+            tail = Path(log_path).read_text(errors="replace")[-2000:]
+            raise RuntimeError(f"{what} died (exit code {proc.exitcode}):\n{tail}") from e
+        finally:
+            if proc.is_alive():
+                proc.join(5.0)
+            if proc.is_alive():
+                proc.kill()
+            recv.close()
+    finally:
+        Path(log_path).unlink(missing_ok=True)
     if status != "ok":
         raise RuntimeError(f"memory measurement of {spec.method} failed:\n{payload}")
     return {k: float(v) for k, v in payload.items()}
