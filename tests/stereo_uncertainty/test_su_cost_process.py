@@ -30,3 +30,11 @@ def test_a_dying_process_is_an_error_with_its_exit_code_and_its_own_output() -> 
     a machine without a GPU), and the error quotes it."""
     with pytest.raises(RuntimeError, match=r"died \(exit code 3\)(.|\n)*last words on stderr"):
         measure_memory(_spec("dying_runner"))
+
+
+def test_without_a_fork_server_each_measurement_is_a_new_interpreter(monkeypatch) -> None:
+    import multiprocessing as mp
+
+    monkeypatch.setattr(mp, "get_all_start_methods", lambda: ["spawn"])
+    mem = measure_memory(_spec("allocating_runner"))
+    assert mem["memory_mb"] == pytest.approx(8e6 / 2 ** 20, rel=0.05)

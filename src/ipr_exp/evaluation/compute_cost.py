@@ -300,8 +300,11 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]
     import multiprocessing as mp
     import tempfile
 
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
+    else:  # no fork server on this platform: a new interpreter per measurement
+        ctx = mp.get_context("spawn")
     fd, log_path = tempfile.mkstemp(prefix="ipr_exp_memory_", suffix=".log")
     os.close(fd)
     recv, send = ctx.Pipe(duplex=False)
