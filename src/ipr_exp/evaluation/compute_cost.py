@@ -295,7 +295,10 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]
 
     The process is forked from a fork server that has imported torch and Lightning and
     nothing else (no model, no tensor, no thread pool started), so it starts as clean as a
-    new interpreter, without paying for the imports once per method and mode.
+    new interpreter, without paying for the imports once per method and mode. As with any
+    multiprocessing start method but fork, a script that calls this must guard its entry
+    point with ``if __name__ == "__main__":`` (the console script and ``python -m ipr_exp``
+    do).
     """
     import multiprocessing as mp
     import tempfile
@@ -370,9 +373,18 @@ class ComputeCost:
                     "time_ms_std": float(statistics.pstdev(times)),
                     "time_ms_p10": float(p10), "time_ms_p90": float(p90), **mem}
 
-        f = one("F", "perception", perception)
-        if f is None:
+        warm = build_runner(CostSpec("F", "perception", height, width, device, self.threads,
+                                     perception, fx_baseline))
+        if warm is None:
             raise ValueError("compute_cost: the perception recipe gives no runner")
+        # The process's first runs are slow well past a few warm-up runs (allocator and
+        # kernel caches: F's pass at profile=default took a median 613 ms over runs 4-13
+        # and 510-523 ms after), which made whatever is timed first look slower than F's
+        # pass plus I_F. One untimed block of F's pass first.
+        time_runner(warm, device, self.runs, self.warmup)
+        del warm
+        f = one("F", "perception", perception)
+        assert f is not None
         rows = []
         for method, recipe in methods:
             total = one(method, "total", recipe)
