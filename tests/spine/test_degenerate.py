@@ -57,3 +57,14 @@ def test_a_calibrated_baseline_flagged_constant_names_its_sigma_h(tmp_path):
     assert "MCDropout predict(s) one constant class" in note
     assert "sigma_h (MCDropout 1.69 m)" in note and "Ensemble" not in note
     assert "1.48 x the failure threshold" in note
+
+
+def test_a_baseline_that_predicts_no_failure_is_not_called_too_wide(tmp_path):
+    import json
+
+    _write(tmp_path, "failure_prediction_id", [
+        {"method": "MCDropout", "failure_rate": 0.26, "predicted_failure_rate": 0.0}])
+    (tmp_path / "stereo_uncertainty_metrics.json").write_text(json.dumps(
+        {"train": {"sigma_h/MCDropout": 0.01}}))
+    (note,) = degenerate_notes(tmp_path)
+    assert "MCDropout predict(s) one constant class" in note and "sigma_h" not in note

@@ -45,7 +45,8 @@ def degenerate_notes(results_dir: Path) -> list[str]:
         if "predicted_failure_rate" in df:
             const = df[df["predicted_failure_rate"].isin([0.0, 1.0])]["method"].tolist()
             if const:
-                cause = _sigma_h_cause(results_dir, const)
+                everywhere = df[df["predicted_failure_rate"] == 1.0]["method"].tolist()
+                cause = _sigma_h_cause(results_dir, everywhere)
                 notes.append(f"`{stem}`: {', '.join(const)} predict(s) one constant class "
                              f"(no pixel or every pixel a failure){cause}.")
     slam = _read(results_dir, "slam_aggregate")
