@@ -35,7 +35,7 @@ sim:
   - clear
   - wet
   - snow
-  - leaves
+  - snow
   - fog
   fast_turn_every: 2
   low_light_every: 2

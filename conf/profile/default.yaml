@@ -13,6 +13,11 @@ sim:
   height: 240
   frames_per_session: 150
   sessions: {city: 5, neighborhood: 2}
+  # weather cycles over the sessions of an environment: s000 clear, s001 wet, s002 snow,
+  # s003 snow, s004 fog. The ID test session (s003) must have a weather that training has:
+  # with the full list it had leaves, which no training session had, and IVOA's missed
+  # obstacles on it read as a domain shift. Leaves remain at profile=paper.
+  weather: [clear, wet, snow, snow, fog]
 ivoa:
   max_frames_per_session: 150
   introspection: {epochs: 8, samples_per_epoch: 20000}
