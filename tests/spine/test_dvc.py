@@ -20,7 +20,9 @@ DVC = str(Path(sys.executable).parent / "dvc")
 TINY = ["stereo_uncertainty.perception.max_disp=16", "stereo_uncertainty.perception.channels=4",
         "stereo_uncertainty.perception.cost_channels=2",
         "stereo_uncertainty.schedule.train_frames_per_session=3",
-        "stereo_uncertainty.schedule.eval_frames_per_session=2"]
+        "stereo_uncertainty.schedule.eval_frames_per_session=2",
+        # one method: each adds a training, a calibration and ~15 s of compute-cost runs
+        "stereo_uncertainty.methods=[ipr]"]
 
 
 def _sh(args: list[str], cwd: Path) -> str:

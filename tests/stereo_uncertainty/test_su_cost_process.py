@@ -38,3 +38,26 @@ def test_without_a_fork_server_each_measurement_is_a_new_interpreter(monkeypatch
     monkeypatch.setattr(mp, "get_all_start_methods", lambda: ["spawn"])
     mem = measure_memory(_spec("allocating_runner"))
     assert mem["memory_mb"] == pytest.approx(8e6 / 2 ** 20, rel=0.05)
+
+
+@pytest.mark.parametrize("preload", [True, False])
+def test_the_fork_server_imports_the_preloaded_method_modules(tmp_path, monkeypatch,
+                                                              preload) -> None:
+    """A method's modules are imported once, by the fork server, not by every measuring
+    process; without the preload each measuring process imports them itself."""
+    import os
+    from multiprocessing import forkserver
+    from pathlib import Path
+
+    # the server is a fresh interpreter whose sys.path is not the test's (Python 3.11
+    # does not pass it on): the test's module must be findable there as a package's is
+    here = str(Path(__file__).parent)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
+    forkserver._forkserver._stop()  # the preload is read when the server starts
+    out = tmp_path / "pids.txt"
+    spec = CostSpec("M", "total", 16, 16, "cpu", 1,
+                    {"runner": "su_cost_preloaded.pid_runner", "out": str(out)})
+    measure_memory(spec, preload=("su_cost_preloaded",) if preload else ())
+    imported_by, measured_in = out.read_text().split()
+    assert (imported_by != measured_in) is preload
+    forkserver._forkserver._stop()

@@ -21,12 +21,12 @@ on the CPU with ``time.perf_counter`` (monotonic) and torch's intra-op threads f
 ``threads``.
 
 Memory: measured in a fresh process per method and mode (forked from a server that has
-imported torch and Lightning and done nothing else) so that nothing earlier in the
-process (other models, allocator caches) is counted, over building the method's networks
-(weights) and running it once (peak activations). The input tensors (the image pair, and
-for I_F alone F's disparity and depth) are made before the measured span and not
-counted. On a GPU: ``max_memory_allocated`` minus what was allocated before. On the CPU
-the same quantity, the peak of live tensor bytes, from torch's profiler
+imported torch, Lightning and the methods' modules and done nothing else) so that
+nothing earlier in the process (other models, allocator caches) is counted, over building
+the method's networks (weights) and running it once (peak activations). The input
+tensors (the image pair, and for I_F alone F's disparity and depth) are made before the
+measured span and not counted. On a GPU: ``max_memory_allocated`` minus what was
+allocated before. On the CPU the same quantity, the peak of live tensor bytes, from torch's profiler
 (``profile_memory``: every allocation and free, in time order, summed; a transient
 allocated and freed inside one kernel call is netted out). ``memory_rss_mb`` is, on the
 CPU, the growth of the process's peak resident set over the same span (VmHWM, reset
@@ -290,7 +290,8 @@ def _measure_in_child(spec: dict[str, Any], conn: Any, log_path: str) -> None:
         conn.close()
 
 
-def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]:
+def measure_memory(spec: CostSpec, timeout_s: float = 600.0,
+                   preload: tuple[str, ...] = ()) -> dict[str, float]:
     """Run :func:`measure_memory_here` in a fresh process and return its result.
 
     The process is forked from a fork server that has imported torch and Lightning and
@@ -298,14 +299,15 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0) -> dict[str, float]
     new interpreter, without paying for the imports once per method and mode. As with any
     multiprocessing start method but fork, a script that calls this must guard its entry
     point with ``if __name__ == "__main__":`` (the console script and ``python -m ipr_exp``
-    do).
+    do). ``preload``: more modules for the fork server to import (the methods' own, ~0.5 s
+    each per measurement otherwise); it takes effect when the fork server starts.
     """
     import multiprocessing as mp
     import tempfile
 
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
+        ctx.set_forkserver_preload([*FORKSERVER_PRELOAD, *preload])
     else:  # no fork server on this platform: a new interpreter per measurement
         ctx = mp.get_context("spawn")
     fd, log_path = tempfile.mkstemp(prefix="ipr_exp_memory_", suffix=".log")
@@ -354,11 +356,17 @@ class ComputeCost:
                 fx_baseline: float) -> list[dict[str, Any]]:
         """One row per ``(name, recipe)`` in ``methods``; the first is the reference of
         the ratio columns. ``perception``: the recipe of F's one pass."""
+        from ipr_exp.components import import_object
+
         device = resolve_device(self.device)
         if device == "cpu":
             torch.set_num_threads(max(1, self.threads))
         label = (torch.cuda.get_device_name(0) if device.startswith("cuda")
                  else f"cpu ({torch.get_num_threads()} threads)")
+        # the methods' modules, imported once by the fork server instead of once per
+        # measuring process (importing them is not a method's cost either way)
+        preload = tuple(sorted({import_object(r["runner"]).__module__
+                                for r in [perception, *(rc for _, rc in methods)]}))
 
         def one(method: str, mode: str, recipe: dict[str, Any]) -> dict[str, float] | None:
             spec = CostSpec(method, mode, height, width, device, self.threads, recipe,
@@ -367,7 +375,7 @@ class ComputeCost:
             if run is None:
                 return None
             times = time_runner(run, device, self.runs, self.warmup)
-            mem = measure_memory(spec)
+            mem = measure_memory(spec, preload=preload)
             p10, p90 = np.percentile(times, [10, 90])
             return {"time_ms": float(np.median(times)),
                     "time_ms_std": float(statistics.pstdev(times)),
