@@ -82,3 +82,23 @@ def test_flat_prediction_ranks_like_random() -> None:
     assert abs(tab["gap_closed"].iloc[0]) < 0.1
     ideal = feature_ranking.ranking_table(err, err, shuffles=50)
     assert ideal["gap_closed"].iloc[0] == pytest.approx(1.0)
+
+
+def test_frame_oracle_bounds_what_a_per_image_cost_can_close() -> None:
+    """Errors set by their frame: the oracle nears ideal. The same errors shuffled across
+    frames (noise with no frame level): the oracle ranks like random."""
+    rng = np.random.default_rng(2)
+    frames = np.repeat(np.arange(100), 30)
+    level = rng.exponential(1.0, 100)[frames]
+    err = level + rng.normal(0, 0.05, len(frames)).clip(-0.04, None)
+    assert feature_ranking.frame_oracle(np.array([1.0, 3.0, 5.0]), np.array([0, 0, 1])) \
+        == pytest.approx([3.0, 1.0, 3.0])  # leave-one-out; a lone feature gets the mean
+    tab = feature_ranking.ranking_table(err, np.zeros(len(err)), 100, frames=frames)
+    assert list(tab.columns[-2:]) == ["frame_oracle", "frame_oracle_gap_closed"]
+    assert tab["frame_oracle_gap_closed"].iloc[0] > 0.9
+    assert abs(tab["gap_closed"].iloc[0]) < 0.1
+    noise = feature_ranking.ranking_table(rng.permutation(err), np.zeros(len(err)), 100,
+                                          frames=frames)
+    assert abs(noise["frame_oracle_gap_closed"].iloc[0]) < 0.1
+    empty = feature_ranking.ranking_table(np.zeros(0), np.zeros(0), frames=np.zeros(0))
+    assert empty.empty and "frame_oracle_gap_closed" in empty

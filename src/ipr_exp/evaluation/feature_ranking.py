@@ -7,12 +7,19 @@ predicts at each.
 The ground-truth error of a feature tracked from frame t-1 to t: back-project it at t with
 the simulator's depth and pose, project it into t-1 with the true pose, and compare with
 where the feature was observed at t-1. Reflections and moving objects give large errors.
+
+The frame oracle bounds what any per-image cost map can be asked for: it ranks each feature
+by the mean true error of the *other* features of its frame (leave one out), knowledge no
+predictor has. Where errors are spatially unstructured noise around a per-frame level, a
+cost map cannot close more of the gap than it does (measured at profile=default: cells of
+20-80 px and neighbours within 10-20 px add nothing over the frame, docs/IVSLAM.md).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -20,17 +27,26 @@ import pandas as pd
 from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
 
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
+RANKING_COLUMNS = ("top_pct", "random", "introspection", "ideal", "gap_closed")
+ORACLE_COLUMNS = ("frame_oracle", "frame_oracle_gap_closed")
 #: shuffles x features drawn at once for the random baseline (bounds its memory)
 SHUFFLE_CHUNK_ELEMENTS = 2_000_000
 
 
+class FeatureErrors(NamedTuple):
+    """Per feature tracked between consecutive frames of the same map."""
+
+    errors: np.ndarray  # ground-truth reprojection error, px
+    costs: np.ndarray  # the cost the run's log holds for it
+    tags: np.ndarray  # hard-case tag bits under the keypoint (0 without tags)
+    frames: np.ndarray  # index of the frame it was observed in (the later of the two)
+
+
 def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
-                           K: np.ndarray, tags_of: object = None,
-                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(ground-truth reprojection error px, predicted cost, hard-case tag bits under the
-    keypoint) of features tracked between consecutive frames of the same map.
+                           K: np.ndarray, tags_of: object = None) -> FeatureErrors:
+    """The features' ground-truth errors, costs, tags and frames.
     ``depth_of(i)`` / ``tags_of(i)`` return frame i's GT depth / tag map (tags 0 without)."""
-    errs, costs, tags = [], [], []
+    errs, costs, tags, frames = [], [], [], []
     by_index = {fl.index: fl for fl in logs}
     Kinv = np.linalg.inv(K)
     for fl in logs:
@@ -56,12 +72,28 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         e = np.linalg.norm(proj - prev.uv[ib], axis=1)
         errs.append(e[ok])
         costs.append(fl.cost[ia][ok])
+        frames.append(np.full(int(ok.sum()), fl.index, np.int64))
         tmap = tags_of(fl.index) if tags_of is not None else None  # type: ignore[operator]
         tags.append(tmap[v, u][ok].astype(np.int64) if tmap is not None else
                     np.zeros(int(ok.sum()), np.int64))
     if not errs:
-        return np.zeros(0), np.zeros(0), np.zeros(0, np.int64)
-    return np.concatenate(errs), np.concatenate(costs), np.concatenate(tags)
+        return FeatureErrors(np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
+                             np.zeros(0, np.int64))
+    return FeatureErrors(np.concatenate(errs), np.concatenate(costs), np.concatenate(tags),
+                         np.concatenate(frames))
+
+
+def frame_oracle(errors: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Each feature's score: the mean true error of the other features of its frame (the
+    overall mean for a frame's only feature). ``frames``: any per-feature frame key, unique
+    across sequences."""
+    errors = np.asarray(errors, float)
+    if not len(errors):
+        return np.zeros(0)
+    _, inv, count = np.unique(np.asarray(frames), return_inverse=True, return_counts=True)
+    total = np.bincount(inv, weights=errors)[inv]
+    n = count[inv]
+    return np.where(n > 1, (total - errors) / np.maximum(n - 1, 1), errors.mean())
 
 
 def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
@@ -78,13 +110,15 @@ def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
 
 
 def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
-                  seed: int = 0) -> pd.DataFrame:
-    """Mean error of the top x% features: random (mean of shuffles), introspection, ideal."""
+                  seed: int = 0, frames: np.ndarray | None = None) -> pd.DataFrame:
+    """Mean error of the top x% features: random (mean of shuffles), introspection, ideal,
+    and with ``frames`` (per-feature frame keys) the :func:`frame_oracle` and its
+    ``frame_oracle_gap_closed``."""
     n = len(errors)
     rows = []
     if n == 0:
-        return pd.DataFrame(columns=["top_pct", "random", "introspection", "ideal",
-                                     "gap_closed"])
+        return pd.DataFrame(columns=list(RANKING_COLUMNS) +
+                            (list(ORACLE_COLUMNS) if frames is not None else []))
     rng = np.random.default_rng(seed)
     ks = np.array([max(1, int(round(n * pct / 100))) for pct in TOP_PCT])
     rand_sum = np.zeros(len(ks))
@@ -99,22 +133,29 @@ def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
     # prediction scores like the random baseline instead of inheriting the log order
     intro = np.cumsum(errors[np.lexsort((rng.random(n), costs))])
     ideal = np.cumsum(np.sort(errors))
+    oracle = (np.cumsum(errors[np.lexsort((rng.random(n), frame_oracle(errors, frames)))])
+              if frames is not None else None)
     for j, pct in enumerate(TOP_PCT):
         k = ks[j]
         rows.append({"top_pct": pct, "random": float(rand_sum[j] / shuffles / k),
                      "introspection": float(intro[k - 1] / k), "ideal": float(ideal[k - 1] / k)})
+        if oracle is not None:
+            rows[-1]["frame_oracle"] = float(oracle[k - 1] / k)
     table = pd.DataFrame(rows)
     table["gap_closed"] = gap_closed(table)
-    return table
+    if oracle is None:
+        return table[list(RANKING_COLUMNS)]
+    table["frame_oracle_gap_closed"] = gap_closed(table, "frame_oracle")
+    return table[list(RANKING_COLUMNS + ORACLE_COLUMNS)]
 
 
-def gap_closed(table: pd.DataFrame) -> float:
-    """Share of the area between the random and the ideal ranking curve that introspection
-    closes: 0 = random, 1 = ideal (areas by the trapezoid rule over ``top_pct``)."""
+def gap_closed(table: pd.DataFrame, column: str = "introspection") -> float:
+    """Share of the area between the random and the ideal ranking curve that ``column``'s
+    ranking closes: 0 = random, 1 = ideal (areas by the trapezoid rule over ``top_pct``)."""
     if len(table) < 2:
         return float("nan")
     x = table["top_pct"].to_numpy(float)
     area = {c: float(np.trapezoid(table[c].to_numpy(float), x))
-            for c in ("random", "introspection", "ideal")}
+            for c in ("random", column, "ideal")}
     span = area["random"] - area["ideal"]
-    return (area["random"] - area["introspection"]) / span if span > 0 else float("nan")
+    return (area["random"] - area[column]) / span if span > 0 else float("nan")

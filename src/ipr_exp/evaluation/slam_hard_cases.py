@@ -54,9 +54,10 @@ def effects_table(runs: list[tuple[str, Any, Any]], method: str, window: int,
         names = hce.tag_names(items[0][0].meta)
         errs, tags, shares = [], [], []
         for seq, slam in items:
-            e, _, t = feature_ranking.gt_reprojection_errors(
+            fe = feature_ranking.gt_reprojection_errors(
                 slam.logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
                 lambda i, s=seq: s[i].tags)
+            e, t = fe.errors, fe.tags
             errs.append(e)
             tags.append(t)
             need = sorted({i for f in slam.failures for i in range(max(0, f - window), f)})

@@ -262,7 +262,7 @@ def evaluate(ctx: StageContext) -> None:
     traj_root = results / "trajectories"
     rows: list[dict] = []
     runs: dict[tuple[str, str, str], StereoSlam] = {}
-    errs, costs = [], []
+    errs, costs, frames = [], [], []
     effects: list[tuple[str, Sequence, StereoSlam]] = []
     timing = {m: 0.0 for m in METHODS}
     n_frames = 0
@@ -295,10 +295,11 @@ def evaluate(ctx: StageContext) -> None:
                 with_cost = feature_ranking.predicted_costs(
                     slam.logs, lambda i, s=seq: s[i].left, predictor)
                 timing["ORB-SLAM"] -= predictor.seconds - before
-                e, c, _ = feature_ranking.gt_reprojection_errors(
+                fe = feature_ranking.gt_reprojection_errors(
                     with_cost, gt, lambda i, s=seq: s[i].depth, seq.calib.K)
-                errs.append(e)
-                costs.append(c)
+                errs.append(fe.errors)
+                costs.append(fe.costs)
+                frames.append(fe.frames + 1_000_000 * len(frames))  # unique per sequence
             if method == "ORB-SLAM" and seq.has_depth and seq.has_tags:
                 effects.append((dataset, seq, slam))
     per = pd.DataFrame(rows)
@@ -310,8 +311,9 @@ def evaluate(ctx: StageContext) -> None:
     write_table(agg, results, "slam_aggregate")
     e = np.concatenate(errs) if errs else np.zeros(0)
     c = np.concatenate(costs) if costs else np.zeros(0)
-    rank = feature_ranking.ranking_table(e, c, int(cfg.ivslam.ranking_shuffles),
-                                         int(cfg.seed))
+    rank = feature_ranking.ranking_table(
+        e, c, int(cfg.ivslam.ranking_shuffles), int(cfg.seed),
+        np.concatenate(frames) if frames else np.zeros(0, np.int64))
     write_table(rank, results, "feature_ranking")
     ctx.tracker.log_metrics({
         "orbslam_ms_per_frame": 1e3 * timing["ORB-SLAM"] / max(n_frames, 1),
@@ -319,6 +321,8 @@ def evaluate(ctx: StageContext) -> None:
         "costmap_net_ms_per_frame": 1e3 * predictor.seconds / max(predictor.calls, 1),
         "ranked_features": len(e),
         "ranking_gap_closed": float(rank["gap_closed"].iloc[0]) if len(rank) else float("nan"),
+        "ranking_frame_oracle_gap_closed": (float(rank["frame_oracle_gap_closed"].iloc[0])
+                                            if len(rank) else float("nan")),
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c)})
     _record_cost_signal(results, c, ctx.tracker)
