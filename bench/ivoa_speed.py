@@ -11,20 +11,40 @@ validity, obstacle pixels). Usage:
 
 OVERRIDEs are Hydra overrides of the config, e.g. `ivoa.introspection.perception_input=false`
 for the image-only classifier.
+
+SGBM (OpenCV's thread pool) and the classifier (torch's OpenMP threads) share the cores
+one after the other. With OpenMP's default wait policy torch's idle threads keep spinning
+into SGBM's turn and slow both (median 107 vs 96 ms per frame, BENCHMARKS.md), so the bench
+runs as a robot's process should: ``OMP_WAIT_POLICY=PASSIVE`` unless the environment
+says otherwise (set before torch is imported; ``--omp-wait-policy`` overrides).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
-from hydra import compose, initialize_config_dir
-from hydra.utils import instantiate
+
+def _wait_policy() -> str:
+    """OpenMP reads its wait policy once, when torch loads it: decide before the import."""
+    for i, a in enumerate(sys.argv):
+        if a == "--omp-wait-policy" and i + 1 < len(sys.argv):
+            os.environ["OMP_WAIT_POLICY"] = sys.argv[i + 1]
+    if not os.environ.get("OMP_WAIT_POLICY"):
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+    return os.environ["OMP_WAIT_POLICY"]
+
+
+WAIT_POLICY = _wait_policy()
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+from hydra.utils import instantiate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "ivoa"))
@@ -38,6 +58,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--omp-wait-policy", default=WAIT_POLICY,
+                    help="OpenMP wait policy of torch's threads (PASSIVE, ACTIVE)")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides of the config")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -70,7 +92,8 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} "
           f"torch threads, {len(grid)} patches of {grid.size}px, SGBM "
           f"{sgbm.range_for(calib, w)} disparities ({sgbm.mode}), classifier input "
-          f"{model.channels} channels (perception_input={model.perception_input})")
+          f"{model.channels} channels (perception_input={model.perception_input}), "
+          f"OMP_WAIT_POLICY={WAIT_POLICY}")
     print(f"sgbm_ms median {np.median(t_sgbm):.1f}  classifier_ms median {np.median(t_cls):.1f}"
           f"  total_ms median {np.median(total):.1f} (min {total.min():.1f})")
 
