@@ -13,10 +13,9 @@ OVERRIDEs are Hydra overrides of the config, e.g. `ivoa.introspection.perception
 for the image-only classifier.
 
 SGBM (OpenCV's thread pool) and the classifier (torch's OpenMP threads) share the cores
-one after the other. With OpenMP's default wait policy torch's idle threads keep spinning
-into SGBM's turn and slow both (median 107 vs 96 ms per frame, BENCHMARKS.md), so the bench
-runs as a robot's process should: ``OMP_WAIT_POLICY=PASSIVE`` unless the environment
-says otherwise (set before torch is imported; ``--omp-wait-policy`` overrides).
+one after the other; ``--omp-wait-policy PASSIVE`` stops torch's idle threads spinning into
+SGBM's turn (set before torch is imported). On the 2-core VM the difference was within the
+machine's noise (BENCHMARKS.md), so the default leaves OpenMP's own policy.
 """
 
 from __future__ import annotations
@@ -34,9 +33,7 @@ def _wait_policy() -> str:
     for i, a in enumerate(sys.argv):
         if a == "--omp-wait-policy" and i + 1 < len(sys.argv):
             os.environ["OMP_WAIT_POLICY"] = sys.argv[i + 1]
-    if not os.environ.get("OMP_WAIT_POLICY"):
-        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
-    return os.environ["OMP_WAIT_POLICY"]
+    return os.environ.get("OMP_WAIT_POLICY") or "default"
 
 
 WAIT_POLICY = _wait_policy()
