@@ -29,7 +29,7 @@ sim:
   fps: 10.0
   frames_per_session: 150
   sessions:
-    city: 5
+    city: 6
     neighborhood: 2
   weather:
   - clear
@@ -37,6 +37,7 @@ sim:
   - snow
   - snow
   - fog
+  - snow
   fast_turn_every: 2
   low_light_every: 2
   hard_cases:
@@ -99,13 +100,14 @@ experiment:
   - ivslam
 profile:
   name: default
-  description: 320x240, 5 City + 2 Neighborhood sessions, for a laptop-class CPU
+  description: 320x240, 6 City + 2 Neighborhood sessions, for a laptop-class CPU
   sim_splits:
     train:
     - city/s000
     - city/s001
     - city/s002
     - city/s004
+    - city/s005
     id_test:
     - city/s003
     ood_test:

@@ -2,22 +2,26 @@
 # The README demo: tens of minutes on 2 CPU cores.
 profile:
   name: default
-  description: 320x240, 5 City + 2 Neighborhood sessions, for a laptop-class CPU
-  # a fourth training session (s004) gives IVOA >= 1000 FN training patches
+  description: 320x240, 6 City + 2 Neighborhood sessions, for a laptop-class CPU
+  # a fourth training session (s004) gives IVOA >= 1000 FN training patches; a fifth (s005)
+  # gives training the ID test's night-and-snow (see sim.weather below)
   sim_splits:  # which simulated sessions are train / ID test / OOD test
-    train: [city/s000, city/s001, city/s002, city/s004]
+    train: [city/s000, city/s001, city/s002, city/s004, city/s005]
     id_test: [city/s003]
     ood_test: [neighborhood/*]
 sim:
   width: 320
   height: 240
   frames_per_session: 150
-  sessions: {city: 5, neighborhood: 2}
+  sessions: {city: 6, neighborhood: 2}
   # weather cycles over the sessions of an environment: s000 clear, s001 wet, s002 snow,
-  # s003 snow, s004 fog. The ID test session (s003) must have a weather that training has:
-  # with the full list it had leaves, which no training session had, and IVOA's missed
-  # obstacles on it read as a domain shift. Leaves remain at profile=paper.
-  weather: [clear, wet, snow, snow, fog]
+  # s003 snow, s004 fog, s005 snow; odd sessions are night. The ID test session (s003) must
+  # have a weather and a lighting that training has: with the full list it had leaves, which
+  # no training session had, and IVOA's missed obstacles on it read as a domain shift; then
+  # it was the only night-and-snow session, whose missed obstacles are near-black, unlike
+  # every other night session's. s005 (night, snow) is that case in training. Leaves remain
+  # at profile=paper.
+  weather: [clear, wet, snow, snow, fog, snow]
 ivoa:
   max_frames_per_session: 150
   introspection: {epochs: 8, samples_per_epoch: 20000}
