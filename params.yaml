@@ -311,7 +311,7 @@ stereo_uncertainty:
     stereo_lr: 0.004
     stereo_weight_decay: 0.0001
     stereo_augment: 1.0
-    stereo_val_sessions: 1
+    stereo_val_sessions: 2
     introspection_members: 3
     introspection_epochs: 20
     introspection_lr: 0.004

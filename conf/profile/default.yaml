@@ -40,9 +40,12 @@ ivslam:
 # F's members come from committed weights trained at a longer schedule (`make stereo-weights`:
 # 12 x 250 steps each); without them (other data or config) the experiment's schedule trains
 # them from scratch: 5 x 250 steps of 64x128 crops, one-cycle lr (~25 min for 3 members on 2
-# cores). s004 is held out of F's fit as its validation session (learning curve).
+# cores). The last two training sessions (s004, s005) are held out of F's fit as its
+# validation sessions, so F's fit stays s000-s002 (the committed weights' learning curve is
+# on s004, the only one when they were trained).
 stereo_uncertainty:
   perception: {max_disp: 64, channels: 16, cost_channels: 8}
+  schedule: {stereo_val_sessions: 2}
   weights: {init: weights/stereo_net/default}
 # torch's threads for every part's stages (training and inference)
 trainer: {num_threads: 2}
