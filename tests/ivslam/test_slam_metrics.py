@@ -102,3 +102,53 @@ def test_frame_oracle_bounds_what_a_per_image_cost_can_close() -> None:
     assert abs(noise["frame_oracle_gap_closed"].iloc[0]) < 0.1
     empty = feature_ranking.ranking_table(np.zeros(0), np.zeros(0), frames=np.zeros(0))
     assert empty.empty and "frame_oracle_gap_closed" in empty
+
+
+def _log(index: int, event: str, uv: list[list[float]], ids: list[int], map_id: int = 0
+         ) -> object:
+    from ipr_exp.perception.vslam.tracker import FrameLog
+
+    n = len(ids)
+    return FrameLog(index, 0.1 * index, event, map_id, np.eye(4), uv=np.array(uv, float),
+                    chi2=np.zeros(n), inlier=np.ones(n, bool), n_seen=np.ones(n, int),
+                    cost=np.full(n, 0.1 * index), point_ids=np.array(ids))
+
+
+def test_gt_reprojection_error_is_against_the_map_point() -> None:
+    """A camera driving forward 1 m per frame past three points 10 m ahead: a static point
+    observed where it projects has error 0; a point that slides 1 px per frame (a moving
+    object) accumulates 1, 2, 3 px against its first observation (a frame-to-frame error
+    would stay at 1 px); a point first seen without depth is not scored; a new map
+    re-anchors its points, and the tag map is read under each later observation."""
+    K = np.array([[100.0, 0, 50], [0, 100.0, 50], [0, 0, 1]])
+    poses = np.repeat(np.eye(4)[None], 5, axis=0)
+    poses[:, 2, 3] = np.arange(5.0)
+    X = np.array([[1.0, 0.5, 10.0], [-1.0, 0.0, 10.0], [0.0, -1.0, 10.0]])
+
+    def observe(i: int) -> list[list[float]]:
+        pc = X - poses[i, :3, 3]
+        return ((pc @ K.T)[:, :2] / pc[:, 2:]).tolist()
+
+    depth = np.full((100, 100), 10.0)
+    uv0 = observe(0)
+    depth[int(round(uv0[2][1])), int(round(uv0[2][0]))] = np.nan  # point 2: no depth
+    logs = [_log(0, "init", uv0, [0, 1, 2])]
+    for i in (1, 2, 3):
+        uv = observe(i)
+        uv[1][0] += i  # point 1 slides along u
+        logs.append(_log(i, "tracked", uv, [0, 1, 2]))
+    logs.append(_log(4, "tracked", observe(4)[:1], [0], map_id=1))  # a new map: anchor only
+    tags = np.zeros((100, 100), np.uint8)
+    tags[:, :50] = 4  # the left half (point 1's side) is tagged
+
+    def depth_of(i: int) -> np.ndarray:
+        return depth if i == 0 else np.full((100, 100), 10.0 - i)
+
+    fe = feature_ranking.gt_reprojection_errors(logs, poses, depth_of, K, lambda i: tags)
+    assert fe.frames.tolist() == [1, 1, 2, 2, 3, 3]
+    # depth at later frames is not read for anchored points (it would move them)
+    assert fe.errors == pytest.approx([0, 1, 0, 2, 0, 3], abs=1e-9)
+    assert fe.costs == pytest.approx([0.1, 0.1, 0.2, 0.2, 0.3, 0.3])
+    assert fe.tags.tolist() == [0, 4, 0, 4, 0, 4]
+    none = feature_ranking.gt_reprojection_errors(logs[:1], poses, depth_of, K)
+    assert len(none.errors) == 0 and none.errors.dtype == float

@@ -4,9 +4,11 @@ randomly (mean of 1000 shuffles), by predicted reliability (low cost first) and 
 the features ranked are those of the ORB-SLAM run, with the cost the introspection function
 predicts at each.
 
-The ground-truth error of a feature tracked from frame t-1 to t: back-project it at t with
-the simulator's depth and pose, project it into t-1 with the true pose, and compare with
-where the feature was observed at t-1. Reflections and moving objects give large errors.
+The ground-truth error of a feature, as the paper defines it ("ground truth 3D coordinates
+of objects associated with each image feature" and reference poses): its map point's true
+3D position (the first observation back-projected with the simulator's depth and pose),
+projected with the true pose of the frame, against where the feature was observed.
+Reflections, moving objects and moving shadows give errors that grow along the track.
 
 The frame oracle bounds what any per-image cost map can be asked for: it ranks each feature
 by the mean true error of the *other* features of its frame (leave one out), knowledge no
@@ -44,43 +46,67 @@ class FeatureErrors(NamedTuple):
 
 def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
                            K: np.ndarray, tags_of: object = None) -> FeatureErrors:
-    """The features' ground-truth errors, costs, tags and frames.
+    """The paper's ground-truth reprojection error of every observation of a map point after
+    its first: the point's true 3D position (its first observation back-projected with the
+    ground-truth depth and pose) projected with the true pose of the later frame, against
+    where the feature was observed. Anchoring at the map point, not at the previous frame,
+    lets errors that accumulate along a track (a moving object, a reflection, a shadow
+    sliding over the ground, a keypoint drifting along an edge) show, as in the IV-SLAM
+    labels (chi2 against the refined map point). Points whose first observation has no
+    valid depth are not scored; a new map re-anchors its points.
     ``depth_of(i)`` / ``tags_of(i)`` return frame i's GT depth / tag map (tags 0 without)."""
     errs, costs, tags, frames = [], [], [], []
-    by_index = {fl.index: fl for fl in logs}
     Kinv = np.linalg.inv(K)
-    for fl in logs:
-        prev = by_index.get(fl.index - 1)
-        if fl.event != "tracked" or prev is None or prev.T_wc is None or prev.map_id != \
-                fl.map_id or len(fl.uv) == 0:
+    anchors: dict[tuple[int, int], np.ndarray | None] = {}
+    for fl in sorted(logs, key=lambda f: f.index):
+        if fl.event not in ("init", "tracked") or len(fl.uv) == 0:
             continue
-        common, ia, ib = np.intersect1d(fl.point_ids, prev.point_ids, return_indices=True)
-        if len(common) == 0:
+        keys = [(fl.map_id, int(p)) for p in fl.point_ids]
+        new = np.array([k not in anchors for k in keys], bool)
+        if new.any():
+            depth = depth_of(fl.index)  # type: ignore[operator]
+            u, v = _pixels(fl.uv[new], depth.shape)
+            z = depth[v, u]
+            ok = np.isfinite(z) & (z > 0)
+            pc = (np.c_[fl.uv[new], np.ones(int(new.sum()))] @ Kinv.T) * \
+                np.where(ok, z, 0.0)[:, None]
+            pw = pc @ poses[fl.index][:3, :3].T + poses[fl.index][:3, 3]
+            fresh = [k for k, n in zip(keys, new, strict=True) if n]
+            for k, p, good in zip(fresh, pw, ok, strict=True):
+                anchors[k] = p if good else None
+        if fl.event != "tracked":
             continue
-        depth = depth_of(fl.index)  # type: ignore[operator]
-        h, w = depth.shape
-        uv = fl.uv[ia]
-        u = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
-        v = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
-        z = depth[v, u]
-        ok = np.isfinite(z) & (z > 0)
-        pc = (np.c_[uv, np.ones(len(uv))] @ Kinv.T) * z[:, None]
-        T = np.linalg.inv(poses[prev.index]) @ poses[fl.index]
-        pp = pc @ T[:3, :3].T + T[:3, 3]
-        ok &= pp[:, 2] > 0
-        proj = (pp @ K.T)[:, :2] / np.where(pp[:, 2:3] > 0, pp[:, 2:3], 1.0)
-        e = np.linalg.norm(proj - prev.uv[ib], axis=1)
+        old = np.flatnonzero(~new)
+        old = old[[anchors[keys[j]] is not None for j in old]] if len(old) else old
+        if not len(old):
+            continue
+        pw = np.array([anchors[keys[j]] for j in old])
+        T_cw = np.linalg.inv(poses[fl.index])
+        pc = pw @ T_cw[:3, :3].T + T_cw[:3, 3]
+        ok = pc[:, 2] > 0
+        proj = (pc @ K.T)[:, :2] / np.where(ok, pc[:, 2], 1.0)[:, None]
+        e = np.linalg.norm(proj - fl.uv[old], axis=1)
+        idx = old[ok]
         errs.append(e[ok])
-        costs.append(fl.cost[ia][ok])
-        frames.append(np.full(int(ok.sum()), fl.index, np.int64))
+        costs.append(fl.cost[idx])
+        frames.append(np.full(len(idx), fl.index, np.int64))
         tmap = tags_of(fl.index) if tags_of is not None else None  # type: ignore[operator]
-        tags.append(tmap[v, u][ok].astype(np.int64) if tmap is not None else
-                    np.zeros(int(ok.sum()), np.int64))
+        if tmap is not None:
+            u, v = _pixels(fl.uv[idx], tmap.shape[:2])
+            tags.append(tmap[v, u].astype(np.int64))
+        else:
+            tags.append(np.zeros(len(idx), np.int64))
     if not errs:
         return FeatureErrors(np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
                              np.zeros(0, np.int64))
     return FeatureErrors(np.concatenate(errs), np.concatenate(costs), np.concatenate(tags),
                          np.concatenate(frames))
+
+
+def _pixels(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    h, w = shape[:2]
+    return (np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1),
+            np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1))
 
 
 def frame_oracle(errors: np.ndarray, frames: np.ndarray) -> np.ndarray:
