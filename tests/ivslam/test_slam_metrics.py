@@ -104,6 +104,21 @@ def test_frame_oracle_bounds_what_a_per_image_cost_can_close() -> None:
     assert empty.empty and "frame_oracle_gap_closed" in empty
 
 
+def test_label_oracle_closes_what_the_chi2_knows() -> None:
+    """A chi2 that tracks the error closes most of the gap; an unrelated one none of it."""
+    rng = np.random.default_rng(3)
+    err = rng.exponential(1.0, 3000)
+    tab = feature_ranking.ranking_table(err, np.zeros(3000), 100,
+                                        chi2=err ** 2 + rng.normal(0, 0.1, 3000))
+    assert list(tab.columns[-2:]) == ["label_oracle", "label_oracle_gap_closed"]
+    assert tab["label_oracle_gap_closed"].iloc[0] > 0.8
+    noise = feature_ranking.ranking_table(err, np.zeros(3000), 100, frames=np.zeros(3000),
+                                          chi2=rng.exponential(1.0, 3000))
+    assert abs(noise["label_oracle_gap_closed"].iloc[0]) < 0.1
+    assert list(noise.columns[-4:]) == ["frame_oracle", "frame_oracle_gap_closed",
+                                        "label_oracle", "label_oracle_gap_closed"]
+
+
 def _log(index: int, event: str, uv: list[list[float]], ids: list[int], map_id: int = 0
          ) -> object:
     from ipr_exp.perception.vslam.tracker import FrameLog
@@ -150,5 +165,6 @@ def test_gt_reprojection_error_is_against_the_map_point() -> None:
     assert fe.errors == pytest.approx([0, 1, 0, 2, 0, 3], abs=1e-9)
     assert fe.costs == pytest.approx([0.1, 0.1, 0.2, 0.2, 0.3, 0.3])
     assert fe.tags.tolist() == [0, 4, 0, 4, 0, 4]
+    assert len(fe.chi2) == 6
     none = feature_ranking.gt_reprojection_errors(logs[:1], poses, depth_of, K)
     assert len(none.errors) == 0 and none.errors.dtype == float

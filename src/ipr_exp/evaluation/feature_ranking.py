@@ -10,11 +10,12 @@ of objects associated with each image feature" and reference poses): its map poi
 projected with the true pose of the frame, against where the feature was observed.
 Reflections, moving objects and moving shadows give errors that grow along the track.
 
-The frame oracle bounds what any per-image cost map can be asked for: it ranks each feature
-by the mean true error of the *other* features of its frame (leave one out), knowledge no
-predictor has. Where errors are spatially unstructured noise around a per-frame level, a
-cost map cannot close more of the gap than it does (measured at profile=default: cells of
-20-80 px and neighbours within 10-20 px add nothing over the frame, docs/IVSLAM.md).
+Two oracles bound what a per-image cost map can be asked for, both knowledge no predictor
+has: the frame oracle ranks each feature by the mean true error of the *other* features of
+its frame (leave one out), the label oracle by the feature's own chi2 in the run, the raw
+material of IV-SLAM's labels. Where errors are noise around a per-frame level, or where the
+labels themselves rank poorly, a cost map learnt from those labels cannot close much more of
+the gap (measured at profile=default in docs/IVSLAM.md).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
 RANKING_COLUMNS = ("top_pct", "random", "introspection", "ideal", "gap_closed")
 ORACLE_COLUMNS = ("frame_oracle", "frame_oracle_gap_closed")
+LABEL_ORACLE_COLUMNS = ("label_oracle", "label_oracle_gap_closed")
 #: shuffles x features drawn at once for the random baseline (bounds its memory)
 SHUFFLE_CHUNK_ELEMENTS = 2_000_000
 
@@ -41,7 +43,8 @@ class FeatureErrors(NamedTuple):
     errors: np.ndarray  # ground-truth reprojection error, px
     costs: np.ndarray  # the cost the run's log holds for it
     tags: np.ndarray  # hard-case tag bits under the keypoint (0 without tags)
-    frames: np.ndarray  # index of the frame it was observed in (the later of the two)
+    frames: np.ndarray  # index of the frame it was observed in
+    chi2: np.ndarray  # its edge's chi2 in the run's last pose-optimisation round
 
 
 def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
@@ -55,7 +58,7 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
     labels (chi2 against the refined map point). Points whose first observation has no
     valid depth are not scored; a new map re-anchors its points.
     ``depth_of(i)`` / ``tags_of(i)`` return frame i's GT depth / tag map (tags 0 without)."""
-    errs, costs, tags, frames = [], [], [], []
+    errs, costs, tags, frames, chi2 = [], [], [], [], []
     Kinv = np.linalg.inv(K)
     anchors: dict[tuple[int, int], np.ndarray | None] = {}
     for fl in sorted(logs, key=lambda f: f.index):
@@ -89,6 +92,7 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         idx = old[ok]
         errs.append(e[ok])
         costs.append(fl.cost[idx])
+        chi2.append(fl.chi2[idx])
         frames.append(np.full(len(idx), fl.index, np.int64))
         tmap = tags_of(fl.index) if tags_of is not None else None  # type: ignore[operator]
         if tmap is not None:
@@ -98,9 +102,9 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
             tags.append(np.zeros(len(idx), np.int64))
     if not errs:
         return FeatureErrors(np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
-                             np.zeros(0, np.int64))
+                             np.zeros(0, np.int64), np.zeros(0))
     return FeatureErrors(np.concatenate(errs), np.concatenate(costs), np.concatenate(tags),
-                         np.concatenate(frames))
+                         np.concatenate(frames), np.concatenate(chi2))
 
 
 def _pixels(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -136,15 +140,19 @@ def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
 
 
 def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
-                  seed: int = 0, frames: np.ndarray | None = None) -> pd.DataFrame:
-    """Mean error of the top x% features: random (mean of shuffles), introspection, ideal,
-    and with ``frames`` (per-feature frame keys) the :func:`frame_oracle` and its
-    ``frame_oracle_gap_closed``."""
+                  seed: int = 0, frames: np.ndarray | None = None,
+                  chi2: np.ndarray | None = None) -> pd.DataFrame:
+    """Mean error of the top x% features: random (mean of shuffles), introspection, ideal;
+    with ``frames`` (per-feature frame keys) the :func:`frame_oracle` and its
+    ``frame_oracle_gap_closed``; with ``chi2`` (each feature's own chi2 in the run) the
+    ``label_oracle``: what the labeler's raw material knows of each observation (the label
+    is its normalisation), which no image-only predictor can know better."""
     n = len(errors)
+    extra = (list(ORACLE_COLUMNS) if frames is not None else []) + \
+        (list(LABEL_ORACLE_COLUMNS) if chi2 is not None else [])
     rows = []
     if n == 0:
-        return pd.DataFrame(columns=list(RANKING_COLUMNS) +
-                            (list(ORACLE_COLUMNS) if frames is not None else []))
+        return pd.DataFrame(columns=list(RANKING_COLUMNS) + extra)
     rng = np.random.default_rng(seed)
     ks = np.array([max(1, int(round(n * pct / 100))) for pct in TOP_PCT])
     rand_sum = np.zeros(len(ks))
@@ -157,22 +165,23 @@ def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
         done += m
     # ties in the predicted cost (a saturated cost map) are broken at random, so a flat
     # prediction scores like the random baseline instead of inheriting the log order
-    intro = np.cumsum(errors[np.lexsort((rng.random(n), costs))])
-    ideal = np.cumsum(np.sort(errors))
-    oracle = (np.cumsum(errors[np.lexsort((rng.random(n), frame_oracle(errors, frames)))])
-              if frames is not None else None)
+    curves = {"introspection": np.cumsum(errors[np.lexsort((rng.random(n), costs))]),
+              "ideal": np.cumsum(np.sort(errors))}
+    if frames is not None:
+        curves["frame_oracle"] = np.cumsum(
+            errors[np.lexsort((rng.random(n), frame_oracle(errors, frames)))])
+    if chi2 is not None:
+        curves["label_oracle"] = np.cumsum(errors[np.lexsort((rng.random(n), chi2))])
     for j, pct in enumerate(TOP_PCT):
         k = ks[j]
         rows.append({"top_pct": pct, "random": float(rand_sum[j] / shuffles / k),
-                     "introspection": float(intro[k - 1] / k), "ideal": float(ideal[k - 1] / k)})
-        if oracle is not None:
-            rows[-1]["frame_oracle"] = float(oracle[k - 1] / k)
+                     **{c: float(v[k - 1] / k) for c, v in curves.items()}})
     table = pd.DataFrame(rows)
     table["gap_closed"] = gap_closed(table)
-    if oracle is None:
-        return table[list(RANKING_COLUMNS)]
-    table["frame_oracle_gap_closed"] = gap_closed(table, "frame_oracle")
-    return table[list(RANKING_COLUMNS + ORACLE_COLUMNS)]
+    for col in ("frame_oracle", "label_oracle"):
+        if col in curves:
+            table[f"{col}_gap_closed"] = gap_closed(table, col)
+    return table[list(RANKING_COLUMNS) + extra]
 
 
 def gap_closed(table: pd.DataFrame, column: str = "introspection") -> float:

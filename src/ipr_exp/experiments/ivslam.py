@@ -262,7 +262,7 @@ def evaluate(ctx: StageContext) -> None:
     traj_root = results / "trajectories"
     rows: list[dict] = []
     runs: dict[tuple[str, str, str], StereoSlam] = {}
-    errs, costs, frames = [], [], []
+    errs, costs, frames, chi2 = [], [], [], []
     effects: list[tuple[str, Sequence, StereoSlam]] = []
     timing = {m: 0.0 for m in METHODS}
     n_frames = 0
@@ -299,6 +299,7 @@ def evaluate(ctx: StageContext) -> None:
                     with_cost, gt, lambda i, s=seq: s[i].depth, seq.calib.K)
                 errs.append(fe.errors)
                 costs.append(fe.costs)
+                chi2.append(fe.chi2)
                 frames.append(fe.frames + 1_000_000 * len(frames))  # unique per sequence
             if method == "ORB-SLAM" and seq.has_depth and seq.has_tags:
                 effects.append((dataset, seq, slam))
@@ -313,7 +314,8 @@ def evaluate(ctx: StageContext) -> None:
     c = np.concatenate(costs) if costs else np.zeros(0)
     rank = feature_ranking.ranking_table(
         e, c, int(cfg.ivslam.ranking_shuffles), int(cfg.seed),
-        np.concatenate(frames) if frames else np.zeros(0, np.int64))
+        np.concatenate(frames) if frames else np.zeros(0, np.int64),
+        np.concatenate(chi2) if chi2 else np.zeros(0))
     write_table(rank, results, "feature_ranking")
     ctx.tracker.log_metrics({
         "orbslam_ms_per_frame": 1e3 * timing["ORB-SLAM"] / max(n_frames, 1),
@@ -321,8 +323,9 @@ def evaluate(ctx: StageContext) -> None:
         "costmap_net_ms_per_frame": 1e3 * predictor.seconds / max(predictor.calls, 1),
         "ranked_features": len(e),
         "ranking_gap_closed": float(rank["gap_closed"].iloc[0]) if len(rank) else float("nan"),
-        "ranking_frame_oracle_gap_closed": (float(rank["frame_oracle_gap_closed"].iloc[0])
-                                            if len(rank) else float("nan")),
+        **{f"ranking_{o}_gap_closed": (float(rank[f"{o}_gap_closed"].iloc[0]) if len(rank)
+                                        else float("nan"))
+           for o in ("frame_oracle", "label_oracle")},
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c)})
     _record_cost_signal(results, c, ctx.tracker)

@@ -72,12 +72,14 @@ SECTION_NOTES: dict[str, str] = {
     "per sub-trajectory, SE3-aligned, length-weighted), in % of delta_m; failures: tracking "
     "losses of maps with more than 3 keyframes; mdbf_m: distance / failures. `easy` is the "
     "easy preset (clear weather, no hard case), `challenging` the ID and OOD test sessions.",
-    "feature_ranking": "Mean ground-truth reprojection error of the top x% of ORB-SLAM's "
+    "feature_ranking": "Mean ground-truth reprojection error (each observation against its "
+    "map point's true 3D position, projected with the true pose) of the top x% of ORB-SLAM's "
     "features, ordered at random, by the cost the introspection function predicts, and "
     "ideally; gap_closed = share of the random-to-ideal area introspection closes (0 = "
     "random, 1 = ideal). frame_oracle ranks each feature by the mean true error of the other "
-    "features of its frame, which no predictor knows: where its gap_closed is low, errors "
-    "are noise around a per-frame level and no cost map can close much more.",
+    "features of its frame, label_oracle by the feature's own chi2 in the ORB-SLAM run (what "
+    "IV-SLAM's labels are made of); no predictor knows either: where their gap_closed is "
+    "low, no cost map learnt from those labels can close much more.",
     "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
     "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
     "the sampling baselines; KG's variance head and sigma propagation alone, on F's "
