@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
+from ipr_exp.perception.vslam.tracker import FrameLog, costs_at, nearest_pixels
 
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
 RANKING_COLUMNS = ("top_pct", "random", "introspection", "ideal", "gap_closed")
@@ -68,7 +68,7 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         new = np.array([k not in anchors for k in keys], bool)
         if new.any():
             depth = depth_of(fl.index)  # type: ignore[operator]
-            u, v = _pixels(fl.uv[new], depth.shape)
+            u, v = nearest_pixels(fl.uv[new], depth.shape)
             z = depth[v, u]
             ok = np.isfinite(z) & (z > 0)
             pc = (np.c_[fl.uv[new], np.ones(int(new.sum()))] @ Kinv.T) * \
@@ -96,7 +96,7 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         frames.append(np.full(len(idx), fl.index, np.int64))
         tmap = tags_of(fl.index) if tags_of is not None else None  # type: ignore[operator]
         if tmap is not None:
-            u, v = _pixels(fl.uv[idx], tmap.shape[:2])
+            u, v = nearest_pixels(fl.uv[idx], tmap.shape[:2])
             tags.append(tmap[v, u].astype(np.int64))
         else:
             tags.append(np.zeros(len(idx), np.int64))
@@ -105,12 +105,6 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
                              np.zeros(0, np.int64), np.zeros(0))
     return FeatureErrors(np.concatenate(errs), np.concatenate(costs), np.concatenate(tags),
                          np.concatenate(frames), np.concatenate(chi2))
-
-
-def _pixels(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-    h, w = shape[:2]
-    return (np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1),
-            np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1))
 
 
 def frame_oracle(errors: np.ndarray, frames: np.ndarray) -> np.ndarray:

@@ -60,12 +60,17 @@ MIN_PNP_MATCHES = 6
 PNP_CONFIDENCE = 0.99
 
 
+def nearest_pixels(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(u, v) integer columns and rows of each keypoint's nearest pixel inside ``shape``."""
+    h, w = shape[:2]
+    return (np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1),
+            np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1))
+
+
 def costs_at(costmap: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """The cost c in [0, 1] of each feature: the cost map at its nearest pixel, so the
     tracker and the feature ranking read a feature's cost the same way."""
-    h, w = costmap.shape[:2]
-    u = np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1)
+    u, v = nearest_pixels(uv, costmap.shape)
     return np.clip(costmap[v, u].astype(float), 0.0, 1.0)
 
 
