@@ -119,6 +119,34 @@ def test_label_oracle_closes_what_the_chi2_knows() -> None:
                                         "label_oracle", "label_oracle_gap_closed"]
 
 
+def test_tag_oracle_closes_what_the_hard_case_explains() -> None:
+    """Errors set by a feature's hard case (a few tag sets, each its own level): the tag
+    oracle nears ideal; the same errors under unrelated tags (many sets, so that chance
+    differences between their means stay small): it ranks like random."""
+    rng = np.random.default_rng(4)
+    tags = rng.choice(np.array([0, 1, 2, 5, 64]), 4000)
+    level = {0: 0.5, 1: 4.0, 2: 1.0, 5: 8.0, 64: 2.0}
+    err = np.array([level[t] for t in tags]) * rng.uniform(0.95, 1.05, len(tags))
+    tab = feature_ranking.ranking_table(err, np.zeros(len(err)), 100, tags=tags)
+    assert list(tab.columns[-2:]) == ["tag_oracle", "tag_oracle_gap_closed"]
+    # cross-fitted: a tag set's score is the other half's mean, whatever its own errors
+    score = feature_ranking.tag_oracle(np.array([1.0, 9.0, 2.0, 30.0]), np.array([3, 3, 3, 7]))
+    assert score[3] == pytest.approx(10.5)  # a lone tag set: the overall mean, not its own
+    assert len(set(score[:3].round(9))) <= 2  # one value per half of a tag set
+    one_big_group = feature_ranking.ranking_table(err, np.zeros(len(err)), 50,
+                                                  tags=np.zeros(len(err), int))
+    assert abs(one_big_group["tag_oracle_gap_closed"].iloc[0]) < 0.1  # not reversed
+    assert tab["tag_oracle_gap_closed"].iloc[0] > 0.9
+    assert abs(tab["gap_closed"].iloc[0]) < 0.1
+    noise = feature_ranking.ranking_table(err, np.zeros(len(err)), 100, frames=tags,
+                                          chi2=err, tags=rng.integers(0, 256, len(tags)))
+    assert abs(noise["tag_oracle_gap_closed"].iloc[0]) < 0.1
+    assert noise["frame_oracle_gap_closed"].iloc[0] > 0.9  # the same tags as group keys
+    assert list(noise.columns[-6:]) == ["frame_oracle", "frame_oracle_gap_closed",
+                                        "label_oracle", "label_oracle_gap_closed",
+                                        "tag_oracle", "tag_oracle_gap_closed"]
+
+
 def _log(index: int, event: str, uv: list[list[float]], ids: list[int], map_id: int = 0
          ) -> object:
     from ipr_exp.perception.vslam.tracker import FrameLog

@@ -10,12 +10,16 @@ of objects associated with each image feature" and reference poses): its map poi
 projected with the true pose of the frame, against where the feature was observed.
 Reflections, moving objects and moving shadows give errors that grow along the track.
 
-Two oracles bound what a per-image cost map can be asked for, both knowledge no predictor
+Three oracles bound what a per-image cost map can be asked for, all knowledge no predictor
 has: the frame oracle ranks each feature by the mean true error of the *other* features of
 its frame (leave one out), the label oracle by the feature's own chi2 in the run, the raw
-material of IV-SLAM's labels. Where errors are noise around a per-frame level, or where the
-labels themselves rank poorly, a cost map learnt from those labels cannot close much more of
-the gap (measured at profile=default in docs/IVSLAM.md).
+material of IV-SLAM's labels, and the tag oracle (simulated data) by the mean true error of
+the features carrying the same set of hard-case tags (cross-fitted: measured on the other
+half of the features): a perfect recogniser of every hard case, which is the most an
+image-only net can know of a feature's source. Where errors
+are noise around a per-frame level, or where the labels themselves rank poorly, a cost map
+learnt from those labels cannot close much more of the gap (measured at profile=default in
+docs/IVSLAM.md).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
 RANKING_COLUMNS = ("top_pct", "random", "introspection", "ideal", "gap_closed")
 ORACLE_COLUMNS = ("frame_oracle", "frame_oracle_gap_closed")
 LABEL_ORACLE_COLUMNS = ("label_oracle", "label_oracle_gap_closed")
+TAG_ORACLE_COLUMNS = ("tag_oracle", "tag_oracle_gap_closed")
 #: shuffles x features drawn at once for the random baseline (bounds its memory)
 SHUFFLE_CHUNK_ELEMENTS = 2_000_000
 
@@ -120,6 +125,28 @@ def frame_oracle(errors: np.ndarray, frames: np.ndarray) -> np.ndarray:
     return np.where(n > 1, (total - errors) / np.maximum(n - 1, 1), errors.mean())
 
 
+def tag_oracle(errors: np.ndarray, tags: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Each feature's score: the mean true error of its tag set (its hard-case tag bits)
+    among the features of the *other* half of a random two-way split (the overall mean
+    where that half has none). Cross-fitting keeps a feature's own error out of its score,
+    and, unlike a leave-one-out mean, does not order a large group by its members' own
+    errors reversed (a feature's leave-one-out mean falls as its own error rises)."""
+    errors = np.asarray(errors, float)
+    if not len(errors):
+        return np.zeros(0)
+    _, inv = np.unique(np.asarray(tags), return_inverse=True)
+    half = np.random.default_rng(seed).random(len(errors)) < 0.5
+    out = np.full(len(errors), errors.mean())
+    for mine in (half, ~half):
+        other = ~mine
+        total = np.bincount(inv[other], weights=errors[other], minlength=inv.max() + 1)
+        count = np.bincount(inv[other], minlength=inv.max() + 1)
+        seen = count[inv[mine]] > 0
+        idx = np.flatnonzero(mine)[seen]
+        out[idx] = total[inv[idx]] / count[inv[idx]]
+    return out
+
+
 def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
                     cost_fn: Callable[[np.ndarray], np.ndarray]) -> list[FrameLog]:
     """Copies of a run's tracked frame logs with each feature's predicted cost, so the
@@ -135,15 +162,19 @@ def predicted_costs(logs: list[FrameLog], image_of: Callable[[int], np.ndarray],
 
 def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
                   seed: int = 0, frames: np.ndarray | None = None,
-                  chi2: np.ndarray | None = None) -> pd.DataFrame:
+                  chi2: np.ndarray | None = None,
+                  tags: np.ndarray | None = None) -> pd.DataFrame:
     """Mean error of the top x% features: random (mean of shuffles), introspection, ideal;
     with ``frames`` (per-feature frame keys) the :func:`frame_oracle` and its
     ``frame_oracle_gap_closed``; with ``chi2`` (each feature's own chi2 in the run) the
     ``label_oracle``: what the labeler's raw material knows of each observation (the label
-    is its normalisation), which no image-only predictor can know better."""
+    is its normalisation), which no image-only predictor can know better; with ``tags``
+    (each feature's hard-case tag bits) the :func:`tag_oracle`: the mean error of its tag
+    set, what recognising every hard case perfectly would rank."""
     n = len(errors)
     extra = (list(ORACLE_COLUMNS) if frames is not None else []) + \
-        (list(LABEL_ORACLE_COLUMNS) if chi2 is not None else [])
+        (list(LABEL_ORACLE_COLUMNS) if chi2 is not None else []) + \
+        (list(TAG_ORACLE_COLUMNS) if tags is not None else [])
     rows = []
     if n == 0:
         return pd.DataFrame(columns=list(RANKING_COLUMNS) + extra)
@@ -166,13 +197,16 @@ def ranking_table(errors: np.ndarray, costs: np.ndarray, shuffles: int = 1000,
             errors[np.lexsort((rng.random(n), frame_oracle(errors, frames)))])
     if chi2 is not None:
         curves["label_oracle"] = np.cumsum(errors[np.lexsort((rng.random(n), chi2))])
+    if tags is not None:
+        curves["tag_oracle"] = np.cumsum(
+            errors[np.lexsort((rng.random(n), tag_oracle(errors, tags, seed)))])
     for j, pct in enumerate(TOP_PCT):
         k = ks[j]
         rows.append({"top_pct": pct, "random": float(rand_sum[j] / shuffles / k),
                      **{c: float(v[k - 1] / k) for c, v in curves.items()}})
     table = pd.DataFrame(rows)
     table["gap_closed"] = gap_closed(table)
-    for col in ("frame_oracle", "label_oracle"):
+    for col in ("frame_oracle", "label_oracle", "tag_oracle"):
         if col in curves:
             table[f"{col}_gap_closed"] = gap_closed(table, col)
     return table[list(RANKING_COLUMNS) + extra]

@@ -113,7 +113,8 @@ def feature_snapshot(runs: dict, seqs: dict, path: Path) -> Path | None:
 def ranking_curve(rank: pd.DataFrame, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for col, style in (("random", "k--"), ("introspection", "C1-o"), ("ideal", "C2-"),
-                       ("frame_oracle", "C0:"), ("label_oracle", "C4-.")):
+                       ("frame_oracle", "C0:"), ("label_oracle", "C4-."),
+                       ("tag_oracle", "C5--")):
         if len(rank) and col in rank:
             ax.plot(rank["top_pct"], rank[col], style, label=col)
     ax.set_xlabel("top x% of features")

@@ -262,7 +262,7 @@ def evaluate(ctx: StageContext) -> None:
     traj_root = results / "trajectories"
     rows: list[dict] = []
     runs: dict[tuple[str, str, str], StereoSlam] = {}
-    errs, costs, frames, chi2 = [], [], [], []
+    errs, costs, frames, chi2, tags = [], [], [], [], []
     effects: list[tuple[str, Sequence, StereoSlam]] = []
     timing = {m: 0.0 for m in METHODS}
     n_frames = 0
@@ -296,10 +296,12 @@ def evaluate(ctx: StageContext) -> None:
                     slam.logs, lambda i, s=seq: s[i].left, predictor)
                 timing["ORB-SLAM"] -= predictor.seconds - before
                 fe = feature_ranking.gt_reprojection_errors(
-                    with_cost, gt, lambda i, s=seq: s[i].depth, seq.calib.K)
+                    with_cost, gt, lambda i, s=seq: s[i].depth, seq.calib.K,
+                    (lambda i, s=seq: s[i].tags) if seq.has_tags else None)
                 errs.append(fe.errors)
                 costs.append(fe.costs)
                 chi2.append(fe.chi2)
+                tags.append(fe.tags if seq.has_tags else None)
                 frames.append(fe.frames + 1_000_000 * len(frames))  # unique per sequence
             if method == "ORB-SLAM" and seq.has_depth and seq.has_tags:
                 effects.append((dataset, seq, slam))
@@ -315,7 +317,9 @@ def evaluate(ctx: StageContext) -> None:
     rank = feature_ranking.ranking_table(
         e, c, int(cfg.ivslam.ranking_shuffles), int(cfg.seed),
         np.concatenate(frames) if frames else np.zeros(0, np.int64),
-        np.concatenate(chi2) if chi2 else np.zeros(0))
+        np.concatenate(chi2) if chi2 else np.zeros(0),
+        # the tag oracle only where every ranked sequence is tagged (simulated data)
+        np.concatenate(tags) if tags and all(t is not None for t in tags) else None)
     write_table(rank, results, "feature_ranking")
     ctx.tracker.log_metrics({
         "orbslam_ms_per_frame": 1e3 * timing["ORB-SLAM"] / max(n_frames, 1),
@@ -325,7 +329,8 @@ def evaluate(ctx: StageContext) -> None:
         "ranking_gap_closed": float(rank["gap_closed"].iloc[0]) if len(rank) else float("nan"),
         **{f"ranking_{o}_gap_closed": (float(rank[f"{o}_gap_closed"].iloc[0]) if len(rank)
                                         else float("nan"))
-           for o in ("frame_oracle", "label_oracle")},
+           for o in ("frame_oracle", "label_oracle", "tag_oracle")
+           if f"{o}_gap_closed" in rank},
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c)})
     _record_cost_signal(results, c, ctx.tracker)

@@ -78,8 +78,11 @@ SECTION_NOTES: dict[str, str] = {
     "ideally; gap_closed = share of the random-to-ideal area introspection closes (0 = "
     "random, 1 = ideal). frame_oracle ranks each feature by the mean true error of the other "
     "features of its frame, label_oracle by the feature's own chi2 in the ORB-SLAM run (what "
-    "IV-SLAM's labels are made of); no predictor knows either: where their gap_closed is "
-    "low, no cost map learnt from those labels can close much more.",
+    "IV-SLAM's labels are made of), tag_oracle (simulated data) by the mean true error of "
+    "the features with the same hard-case tags (a perfect recogniser of every hard case, "
+    "the most an image-only net can know of a feature's source); no predictor knows any of "
+    "them: where their gap_closed is low, no cost map learnt from those labels can close "
+    "much more.",
     "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
     "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
     "the sampling baselines; KG's variance head and sigma propagation alone, on F's "
