@@ -46,6 +46,8 @@ class DatasetFormat(StrEnum):
     sim = "sim"
     kitti = "kitti"
     middlebury = "middlebury"
+    eth3d = "eth3d"
+    kitti_stereo = "kitti_stereo"
     euroc = "euroc"
 
 

@@ -107,7 +107,8 @@ def test_cluster_launcher_asks_for_a_gpu_and_egl() -> None:
 
 
 @pytest.mark.parametrize("dataset,fmt", [("kitti", "kitti"), ("euroc", "euroc"),
-                                         ("middlebury", "middlebury"), ("custom", "sim")])
+                                         ("middlebury", "middlebury"), ("eth3d", "eth3d"),
+                                         ("kitti_stereo", "kitti_stereo"), ("custom", "sim")])
 def test_real_dataset_presets_compose_and_need_a_root(tmp_path, dataset: str, fmt: str) -> None:
     cfg = validate(compose_cfg([f"dataset={dataset}", f"dataset.root={tmp_path}",
                                 "profile=fast"]))

@@ -1,4 +1,5 @@
-"""Middlebury stereo pairs (2014 / 2021 layout) as one-frame sequences.
+"""Middlebury stereo pairs (2014 / 2021 layout, also ETH3D's two-view layout) as one-frame
+sequences.
 
 A pair folder holds ``im0.png`` (left), ``im1.png`` (right), ``disp0.pfm`` or
 ``disp0GT.pfm`` (left ground-truth disparity, ``inf`` = unknown) and ``calib.txt``
@@ -12,18 +13,15 @@ Every problem raises :class:`DataError` naming the file.
 
 from __future__ import annotations
 
-import fnmatch
 import re
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from ipr_exp.data.calib import StereoCalib
 from ipr_exp.data.errors import DataError
-from ipr_exp.data.sequence import Frame
+from ipr_exp.data.stereo_pair import StereoPair, select_pairs
 
 _REQUIRED = ("cam0", "doffs", "baseline", "width", "height")
 _MATRIX_RE = re.compile(r"^\[(.*)\]$")
@@ -95,92 +93,24 @@ def read_middlebury_calib(path: Path) -> dict[str, Any]:
     return values
 
 
-class MiddleburyPair:
-    """One Middlebury pair with the :class:`~ipr_exp.data.Sequence` interface (1 frame)."""
+class MiddleburyPair(StereoPair):
+    """One Middlebury-format pair (Middlebury 2014 / 2021, ETH3D two-view) as a one-frame
+    sequence; ``environment`` names the benchmark it came from."""
 
-    def __init__(self, path: Path) -> None:
-        self.path = Path(path)
-        if not self.path.is_dir():
-            raise DataError(f"{self.path.name}: Middlebury pair folder not found ({self.path})")
-        c = read_middlebury_calib(self.path / "calib.txt")
-        self.name = self.path.name
-        self.environment = "middlebury"
-        self.doffs = float(c["doffs"])
-        self.calib = StereoCalib(K=c["cam0"], baseline_m=float(c["baseline"]) / 1000.0)
-        self._size = (int(c["width"]), int(c["height"]))
-        self.meta: dict[str, Any] = {
-            "environment": self.environment, "session": self.name, "width": self._size[0],
-            "height": self._size[1], "doffs": self.doffs, "tag_legend": {},
-            "ndisp": int(c["ndisp"]) if "ndisp" in c else None,
-        }
-        for name in ("im0.png", "im1.png"):
-            if not (self.path / name).is_file():
-                raise DataError(f"{name}: missing image ({self.path / name})")
-        disp = [self.path / n for n in ("disp0.pfm", "disp0GT.pfm") if (self.path / n).exists()]
-        self._disp = disp[0] if disp else None
-        self.times = np.zeros(1)
-        self.poses = self.reference_poses = None
+    def __init__(self, path: Path, environment: str = "middlebury") -> None:
+        path = Path(path)
+        if not path.is_dir():
+            raise DataError(f"{path.name}: {environment} pair folder not found ({path})")
+        c = read_middlebury_calib(path / "calib.txt")
+        disp = [path / n for n in ("disp0.pfm", "disp0GT.pfm") if (path / n).exists()]
+        super().__init__(path, path.name, environment,
+                         StereoCalib(K=c["cam0"], baseline_m=float(c["baseline"]) / 1000.0),
+                         (int(c["width"]), int(c["height"])), path / "im0.png",
+                         path / "im1.png", disp[0] if disp else None, float(c["doffs"]),
+                         int(c["ndisp"]) if "ndisp" in c else None)
 
-    has_supervisory = False
-    has_tags = False
-
-    @property
-    def has_depth(self) -> bool:
-        return self._disp is not None
-
-    @property
-    def width(self) -> int:
-        return self._size[0]
-
-    @property
-    def height(self) -> int:
-        return self._size[1]
-
-    def __len__(self) -> int:
-        return 1
-
-    def _image(self, name: str) -> np.ndarray:
-        path = self.path / name
-        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if img is None:
-            raise DataError(f"{name}: cannot decode image ({path})")
-        if img.shape[1::-1] != self._size:
-            raise DataError(f"{name}: size {img.shape[1]}x{img.shape[0]} differs from "
-                            f"calib.txt {self._size[0]}x{self._size[1]} ({path})")
-        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-
-    def gt_disparity(self, i: int = 0) -> np.ndarray:
-        """Float32 ground-truth disparity of the left image, NaN = unknown."""
-        if self._disp is None:
-            raise DataError(f"{self.name}: no disp0.pfm or disp0GT.pfm ({self.path})")
-        d = read_pfm(self._disp)
-        if d.shape[::-1] != self._size:
-            raise DataError(f"{self._disp.name}: size {d.shape[1]}x{d.shape[0]} differs from "
-                            f"calib.txt {self._size[0]}x{self._size[1]} ({self._disp})")
-        d = d.copy()
-        d[~np.isfinite(d) | (d <= 0)] = np.nan
-        return d
-
-    def disparity_to_depth(self, disp: np.ndarray) -> np.ndarray:
-        """Metric depth ``f b / (d + doffs)``; NaN where invalid."""
-        d = np.asarray(disp, dtype=np.float64) + self.doffs
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out = np.where(np.isfinite(d) & (d > 0),
-                           self.calib.fx * self.calib.baseline_m / d, np.nan)
-        return out.astype(np.float32)
-
-    def __getitem__(self, i: int) -> Frame:
-        if i not in (0, -1):
-            raise IndexError(f"frame {i} out of range for 1 frame ({self.path})")
-        depth = self.disparity_to_depth(self.gt_disparity()) if self.has_depth else None
-        return Frame(index=0, timestamp=0.0, left=self._image("im0.png"),
-                     right=self._image("im1.png"), pose=None, depth=depth)
-
-    def __iter__(self) -> Iterator[Frame]:
-        yield self[0]
-
-    def __repr__(self) -> str:
-        return f"MiddleburyPair(name={self.name!r}, path='{self.path}')"
+    def read_disparity_file(self, path: Path) -> np.ndarray:
+        return read_pfm(path)
 
 
 def pair_folders(root: Path) -> list[Path]:
@@ -193,15 +123,9 @@ def pair_folders(root: Path) -> list[Path]:
     return sorted(p for p in root.iterdir() if p.is_dir() and (p / "im0.png").exists())
 
 
-def load_middlebury_split(root: Path, patterns: list[str], split: str) -> list[MiddleburyPair]:
+def load_middlebury_split(root: Path, patterns: list[str], split: str,
+                          environment: str = "middlebury") -> list[MiddleburyPair]:
     """Pairs whose folder names match the split's glob patterns."""
-    folders = pair_folders(root)
-    names = [p.name for p in folders]
-    chosen: list[Path] = []
-    for pattern in patterns:
-        hits = [f for f in folders if fnmatch.fnmatch(f.name, pattern)]
-        if not hits:
-            raise DataError(f"dataset.{split}: pattern '{pattern}' matches no Middlebury pair "
-                            f"under '{root}' (found: {', '.join(names) or 'none'})")
-        chosen.extend(h for h in hits if h not in chosen)
-    return [MiddleburyPair(p) for p in chosen]
+    folders = {p.name: p for p in pair_folders(root)}
+    names = select_pairs(list(folders), patterns, split, Path(root), f"{environment} pair")
+    return [MiddleburyPair(folders[n], environment) for n in names]

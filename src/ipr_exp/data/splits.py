@@ -63,6 +63,21 @@ def load_middlebury_split(root: Path, patterns: list[str], split: str) -> list[S
     return load(root, patterns, split)  # type: ignore[return-value]
 
 
+def load_eth3d_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """ETH3D two-view scene folders: Middlebury's layout (``im0.png``, ``im1.png``,
+    ``calib.txt``, ground truth ``disp0GT.pfm`` unpacked into the same folders)."""
+    from ipr_exp.data.middlebury import load_middlebury_split as load
+
+    return load(root, patterns, split, environment="eth3d")  # type: ignore[return-value]
+
+
+def load_kitti_stereo_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """KITTI stereo 2012 / 2015 benchmark pairs: the patterns are pair ids ("000000")."""
+    from ipr_exp.data.kitti_stereo import load_kitti_stereo_split as load
+
+    return load(root, patterns, split)  # type: ignore[return-value]
+
+
 def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
     """Load the sequences of one split with the dataset's ``loader`` (its ``_target_``
     takes the root, the split's patterns and the split's name)."""
