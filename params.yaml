@@ -359,6 +359,7 @@ ivslam:
     max_new_points: 300
     failure_keyframes: 3
     max_local_points: 2000
+    min_features: 1000
   labeler:
     _target_: ipr_exp.labelers.spatiotemporal.SpatioTemporalLabeler
     min_back: 5

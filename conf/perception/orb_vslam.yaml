@@ -41,3 +41,4 @@ close_depth_baselines: 35.0  # ORB-SLAM2's "close" stereo points (ThDepth)
 max_new_points: 300
 failure_keyframes: 3         # a lost map with more than this many keyframes is a failure
 max_local_points: 2000
+min_features: 0              # floor on the scaled feature count (the default profile: 1000)

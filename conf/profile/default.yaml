@@ -33,6 +33,11 @@ ivoa:
 ivslam:
   delta_m: 10.0
   easy: {sessions: 2}
+  # at least ORB-SLAM2's 1000 features, not the 500 that 320 px scales 1000 at 640 px to:
+  # chosen on the training sessions and two tuning easy sessions (seed 7000), where it cut
+  # failures 7 -> 2 and the easy error 4.3 / 4.3 -> 1.4 / 3.7 % (docs/IVSLAM.md); wider
+  # images (KITTI, 640x480) are above the floor and unchanged
+  perception: {min_features: 1000}
   labeler: {min_back: 5, max_back: 10, gp: {length_scale_px: 150.0, var_threshold: 300.0}}
   introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 10, batch_size: 8,
                   input_width: 160}

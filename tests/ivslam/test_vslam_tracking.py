@@ -91,6 +91,11 @@ def test_settings_follow_the_image_width() -> None:
     assert small.patch_size == 11 and small.subpixel_window == 3  # floors
     assert small.fast_threshold == base.fast_threshold and small.min_tracked == base.min_tracked
     assert base.for_width(640) is base
+    floored = SlamSettings(min_features=1000)  # the default profile's floor
+    assert floored.for_width(320).n_features == 1000  # would be 500
+    assert floored.for_width(320).max_new_points == 150  # the other counts still scale
+    assert floored.for_width(1226).n_features == kitti.n_features  # above the floor
+    assert SlamSettings(n_features=600, min_features=1000).for_width(640).n_features == 1000
 
 
 def test_a_motion_prior_gone_wrong_is_recovered_by_pnp(monkeypatch) -> None:

@@ -110,6 +110,9 @@ class SlamSettings(FrontendConfig):
     max_new_points: int = 300
     failure_keyframes: int = 3
     max_local_points: int = 2000
+    #: floor on the width-scaled feature count (0 = none): ORB-SLAM2's configurations never
+    #: go below 1000 features, and at 320 px half of that loses accuracy (docs/IVSLAM.md)
+    min_features: int = 0
 
     def frontend(self) -> FrontendConfig:
         return FrontendConfig(**{f.name: getattr(self, f.name) for f in fields(FrontendConfig)})
@@ -117,12 +120,13 @@ class SlamSettings(FrontendConfig):
     def for_width(self, width: int) -> SlamSettings:
         """A copy with pixel settings and counts scaled from ``reference_width`` to ``width``."""
         k = float(width) / float(self.reference_width)
-        if abs(k - 1.0) < 1e-9:
+        if abs(k - 1.0) < 1e-9 and self.n_features >= self.min_features:
             return self
         out = replace(self, reference_width=int(width))
+        floors = {**SETTING_FLOORS, "n_features": max(self.min_features, 1)}
         for name in PIXEL_SETTINGS + COUNT_SETTINGS:
             v = getattr(self, name)
-            scaled = max(v * k, SETTING_FLOORS.get(name, 1))
+            scaled = max(v * k, floors.get(name, 1))
             setattr(out, name, int(round(scaled)) if isinstance(v, int) else float(scaled))
         return out
 
