@@ -196,3 +196,12 @@ def test_gt_reprojection_error_is_against_the_map_point() -> None:
     assert len(fe.chi2) == 6
     none = feature_ranking.gt_reprojection_errors(logs[:1], poses, depth_of, K)
     assert len(none.errors) == 0 and none.errors.dtype == float
+    # the camera drives past point 0 (it ends 0.02 m ahead, then behind): a gross
+    # mismatch scores the image diagonal, neither a 5000 px projection nor nothing
+    near = poses.copy()
+    near[3, 2, 3], near[2, 2, 3] = 9.98, 10.5
+    fe = feature_ranking.gt_reprojection_errors(logs[:4], near, depth_of, K)
+    diagonal = np.hypot(100, 100)
+    assert fe.errors.tolist()[2] == pytest.approx(diagonal)  # frame 2: behind the camera
+    assert fe.errors.tolist()[4] == pytest.approx(diagonal)  # frame 3: 0.02 m ahead
+    assert fe.errors.max() == pytest.approx(diagonal) and len(fe.errors) == 6

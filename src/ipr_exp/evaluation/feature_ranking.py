@@ -62,10 +62,15 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
     sliding over the ground, a keypoint drifting along an edge) show, as in the IV-SLAM
     labels (chi2 against the refined map point). Points whose first observation has no
     valid depth are not scored; a new map re-anchors its points.
+    An observation whose true point lies behind the camera, or projects farther off than
+    the image diagonal, is a gross mismatch: its error is the diagonal, so one point
+    passing next to the camera (a projection dividing by a depth near 0, up to 1e5 px on
+    our data) does not outweigh every other feature in the curves' means.
     ``depth_of(i)`` / ``tags_of(i)`` return frame i's GT depth / tag map (tags 0 without)."""
     errs, costs, tags, frames, chi2 = [], [], [], [], []
     Kinv = np.linalg.inv(K)
     anchors: dict[tuple[int, int], np.ndarray | None] = {}
+    diagonal = np.inf
     for fl in sorted(logs, key=lambda f: f.index):
         if fl.event not in ("init", "tracked") or len(fl.uv) == 0:
             continue
@@ -73,6 +78,7 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         new = np.array([k not in anchors for k in keys], bool)
         if new.any():
             depth = depth_of(fl.index)  # type: ignore[operator]
+            diagonal = float(np.hypot(*depth.shape[:2]))
             u, v = nearest_pixels(fl.uv[new], depth.shape)
             z = depth[v, u]
             ok = np.isfinite(z) & (z > 0)
@@ -93,9 +99,9 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         pc = pw @ T_cw[:3, :3].T + T_cw[:3, 3]
         ok = pc[:, 2] > 0
         proj = (pc @ K.T)[:, :2] / np.where(ok, pc[:, 2], 1.0)[:, None]
-        e = np.linalg.norm(proj - fl.uv[old], axis=1)
-        idx = old[ok]
-        errs.append(e[ok])
+        e = np.where(ok, np.linalg.norm(proj - fl.uv[old], axis=1), np.inf)
+        idx = old
+        errs.append(np.minimum(e, diagonal))
         costs.append(fl.cost[idx])
         chi2.append(fl.chi2[idx])
         frames.append(np.full(len(idx), fl.index, np.int64))
