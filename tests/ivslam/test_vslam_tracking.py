@@ -52,11 +52,17 @@ def test_blacked_out_frame_is_a_failure_and_tracking_resumes(street: tuple, tmp_
         assert np.linalg.norm(rel_est[:3, 3] - rel_gt[:3, 3]) < 0.1 * max(
             np.linalg.norm(rel_gt[:3, 3]), 1.0)
     tracked = [fl for fl in slam.logs if fl.event == "tracked"]
+    ragged = ("chi2", "inlier", "n_seen", "cost", "point_ids")
+    # every per-feature array of every frame (the inits too) has one entry per feature, so
+    # the saved logs' concatenated arrays split back at the same offsets
+    assert all(len(getattr(fl, k)) == len(fl.uv) for fl in slam.logs for k in ragged)
     assert all(len(fl.chi2) == len(fl.uv) == len(fl.n_seen) for fl in tracked)
     path = save_logs(tmp_path / "s.npz", slam.logs, slam.failures, [0, 1])
     logs, fails, maps = load_logs(path)
     assert fails == [8] and maps == [0, 1] and len(logs) == len(slam.logs)
     assert np.allclose(logs[5].chi2, slam.logs[5].chi2)
+    for a, b in zip(logs, slam.logs, strict=True):
+        assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ragged)
     assert logs[8].T_wc is None and logs[8].event == "lost"
 
 

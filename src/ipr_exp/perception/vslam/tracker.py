@@ -228,7 +228,7 @@ class StereoSlam:
         # a cost map every cost is 0, which gives ORB-SLAM's theta_max
         huber = HuberReprojection.from_cost(cost, self.s.theta_max).threshold
         if self.state != "tracking":
-            entry = self._initialise(index, timestamp, feats, huber)
+            entry = self._initialise(index, timestamp, feats, huber, cost)
         else:
             entry = self._track(index, timestamp, feats, cost, huber)
         entry.n_features = len(feats)
@@ -251,7 +251,7 @@ class StereoSlam:
     # ----------------------------------------------------------------------- initialisation
 
     def _initialise(self, index: int, ts: float, feats: StereoFeatures,
-                    huber: np.ndarray) -> FrameLog:
+                    huber: np.ndarray, cost: np.ndarray) -> FrameLog:
         stereo = np.flatnonzero(feats.has_stereo)
         if len(stereo) < self.s.min_init_points:
             return FrameLog(index, ts, "skipped", self.n_maps, None)
@@ -273,6 +273,7 @@ class StereoSlam:
         return FrameLog(index, ts, "init", self.map.map_id, T.copy(), keyframe=True,
                         uv=feats.uv[stereo], chi2=np.zeros(len(stereo)),
                         inlier=np.ones(len(stereo), bool), n_seen=np.ones(len(stereo), int),
+                        cost=np.asarray(cost, float)[stereo].copy(),
                         point_ids=kf.point_ids[stereo].copy())
 
     def _close_subtrajectory(self) -> None:
