@@ -323,8 +323,11 @@ class OrbFrontend:
         patch_l = pl[rows, cl[:, None, None] + off[None, None, :]]
         patch_l = patch_l - patch_l[:, w:w + 1, w:w + 1]
         sads = np.empty((len(r), 2 * L + 1), np.float32)
-        for k, o in enumerate(range(-L, L + 1)):
-            patch_r = pr[rows, (cr + o)[:, None, None] + off[None, None, :]]
+        # one gather of the right strip spanning every offset; each offset's window is then
+        # a view of it (a gather per offset cost ~3 ms per 640 px frame)
+        strip = pr[rows, (cr - L - w)[:, None, None] + np.arange(2 * (w + L) + 1)[None, None, :]]
+        for k in range(2 * L + 1):
+            patch_r = strip[:, :, k:k + 2 * w + 1]
             patch_r = patch_r - patch_r[:, w:w + 1, w:w + 1]
             sads[:, k] = np.abs(patch_l - patch_r).sum(axis=(1, 2))
         k = np.argmin(sads, axis=1)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
+from itertools import chain
 
 import cv2
 import numpy as np
@@ -355,9 +356,9 @@ class StereoSlam:
                     radius: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """All (row of ``uv``, feature index) pairs within ``radius`` of each other."""
         hits = self._tree(feats).query_ball_point(uv, radius, return_sorted=False)
-        counts = np.fromiter((len(hh) for hh in hits), int, len(hits))
+        counts = np.fromiter(map(len, hits), int, len(hits))
         rows = np.repeat(np.arange(len(uv)), counts)
-        return rows, np.fromiter((f for hh in hits for f in hh), int, int(counts.sum()))
+        return rows, np.fromiter(chain.from_iterable(hits), int, int(counts.sum()))
 
     def _tree(self, feats: StereoFeatures) -> cKDTree:
         if getattr(self, "_tree_for", None) is not feats:
