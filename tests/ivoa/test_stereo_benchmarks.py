@@ -178,3 +178,25 @@ def test_stereo_accuracy_cli_on_kitti_stereo_and_eth3d(tmp_path: Path) -> None:
         # SGBM on a textured synthetic pair: most pixels within 4 px, most estimated
         assert df["bad_4"][0] < df["bad_1"][0] and df["bad_4"][0] < 0.5
         assert df["valid_frac"][0] > 0.5 and df["mae_disp_px"][0] < 1.0  # the conventions
+
+
+def test_ivslam_refuses_stereo_pairs_and_sequences_without_poses(tmp_path: Path) -> None:
+    """IV-SLAM labels and measures against poses: a one-pair benchmark (or a sequence
+    without ground truth) stops before any SLAM runs, naming it and the split keys."""
+    from ipr_exp.experiments.ivslam import require_poses
+
+    write_kitti_stereo(tmp_path / "k", 2015, ids=("000000",))
+    pair = load_kitti_stereo_split(tmp_path / "k", ["*"], "id_test")[0]
+    with pytest.raises(DataError, match=r"000000: this ivslam test sequence is a single "
+                                        r"stereo pair.*dataset\.id_test / ood_test"):
+        require_poses([pair], "test")
+
+    class NoPoses:
+        name, path, poses = "11", tmp_path, None
+
+        def __len__(self) -> int:
+            return 100
+
+    with pytest.raises(DataError, match=r"11: this ivslam training sequence has no "
+                                        r"ground-truth poses.*dataset\.train"):
+        require_poses([NoPoses()], "training")  # type: ignore[list-item]

@@ -25,6 +25,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from ipr_exp.atomic_io import atomic_write_text
+from ipr_exp.data.errors import DataError
 from ipr_exp.data.io import write_gray_png, write_rgb_png
 from ipr_exp.data.sequence import Sequence
 from ipr_exp.data.sim_format import load_sequence
@@ -101,6 +102,18 @@ def test_sequences(cfg: DictConfig) -> list[tuple[str, Sequence]]:
     return out
 
 
+def require_poses(seqs: list[Sequence], role: str) -> None:
+    """IV-SLAM labels against, and is measured against, ground-truth (or reference) poses:
+    stop with the first sequence that has none (a KITTI test sequence, a one-pair stereo
+    benchmark) before any SLAM runs."""
+    keys = "dataset.train" if role == "training" else "dataset.id_test / ood_test"
+    for seq in seqs:
+        if getattr(seq, "poses", None) is None or len(seq) < 2:
+            what = "is a single stereo pair" if len(seq) < 2 else "has no ground-truth poses"
+            raise DataError(f"{seq.name}: this ivslam {role} sequence {what}; IV-SLAM needs "
+                            f"sequences with poses ({keys}) ({seq.path})")
+
+
 def run_slam(seq: Sequence, settings: SlamSettings, cost_fn: object = None) -> tuple[
         StereoSlam, float]:
     slam = StereoSlam(settings, seq.calib, cost_fn)  # type: ignore[arg-type]
@@ -118,7 +131,10 @@ def perceive(ctx: StageContext) -> None:
     out = work / "perceive"
     frames = fails = 0
     secs = 0.0
-    for seq in train_sequences(ctx.cfg):
+    seqs = train_sequences(ctx.cfg)
+    require_poses(seqs, "training")
+    require_poses([s for _, s in test_sequences(ctx.cfg)], "test")
+    for seq in seqs:
         slam, dt = run_slam(seq, settings)
         save_logs(out / f"{_tag(seq)}.npz", slam.logs, slam.failures,
                   [s.map_id for s in slam.subtrajectories])
@@ -267,6 +283,7 @@ def evaluate(ctx: StageContext) -> None:
     timing = {m: 0.0 for m in METHODS}
     n_frames = 0
     tests = test_sequences(cfg)
+    require_poses([s for _, s in tests], "test")
     for dataset, seq in tests:
         traj = _tag(seq)
         gt = seq.poses
