@@ -169,6 +169,7 @@ def test_kitti_stereo_bad_input_names_the_file(tmp_path: Path) -> None:
 def test_stereo_accuracy_cli_on_kitti_stereo_and_eth3d(tmp_path: Path) -> None:
     write_kitti_stereo(tmp_path / "kitti", 2015, ids=("000000",))
     write_eth3d_scene(tmp_path / "eth3d" / "delivery_area_1l")
+    write_eth3d_scene(tmp_path / "eth3d" / "lakeside_1l", gt=False)  # a test scene: skipped
     for name, root in (("kitti_stereo", tmp_path / "kitti"), ("eth3d", tmp_path / "eth3d")):
         run_cli(["experiment=stereo_accuracy", "profile=fast", f"paths.root={tmp_path}",
                  f"dataset={name}", f"dataset.root={root}", "mlflow.enabled=false"],
@@ -178,6 +179,12 @@ def test_stereo_accuracy_cli_on_kitti_stereo_and_eth3d(tmp_path: Path) -> None:
         # SGBM on a textured synthetic pair: most pixels within 4 px, most estimated
         assert df["bad_4"][0] < df["bad_1"][0] and df["bad_4"][0] < 0.5
         assert df["valid_frac"][0] > 0.5 and df["mae_disp_px"][0] < 1.0  # the conventions
+    proc = run_cli(["experiment=stereo_accuracy", "profile=fast", f"paths.root={tmp_path}",
+                    "dataset=eth3d", f"dataset.root={tmp_path / 'eth3d'}",
+                    "dataset.id_test=[lakeside*]", "mlflow.enabled=false"], cwd=tmp_path,
+                   check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0 and "no pair has ground truth" in out and "lakeside_1l" in out
 
 
 def test_ivslam_refuses_stereo_pairs_and_sequences_without_poses(tmp_path: Path) -> None:

@@ -3,7 +3,9 @@
 Runs the configured stereo perception function (SGBM, or the learned net with
 ``perception@stereo_accuracy.perception=stereo_net_trained``) and, beside it, the
 reference SGBM on every split of any dataset with ground truth, and writes
-``stereo_accuracy.csv``, one row per method and image pair:
+``stereo_accuracy.csv``, one row per method and image pair (pairs without ground truth,
+such as a benchmark's test scenes beside its training scenes, are skipped and named in the
+log; none with ground truth is an error):
 
 - ``bad_1/2/4``: share of pixels with ground truth whose estimate is missing or off by
   more than 1 / 2 / 4 px (a missing estimate counts as bad: it is no help to a robot);
@@ -14,6 +16,7 @@ reference SGBM on every split of any dataset with ground truth, and writes
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from typing import Any
@@ -29,6 +32,8 @@ from ipr_exp.data.splits import resolve_splits
 from ipr_exp.evaluation.perception_accuracy import disparity_metrics
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
+
+log = logging.getLogger(__name__)
 
 #: table names of the perception functions this part knows
 METHOD_NAMES = {"SGBMDepth": "SGBM", "TrainedStereoNet": "GA-Net-like"}
@@ -55,11 +60,14 @@ def evaluate(ctx: StageContext) -> None:
     settings = OmegaConf.to_container(cfg.stereo_accuracy, resolve=True)
     max_frames = int(settings.get("max_frames_per_session", 0))  # type: ignore[union-attr]
     rows = []
+    without_gt: list[str] = []
     for split, seqs in resolve_splits(cfg.dataset).items():
         for seq in seqs:
             if not seq.has_depth:
-                raise DataError(f"{seq.name}: no ground truth to measure stereo accuracy "
-                                f"({seq.path})")
+                # a benchmark's test scenes sit beside its training scenes (ETH3D, KITTI's
+                # testing/): measured are the pairs with ground truth, the others are named
+                without_gt.append(f"{seq.name} ({seq.path})")
+                continue
             ndisp = seq.meta.get("ndisp")
             depth_of = getattr(seq, "disparity_to_depth", seq.calib.disparity_to_depth)
             for i in frame_indices(len(seq), max_frames):
@@ -76,7 +84,13 @@ def evaluate(ctx: StageContext) -> None:
                                  "sequence": f"{seq.environment}/{seq.name}",
                                  "frame": int(i), **disparity_metrics(pred, gt, depth_of),
                                  "time_ms": ms})
+    if without_gt:
+        log.warning("stereo_accuracy: %d pair(s) without ground truth skipped: %s",
+                    len(without_gt), ", ".join(without_gt))
     if not rows:
+        if without_gt:
+            raise DataError(f"stereo_accuracy: no pair has ground truth to measure against "
+                            f"({', '.join(without_gt)})")
         raise DataError("stereo_accuracy: the dataset has no image pairs")
     df = pd.DataFrame(rows)
     table = write_table(df, ctx.results_dir, "stereo_accuracy")
