@@ -25,7 +25,8 @@ import numpy as np
 from ipr_exp.data.calib import StereoCalib
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.io import read_text
-from ipr_exp.data.stereo_pair import StereoPair, select_pairs
+from ipr_exp.data.splits import match_patterns
+from ipr_exp.data.stereo_pair import StereoPair
 
 #: the reference frame of each pair (``_11`` is the next frame, for scene flow)
 FRAME_SUFFIX = "_10.png"
@@ -131,5 +132,5 @@ def load_kitti_stereo_split(root: Path, patterns: list[str],
     folder, layout = kitti_stereo_layout(root)
     names = sorted(p.name[:-len(FRAME_SUFFIX)]
                    for p in (folder / layout.left).glob(f"*{FRAME_SUFFIX}"))
-    chosen = select_pairs(names, patterns, split, folder, f"KITTI stereo pair ({layout.name})")
+    chosen = match_patterns(names, patterns, split, folder, f"KITTI stereo pair ({layout.name})")
     return [KittiStereoPair(folder, n, layout) for n in chosen]

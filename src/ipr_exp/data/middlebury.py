@@ -21,7 +21,8 @@ import numpy as np
 
 from ipr_exp.data.calib import StereoCalib
 from ipr_exp.data.errors import DataError
-from ipr_exp.data.stereo_pair import StereoPair, select_pairs
+from ipr_exp.data.splits import match_patterns
+from ipr_exp.data.stereo_pair import StereoPair
 
 _REQUIRED = ("cam0", "doffs", "baseline", "width", "height")
 _MATRIX_RE = re.compile(r"^\[(.*)\]$")
@@ -127,5 +128,5 @@ def load_middlebury_split(root: Path, patterns: list[str], split: str,
                           environment: str = "middlebury") -> list[MiddleburyPair]:
     """Pairs whose folder names match the split's glob patterns."""
     folders = {p.name: p for p in pair_folders(root)}
-    names = select_pairs(list(folders), patterns, split, Path(root), f"{environment} pair")
+    names = match_patterns(list(folders), patterns, split, Path(root), f"{environment} pair")
     return [MiddleburyPair(folders[n], environment) for n in names]

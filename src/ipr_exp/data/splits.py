@@ -28,19 +28,23 @@ def session_dirs(root: Path) -> list[str]:
     ]
 
 
-def load_sim_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
-    """Our on-disk format (docs/FORMAT.md): ``<environment>/<session>`` glob patterns; a
-    pattern that matches nothing is an error naming it and what exists."""
-    available = session_dirs(root)
+def match_patterns(names: list[str], patterns: list[str], split: str, root: Path,
+                   what: str) -> list[str]:
+    """The names matching a split's glob patterns, in pattern order; a pattern that matches
+    nothing is an error naming it and what exists (``what``: "session", "eth3d pair")."""
     chosen: list[str] = []
     for pattern in patterns:
-        hits = fnmatch.filter(available, pattern)
+        hits = fnmatch.filter(names, pattern)
         if not hits:
-            raise DataError(
-                f"dataset.{split}: pattern '{pattern}' matches no session under '{root}' "
-                f"(found: {', '.join(available) or 'none'})"
-            )
+            raise DataError(f"dataset.{split}: pattern '{pattern}' matches no {what} under "
+                            f"'{root}' (found: {', '.join(names) or 'none'})")
         chosen.extend(h for h in hits if h not in chosen)
+    return chosen
+
+
+def load_sim_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """Our on-disk format (docs/FORMAT.md): ``<environment>/<session>`` glob patterns."""
+    chosen = match_patterns(session_dirs(root), patterns, split, root, "session")
     return [load_sequence(root / rel) for rel in chosen]
 
 

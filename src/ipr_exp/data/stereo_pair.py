@@ -9,7 +9,6 @@ files. Every problem raises :class:`DataError` naming the file.
 
 from __future__ import annotations
 
-import fnmatch
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -123,18 +122,4 @@ class StereoPair:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, path='{self.path}')"
-
-
-def select_pairs(names: list[str], patterns: list[str], split: str, root: Path,
-                 what: str) -> list[str]:
-    """The pair names matching the split's glob patterns, in pattern order; a pattern that
-    matches nothing is an error naming it and what exists."""
-    chosen: list[str] = []
-    for pattern in patterns:
-        hits = [n for n in names if fnmatch.fnmatch(n, pattern)]
-        if not hits:
-            raise DataError(f"dataset.{split}: pattern '{pattern}' matches no {what} under "
-                            f"'{root}' (found: {', '.join(names) or 'none'})")
-        chosen.extend(h for h in hits if h not in chosen)
-    return chosen
 
