@@ -28,6 +28,7 @@ stages:
       - sim
       - dataset
       - ivslam.easy
+      - ivslam.testbed
     outs:
       - simdata/${profile.name}
       - results/${profile.name}/dataset_summary.md:
@@ -156,6 +157,8 @@ stages:
       - results/${profile.name}/slam_features.png:
           cache: false
       - results/${profile.name}/feature_ranking.png:
+          cache: false
+      - results/${profile.name}/slam_paired_differences.png:
           cache: false
   report:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params stages=[report]

@@ -388,6 +388,26 @@ ivslam:
   easy:
     enabled: true
     sessions: 2
+  testbed:
+    enabled: true
+    sessions:
+      city: 4
+      neighborhood: 4
+    frames_per_session: 350
+  repeats:
+    count: 5
+    start_step_frames: 2
+    noise_std: 1.0
+    workers: 2
+    bootstrap: 2000
+  oracle:
+    enabled: true
+    low_quantile: 0.5
+    high_quantile: 0.9
+  calibration:
+    enabled: true
+    low_quantile: 0.5
+    high_quantile: 0.9
   hard_case_effects:
     failure_threshold_m: 1.0
     bad_px: 2.0

@@ -5,3 +5,22 @@ ranking_shuffles: 1000 # random baseline of the feature ranking: mean of this ma
 easy:                  # the easy preset (KITTI's role): clear weather, no hard cases
   enabled: true
   sessions: 2
+testbed:               # the SLAM test bed: more challenging sessions, SLAM only (sim/presets.py)
+  enabled: false       # the default and paper profiles switch it on
+  sessions: {city: 2, neighborhood: 2}
+  frames_per_session: 150
+repeats:               # every method runs each test session this often (paired statistics)
+  count: 1             # R; the default profile: 5
+  start_step_frames: 2 # repeat r starts at frame r * this (frames before it are not seen)
+  noise_std: 1.0       # Gaussian sensor noise (grey levels) added to both images, seeded per
+                       # (seed, repeat, session, frame); 0 turns it off
+  workers: 1           # processes running (session, repeat) jobs; the default profile: 2
+  bootstrap: 2000      # resamples of the paired bootstrap interval (95 %)
+oracle:                # IV-SLAM (oracle cost): each feature's cost from its true error
+  enabled: true        # needs ground-truth depth; the row is absent on data without it
+  low_quantile: 0.5    # cost 0 at or under this quantile of the training features' errors,
+  high_quantile: 0.9   # 1 at or over this one, linear between (chosen on training sessions)
+calibration:           # the exported cost: the net's training predictions' low quantile ->
+  enabled: true        # cost 0.1, high quantile -> 0.9 (the original's fixed
+  low_quantile: 0.5    # sigmoid(20 (pred - 0.5)) when off)
+  high_quantile: 0.9

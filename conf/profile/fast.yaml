@@ -22,6 +22,9 @@ ivoa:
 ivslam:
   delta_m: 2.0
   easy: {sessions: 1}
+  # one tiny test-bed session and two repeats, so CI runs every path of the evaluation
+  testbed: {enabled: true, sessions: {city: 1}, frames_per_session: 12}
+  repeats: {count: 2, start_step_frames: 1, bootstrap: 200}
   # tiny, low-texture images: fewer pyramid levels, a lower FAST threshold (chosen on
   # the training sessions city/s000-s001); pixel settings scale with the image width
   perception: {n_levels: 3, fast_threshold: 6, min_matches: 6, min_tracked: 8,

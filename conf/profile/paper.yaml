@@ -20,6 +20,8 @@ ivoa:
 ivslam:
   delta_m: 20.0
   easy: {sessions: 4}
+  testbed: {enabled: true, sessions: {city: 8, neighborhood: 8}, frames_per_session: 1000}
+  repeats: {count: 5, workers: 4}
   introspection: {epochs: 20, input_width: 320}
 # Learned stereo (IPr vs MC-Dropout / Ensemble), sized for a GPU: 640x480, f*b ~ 208 px m ->
 # 128 px reach 1.6 m; use trainer=ddp for several GPUs.

@@ -22,6 +22,11 @@ INF = math.inf
 RULES: tuple[tuple[str, float, float, bool], ...] = (
     # settings where a negative value means something (OpenCV: -1 = check disabled)
     ("*.disp12_max_diff", -1, INF, True),
+    # IV-SLAM's repeats and oracle (0 noise: no sensor noise; quantiles in [0, 1])
+    ("*.repeats.noise_std", 0, 255, False), ("*.repeats.count", 1, INF, True),
+    ("*.repeats.workers", 1, INF, True), ("*.repeats.bootstrap", 1, INF, True),
+    ("*.repeats.start_step_frames", 0, INF, True), ("*.oracle.*_quantile", 0, 1, False),
+    ("*.testbed.frames_per_session", 2, INF, True),
     # fractions and probabilities
     ("*frac", 0, 1, False), ("*fraction", 0, 1, False), ("*.dropout", 0, 0.99, False),
     ("*_share", 0, 1, False), ("*.momentum", 0, 1, False), ("*.p_threshold", 0, 1, False),
@@ -60,7 +65,7 @@ RULES: tuple[tuple[str, float, float, bool], ...] = (
 #: pairs whose first value must not exceed the second (per component)
 ORDERED_PAIRS: tuple[tuple[str, str], ...] = (
     ("min_depth_m", "max_depth_m"), ("k_min", "k_max"), ("min_back", "max_back"),
-    ("min_failure_rate", "max_failure_rate"),
+    ("min_failure_rate", "max_failure_rate"), ("low_quantile", "high_quantile"),
 )
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import lightning as L
 import numpy as np
+import pytest
 import torch
 
 from ipr_exp.introspection.costmap_net import (
@@ -75,3 +76,36 @@ def test_training_is_deterministic_and_export_predicts(tmp_path: Path) -> None:
     c = pred(np.zeros((48, 64, 3), np.uint8))
     assert c.shape == (48, 64) and c.dtype == np.float32
     assert 0.0 <= c.min() and c.max() <= 1.0 and pred.calls == 1
+
+
+class _Ramp(torch.nn.Module):
+    """A stand-in net whose prediction is the pixel's column / width (known quantiles)."""
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        w = x.shape[-1]
+        ramp = (torch.arange(w, dtype=torch.float32) / w).expand(x.shape[0], x.shape[-2], w)
+        return ramp, ramp
+
+
+def test_calibrated_export_maps_training_quantiles_to_0_1_and_0_9(tmp_path: Path) -> None:
+    """The export's sigmoid is fitted to the net's own training predictions: their median
+    becomes cost 0.5 and their 10 / 90 % quantiles 0.1 / 0.9, whatever their scale (the
+    original's fixed sigmoid(20 (p - 0.5)) gives predictions near the label mean ~0.1 a
+    cost near 0)."""
+    from ipr_exp.introspection.costmap_net import calibrate_export
+
+    m = CostmapModule(CostmapNetSettings(width_mult=0.35, decoder_channels=8, input_width=64))
+    m.net = _Ramp()
+    slope, center = calibrate_export(m, _items(tmp_path, 2), 0.1, 0.9)
+    p = np.tile(np.arange(64) / 64, 2 * 48)  # every masked pixel of the two items
+    q10, q50, q90 = np.quantile(p, [0.1, 0.5, 0.9])
+    cost = 1 / (1 + np.exp(-slope * (np.array([q10, q50, q90]) - center)))
+    assert cost == pytest.approx([0.1, 0.5, 0.9], abs=1e-6)
+    m.net = _Const()
+    assert calibrate_export(m, _items(tmp_path, 2), 0.1, 0.9) == (20.0, 0.5)  # no spread
+
+
+class _Const(_Ramp):
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        z = torch.full(x.shape[:1] + x.shape[-2:], 0.2)
+        return z, z

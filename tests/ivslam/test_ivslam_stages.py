@@ -20,11 +20,12 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
             cwd=tmp_path)
     res = tmp_path / "results" / "fast" / "custom"
     agg = pd.read_csv(res / "slam_aggregate.csv")
-    assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM"}
+    # the street sessions have true depth: the oracle cost row is there
+    assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM", "IV-SLAM (oracle cost)"}
     assert {"delta_m", "trans_err_pct", "rot_err_deg_per_m", "failures", "distance_m",
             "mdbf_m"} <= set(agg.columns)
     per = pd.read_csv(res / "slam_per_trajectory.csv")
-    assert len(per) == 2 and (per["trajectory"] == "test_s002").all()
+    assert len(per) == 6 and (per["trajectory"] == "test_s002").all()  # 3 methods x 2
     assert len(pd.read_csv(res / "feature_ranking.csv")) == 10
     for png in ("slam_per_trajectory", "slam_trajectories", "slam_features", "feature_ranking"):
         assert (res / f"{png}.png").stat().st_size > 0

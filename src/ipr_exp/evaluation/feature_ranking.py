@@ -50,6 +50,8 @@ class FeatureErrors(NamedTuple):
     tags: np.ndarray  # hard-case tag bits under the keypoint (0 without tags)
     frames: np.ndarray  # index of the frame it was observed in
     chi2: np.ndarray  # its edge's chi2 in the run's last pose-optimisation round
+    feature: np.ndarray | None = None  # its index among its frame log's features
+    point: np.ndarray | None = None  # its map point, unique per run (map id, point id)
 
 
 def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: object,
@@ -67,7 +69,7 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
     passing next to the camera (a projection dividing by a depth near 0, up to 1e5 px on
     our data) does not outweigh every other feature in the curves' means.
     ``depth_of(i)`` / ``tags_of(i)`` return frame i's GT depth / tag map (tags 0 without)."""
-    errs, costs, tags, frames, chi2 = [], [], [], [], []
+    errs, costs, tags, frames, chi2, feature, point = [], [], [], [], [], [], []
     Kinv = np.linalg.inv(K)
     anchors: dict[tuple[int, int], np.ndarray | None] = {}
     diagonal = np.inf
@@ -105,6 +107,8 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
         costs.append(fl.cost[idx])
         chi2.append(fl.chi2[idx])
         frames.append(np.full(len(idx), fl.index, np.int64))
+        feature.append(idx.astype(np.int64))
+        point.append(point_key(fl.map_id, fl.point_ids[idx]))
         tmap = tags_of(fl.index) if tags_of is not None else None  # type: ignore[operator]
         if tmap is not None:
             u, v = nearest_pixels(fl.uv[idx], tmap.shape[:2])
@@ -113,9 +117,16 @@ def gt_reprojection_errors(logs: list[FrameLog], poses: np.ndarray, depth_of: ob
             tags.append(np.zeros(len(idx), np.int64))
     if not errs:
         return FeatureErrors(np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
-                             np.zeros(0, np.int64), np.zeros(0))
+                             np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64),
+                             np.zeros(0, np.int64))
     return FeatureErrors(np.concatenate(errs), np.concatenate(costs), np.concatenate(tags),
-                         np.concatenate(frames), np.concatenate(chi2))
+                         np.concatenate(frames), np.concatenate(chi2),
+                         np.concatenate(feature), np.concatenate(point))
+
+
+def point_key(map_id: int, point_ids: np.ndarray) -> np.ndarray:
+    """One integer per (map, map point) of a run: map points are numbered per map."""
+    return int(map_id) * 10_000_000 + np.asarray(point_ids, np.int64)
 
 
 def frame_oracle(errors: np.ndarray, frames: np.ndarray) -> np.ndarray:

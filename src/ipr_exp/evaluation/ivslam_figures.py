@@ -13,7 +13,8 @@ import pandas as pd  # noqa: E402
 
 from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
-COLORS = {"ORB-SLAM": "tab:blue", "IV-SLAM": "tab:orange"}
+COLORS = {"ORB-SLAM": "tab:blue", "IV-SLAM": "tab:orange",
+          "IV-SLAM (oracle cost)": "tab:green"}
 
 
 def per_trajectory_bars(per: pd.DataFrame, path: Path) -> Path:
@@ -23,13 +24,15 @@ def per_trajectory_bars(per: pd.DataFrame, path: Path) -> Path:
     trajs = list(dict.fromkeys(per["dataset"] + "/" + per["trajectory"]))
     fig, axes = plt.subplots(3, 1, figsize=(max(6, 1.2 * len(trajs)), 8), squeeze=False)
     x = np.arange(len(trajs))
+    methods = [m for m in COLORS if m in set(per["method"])]
+    w = 0.8 / max(len(methods), 1)
     for ax, (col, title) in zip(axes[:, 0], keys, strict=True):
-        for k, method in enumerate(COLORS):
+        for k, method in enumerate(methods):
             sub = per[per["method"] == method]
             lab = list(sub["dataset"] + "/" + sub["trajectory"])
             vals = [float(sub[col].iloc[lab.index(t)]) if t in lab else np.nan for t in trajs]
-            ax.bar(x + (k - 0.5) * 0.38, np.nan_to_num(vals), 0.38, label=method,
-                   color=COLORS[method])
+            ax.bar(x + (k - (len(methods) - 1) / 2) * w, np.nan_to_num(vals), w,
+                   label=method, color=COLORS[method])
         ax.set_ylabel(title)
         ax.set_xticks(x, trajs, rotation=20, fontsize=8)
     axes[0, 0].legend()
@@ -61,7 +64,9 @@ def trajectories(per: pd.DataFrame, runs: dict, seqs: dict, path: Path) -> Path 
     gt = seq.poses[:, :3, 3]
     ax.plot(gt[:, 0], gt[:, 2], "k-", lw=2, label="reference (ground truth)")
     for method, color in COLORS.items():
-        slam = runs[(*key, method)]
+        slam = runs.get((*key, method))
+        if slam is None:
+            continue
         for k, st in enumerate(slam.subtrajectories):
             # each map has its own frame: anchor it at the reference pose of its first frame
             est = np.stack(st.poses)
@@ -120,6 +125,36 @@ def ranking_curve(rank: pd.DataFrame, path: Path) -> Path:
     ax.set_xlabel("top x% of features")
     ax.set_ylabel("mean GT reprojection error (px)")
     ax.legend()
+    fig.tight_layout()
+    save_figure(fig, path, dpi=90)
+    return path
+
+
+def paired_differences(agg: pd.DataFrame, path: Path) -> Path | None:
+    """Each IV-SLAM variant minus ORB-SLAM per dataset, with its 95 % paired bootstrap
+    interval over the repeats: an interval crossing the dashed zero line is no result."""
+    panels = [("trans_err", "translation error diff (% points)"),
+              ("rot_err", "rotation error diff (deg/m)"), ("failures", "failures diff"),
+              ("mdbf", "MDBF diff (m)")]
+    rows = agg[agg["method"] != "ORB-SLAM"].dropna(subset=["trans_err_diff"])
+    if rows.empty:
+        return None
+    labels = list(rows["dataset"] + ": " + rows["method"])
+    fig, axes = plt.subplots(1, 4, figsize=(14, 1.2 + 0.5 * len(rows)), sharey=True)
+    y = np.arange(len(rows))
+    for ax, (name, title) in zip(axes, panels, strict=True):
+        mid = rows[f"{name}_diff"].to_numpy(float)
+        lo = rows[f"{name}_diff_ci_low"].to_numpy(float)
+        hi = rows[f"{name}_diff_ci_high"].to_numpy(float)
+        colors = [COLORS.get(m, "k") for m in rows["method"]]
+        for k in range(len(rows)):
+            ax.errorbar(mid[k], y[k], xerr=[[max(mid[k] - lo[k], 0)], [max(hi[k] - mid[k], 0)]],
+                        fmt="o", color=colors[k], capsize=3)
+        ax.axvline(0.0, color="k", ls="--", lw=0.8)
+        ax.set_title(title, fontsize=9)
+    axes[0].set_yticks(y, labels, fontsize=8)
+    fig.suptitle(f"paired difference to ORB-SLAM, {int(rows['repeats'].max())} repeats",
+                 fontsize=10)
     fig.tight_layout()
     save_figure(fig, path, dpi=90)
     return path

@@ -30,17 +30,23 @@ from ipr_exp.data.io import write_gray_png, write_rgb_png
 from ipr_exp.data.sequence import Sequence
 from ipr_exp.data.sim_format import load_sequence
 from ipr_exp.data.splits import resolve_split, session_dirs
-from ipr_exp.evaluation import cost_signal, feature_ranking, slam_hard_cases, slam_metrics
+from ipr_exp.evaluation import (
+    cost_signal,
+    feature_ranking,
+    paired_stats,
+    slam_hard_cases,
+    slam_metrics,
+    slam_runs,
+)
 from ipr_exp.perception.vslam import SlamSettings, StereoSlam
 from ipr_exp.perception.vslam.logio import load_logs, save_logs
 from ipr_exp.perception.vslam.tracker import run_sequence
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
-from ipr_exp.sim.presets import easy_root
+from ipr_exp.sim.presets import easy_root, testbed_root
 
 log = logging.getLogger(__name__)
 
-METHODS = ("ORB-SLAM", "IV-SLAM")
 UNTRAINED_NOTE = ("the cost-map net was exported untrained (the labeler labelled no "
                   "training frame), so IV-SLAM's thresholds are not introspective")
 
@@ -96,10 +102,21 @@ def test_sequences(cfg: DictConfig) -> list[tuple[str, Sequence]]:
             if cfg.dataset[split]:
                 tests += resolve_split(cfg.dataset, split)
     out = [("challenging", s) for s in tests]
+    bed = testbed_root(cfg) if not holdout else None
+    if bed is not None and bed.is_dir():
+        out += [("challenging", _testbed_session(bed, rel)) for rel in session_dirs(bed)]
     easy = easy_root(cfg)
     if easy is not None and easy.is_dir():
         out += [("easy", load_sequence(easy / rel)) for rel in session_dirs(easy)]
     return out
+
+
+def _testbed_session(root: Path, rel: str) -> Sequence:
+    """A test-bed session, named apart from the main dataset's sessions of the same
+    environment and number (``city_tb_s000``)."""
+    seq = load_sequence(root / rel)
+    seq.name = f"tb_{seq.name}"
+    return seq
 
 
 def require_poses(seqs: list[Sequence], role: str) -> None:
@@ -258,12 +275,80 @@ def train(ctx: StageContext) -> None:
         trainer.fit(module, loader,
                     ckpt_path=str(ckpt) if settings.resume and ckpt.exists() else None)
         ctx.tracker.log_metrics({k: float(v) for k, v in trainer.callback_metrics.items()})
+        cal = ctx.cfg.ivslam.get("calibration")
+        if cal is not None and cal.enabled:
+            from ipr_exp.introspection.costmap_net import calibrate_export
+
+            slope, center = calibrate_export(module, items, float(cal.low_quantile),
+                                             float(cal.high_quantile))
+            module.settings.export_slope, module.settings.export_center = slope, center
+            ctx.tracker.log_metrics({"export_slope": slope, "export_center": center})
     path = export(module, model_dir / "costmap_net.pt")
     ctx.tracker.log_metrics({"train_items": len(items)})
     ctx.tracker.log_artifact(path.with_suffix(".json"), "model")
+    _fit_oracle_scale(ctx, model_dir)
+
+
+def _fit_oracle_scale(ctx: StageContext, model_dir: Path) -> None:
+    """The oracle cost's error-to-cost map from the training sessions' ORB-SLAM features
+    (their ground-truth reprojection errors); none without depth or when switched off."""
+    from ipr_exp.introspection.oracle_cost import fit_scale
+
+    work, _ = _dirs(ctx)
+    path = model_dir / "oracle_cost.json"
+    path.unlink(missing_ok=True)
+    ocfg = ctx.cfg.ivslam.get("oracle")
+    seqs = [s for s in train_sequences(ctx.cfg) if s.has_depth]
+    if ocfg is None or not ocfg.enabled or not seqs:
+        log.info("no oracle cost row (%s)", "switched off" if seqs else
+                 "the training sessions have no ground-truth depth")
+        return
+    errors = []
+    for seq in seqs:
+        npz = work / "perceive" / f"{_tag(seq)}.npz"
+        if not npz.exists():
+            continue
+        logs, _, _ = load_logs(npz)
+        errors.append(feature_ranking.gt_reprojection_errors(
+            logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K).errors)
+    e = np.concatenate(errors) if errors else np.zeros(0)
+    if not np.isfinite(e).any():
+        log.warning("oracle cost: no scored training feature; no oracle row")
+        return
+    scale = fit_scale(e, float(ocfg.low_quantile), float(ocfg.high_quantile))
+    scale.save(path)
+    ctx.tracker.log_metrics({"oracle_low_px": scale.low_px, "oracle_high_px": scale.high_px,
+                             "oracle_train_features": scale.features})
+    log.info("oracle cost: error %.2f px -> 0, %.2f px -> 1 (%d training features)",
+             scale.low_px, scale.high_px, scale.features)
 
 
 # ------------------------------------------------------------------------------ evaluate
+
+
+def _jobs(cfg: DictConfig, tests: list[tuple[str, Sequence]], work: Path) -> list[
+        slam_runs.SessionJob]:
+    """One job per (test session, repeat); repeat 0 keeps its frame logs for the ranking,
+    the hard-case tables and the figures."""
+    from ipr_exp.introspection.oracle_cost import OracleScale
+
+    rep = cfg.ivslam.repeats
+    scale_path = work / "model" / "oracle_cost.json"
+    ocfg = cfg.ivslam.get("oracle")
+    scale = (OracleScale.load(scale_path) if ocfg is not None and ocfg.enabled
+             and scale_path.exists() else None)
+    settings = _settings(cfg)
+    jobs = []
+    for k, (dataset, seq) in enumerate(tests):
+        for r in range(int(rep.count)):
+            jobs.append(slam_runs.SessionJob(
+                order=k * int(rep.count) + r, dataset=dataset, trajectory=_tag(seq), seq=seq,
+                perturbation=slam_runs.Perturbation.of_repeat(
+                    r, int(rep.start_step_frames), float(rep.noise_std), int(cfg.seed)),
+                settings=settings, delta_m=float(cfg.ivslam.delta_m),
+                model_path=work / "model" / "costmap_net.pt", oracle_scale=scale,
+                keep_logs=r == 0))
+    return jobs
 
 
 def evaluate(ctx: StageContext) -> None:
@@ -272,63 +357,67 @@ def evaluate(ctx: StageContext) -> None:
 
     work, results = _dirs(ctx)
     cfg = ctx.cfg
-    settings = _settings(cfg)
     delta = float(cfg.ivslam.delta_m)
-    predictor = CostmapPredictor(work / "model" / "costmap_net.pt")
-    traj_root = results / "trajectories"
-    rows: list[dict] = []
-    runs: dict[tuple[str, str, str], StereoSlam] = {}
-    errs, costs, frames, chi2, tags = [], [], [], [], []
-    effects: list[tuple[str, Sequence, StereoSlam]] = []
-    timing = {m: 0.0 for m in METHODS}
-    n_frames = 0
     tests = test_sequences(cfg)
     require_poses([s for _, s in tests], "test")
-    for dataset, seq in tests:
-        traj = _tag(seq)
-        gt = seq.poses
-        slam_metrics.write_tum(traj_root / dataset / traj / "reference.tum", gt, seq.times)
-        n_frames += len(seq)
-        for method in METHODS:
-            cost_fn = predictor if method == "IV-SLAM" else None
-            before = predictor.seconds
-            slam, dt = run_slam(seq, settings, cost_fn)
-            timing[method] += dt - (predictor.seconds - before)
-            runs[(dataset, traj, method)] = slam
-            subs = slam_metrics.subtrajectory_poses(slam.subtrajectories, gt, seq.times)
-            for k, (est, _, times) in enumerate(subs):
-                slam_metrics.write_tum(traj_root / dataset / traj / method / f"{k:03d}.tum",
-                                       est, times)
-            m = slam_metrics.trajectory_metrics(subs, len(slam.failures), delta)
-            tracked = slam_metrics.frames_tracked(slam.logs)
-            rows.append({"method": method, "dataset": dataset, "trajectory": traj, **m,
-                         "frames": len(seq), "frames_tracked": tracked})
-            if tracked == 0:
-                log.warning("%s %s: %s never tracked a frame (recorded, evaluation goes on)",
-                            dataset, traj, method)
-            if method == "ORB-SLAM" and seq.has_depth:
-                # the paper ranks ORB-SLAM's features by the introspection function's cost
-                before = predictor.seconds
-                with_cost = feature_ranking.predicted_costs(
-                    slam.logs, lambda i, s=seq: s[i].left, predictor)
-                timing["ORB-SLAM"] -= predictor.seconds - before
-                fe = feature_ranking.gt_reprojection_errors(
-                    with_cost, gt, lambda i, s=seq: s[i].depth, seq.calib.K,
-                    (lambda i, s=seq: s[i].tags) if seq.has_tags else None)
-                errs.append(fe.errors)
-                costs.append(fe.costs)
-                chi2.append(fe.chi2)
-                tags.append(fe.tags if seq.has_tags else None)
-                frames.append(fe.frames + 1_000_000 * len(frames))  # unique per sequence
-            if method == "ORB-SLAM" and seq.has_depth and seq.has_tags:
-                effects.append((dataset, seq, slam))
+    by_key = {(d, _tag(s)): s for d, s in tests}
+    t0 = time.perf_counter()
+    done = slam_runs.run_jobs(_jobs(cfg, tests, work), int(cfg.ivslam.repeats.workers))
+    wall = time.perf_counter() - t0
+    traj_root = results / "trajectories"
+    rows: list[dict] = []
+    runs: dict[tuple[str, str, str], slam_runs.SlamRun] = {}  # repeat 0
+    for run in done:
+        seq = by_key[(run.dataset, run.trajectory)]
+        rows.append({"method": run.method, "dataset": run.dataset,
+                     "trajectory": run.trajectory, "repeat": run.repeat, **run.metrics,
+                     "frames": len(seq) - run.repeat * int(cfg.ivslam.repeats.start_step_frames),
+                     "frames_tracked": run.frames_tracked})
+        if run.frames_tracked == 0:
+            log.warning("%s %s repeat %d: %s never tracked a frame (recorded, evaluation "
+                        "goes on)", run.dataset, run.trajectory, run.repeat, run.method)
+        # TUM files of every run: <dataset>/<trajectory>/<method>/r<repeat>_<k>.tum
+        subs = slam_metrics.subtrajectory_poses(run.subtrajectories, seq.poses, seq.times)
+        for k, (est, _, times) in enumerate(subs):
+            slam_metrics.write_tum(traj_root / run.dataset / run.trajectory / run.method
+                                   / f"r{run.repeat:02d}_{k:03d}.tum", est, times)
+        if run.repeat == 0:
+            runs[(run.dataset, run.trajectory, run.method)] = run
+    for (dataset, traj), seq in by_key.items():
+        slam_metrics.write_tum(traj_root / dataset / traj / "reference.tum", seq.poses,
+                               seq.times)
     per = pd.DataFrame(rows)
-    write_table(per[slam_metrics.PER_TRAJECTORY_COLUMNS], results, "slam_per_trajectory")
-    agg = slam_metrics.aggregate_table(per, delta)
+    write_table(per[slam_metrics.PER_TRAJECTORY_COLUMNS[:3] + ["repeat"]
+                    + slam_metrics.PER_TRAJECTORY_COLUMNS[3:]], results, "slam_per_trajectory")
+    agg = slam_aggregate(per, delta, int(cfg.ivslam.repeats.bootstrap), int(cfg.seed))
     for a in agg.to_dict("records"):
-        ctx.tracker.log_metrics({f"{a['dataset']}.{a['method']}.{k}": a[k] for k in
-                                 ("trans_err_pct", "rot_err_deg_per_m", "failures", "mdbf_m")})
+        # MLflow metric names take no parentheses: "IV-SLAM (oracle cost)" -> "IV-SLAM oracle cost"
+        name = a["method"].replace("(", "").replace(")", "")
+        ctx.tracker.log_metrics({f"{a['dataset']}.{name}.{k}": a[k] for k in
+                                 agg.columns if k not in ("method", "dataset")
+                                 and isinstance(a[k], (int, float)) and np.isfinite(a[k])})
     write_table(agg, results, "slam_aggregate")
+    _timing(ctx, done, per, wall)
+    # the paper ranks ORB-SLAM's features (repeat 0) by the introspection function's cost
+    predictor = CostmapPredictor(work / "model" / "costmap_net.pt")
+    errs, costs, frames, chi2, tags = [], [], [], [], []
+    effects: list[tuple[str, Sequence, slam_runs.SlamRun]] = []
+    for (dataset, traj, method), run in runs.items():
+        seq = by_key[(dataset, traj)]
+        if method != slam_runs.ORB_SLAM or not seq.has_depth:
+            continue
+        with_cost = feature_ranking.predicted_costs(run.logs, lambda i, s=seq: s[i].left,
+                                                    predictor)
+        fe = feature_ranking.gt_reprojection_errors(
+            with_cost, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
+            (lambda i, s=seq: s[i].tags) if seq.has_tags else None)
+        errs.append(fe.errors)
+        costs.append(fe.costs)
+        chi2.append(fe.chi2)
+        tags.append(fe.tags if seq.has_tags else None)
+        frames.append(fe.frames + 1_000_000 * len(frames))  # unique per sequence
+        if seq.has_tags:
+            effects.append((dataset, seq, run))
     e = np.concatenate(errs) if errs else np.zeros(0)
     c = np.concatenate(costs) if costs else np.zeros(0)
     rank = feature_ranking.ranking_table(
@@ -339,9 +428,6 @@ def evaluate(ctx: StageContext) -> None:
         np.concatenate(tags) if tags and all(t is not None for t in tags) else None)
     write_table(rank, results, "feature_ranking")
     ctx.tracker.log_metrics({
-        "orbslam_ms_per_frame": 1e3 * timing["ORB-SLAM"] / max(n_frames, 1),
-        "ivslam_ms_per_frame_without_net": 1e3 * timing["IV-SLAM"] / max(n_frames, 1),
-        "costmap_net_ms_per_frame": 1e3 * predictor.seconds / max(predictor.calls, 1),
         "ranked_features": len(e),
         "ranking_gap_closed": float(rank["gap_closed"].iloc[0]) if len(rank) else float("nan"),
         **{f"ranking_{o}_gap_closed": (float(rank[f"{o}_gap_closed"].iloc[0]) if len(rank)
@@ -351,19 +437,74 @@ def evaluate(ctx: StageContext) -> None:
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c)})
     _record_cost_signal(results, c, ctx.tracker)
-    by_key = {(d, _tag(s)): s for d, s in tests}
     hce_cfg = ctx.cfg.ivslam.hard_case_effects
     write_table(slam_hard_cases.failure_table(runs, by_key, int(hce_cfg.loss_window_frames),
                                               float(hce_cfg.dominant_share)),
                 results, "slam_failures")
     if effects:
         _hard_case_effects(ctx, effects, results)
-    figs.per_trajectory_bars(per, results / "slam_per_trajectory.png")
-    figs.trajectories(per, runs, by_key, results / "slam_trajectories.png")
+    per0 = per[per["repeat"] == 0]
+    figs.per_trajectory_bars(per0, results / "slam_per_trajectory.png")
+    figs.trajectories(per0, runs, by_key, results / "slam_trajectories.png")
     figs.feature_snapshot(runs, by_key, results / "slam_features.png")
     figs.ranking_curve(rank, results / "feature_ranking.png")
+    figs.paired_differences(agg, results / "slam_paired_differences.png")
     for p in sorted(results.glob("slam_*")) + sorted(results.glob("feature_ranking*")):
         ctx.tracker.log_artifact(p, "ivslam")
+
+
+def slam_aggregate(per: pd.DataFrame, delta_m: float, n_boot: int, seed: int) -> pd.DataFrame:
+    """One row per (dataset, method) over every repeat: the aggregate metrics, then for
+    each IV-SLAM variant its paired difference to ORB-SLAM with a 95 % bootstrap interval
+    and, for the learned row, its share of the oracle's gain (translation error)."""
+    rows = []
+    for dataset in dict.fromkeys(per["dataset"]):
+        d = per[per["dataset"] == dataset]
+        present = paired_stats.methods_present(d, slam_runs.METHOD_ORDER)
+        for method in present:
+            row: dict = {"method": method, "dataset": dataset,
+                         **paired_stats.repeat_aggregate(d[d["method"] == method], delta_m)}
+            if method != slam_runs.ORB_SLAM and slam_runs.ORB_SLAM in present:
+                row.update(paired_stats.paired_differences(d, method, slam_runs.ORB_SLAM,
+                                                           delta_m, n_boot, seed))
+            rows.append(row)
+        by = {r["method"]: r for r in rows if r["dataset"] == dataset}
+        # a share of the oracle's gain only where the oracle gains significantly (its
+        # interval below 0): a share of noise reads as any number
+        if {slam_runs.ORB_SLAM, slam_runs.IV_SLAM, slam_runs.ORACLE} <= set(by) and float(
+                by[slam_runs.ORACLE].get("trans_err_diff_ci_high", np.nan)) < 0:
+            by[slam_runs.IV_SLAM]["gain_captured"] = paired_stats.gain_captured(
+                by[slam_runs.ORB_SLAM]["trans_err_pct"], by[slam_runs.IV_SLAM]["trans_err_pct"],
+                by[slam_runs.ORACLE]["trans_err_pct"])
+    out = pd.DataFrame(rows)
+    diff_cols = [f"{n}_diff{s}" for n in paired_stats.PAIRED_METRICS.values()
+                 for s in ("", "_ci_low", "_ci_high")]
+    cols = slam_metrics.AGGREGATE_COLUMNS + ["repeats", "evaluated_m"] + diff_cols + [
+        "gain_captured"]
+    return out.reindex(columns=cols)
+
+
+def _timing(ctx: StageContext, done: list[slam_runs.SlamRun], per: pd.DataFrame,
+            wall: float) -> None:
+    """Tracking rates per method (net time apart) and the evaluate's wall time."""
+    frames = {m: 0 for m in slam_runs.METHOD_ORDER}
+    secs = {m: 0.0 for m in slam_runs.METHOD_ORDER}
+    net_s, net_calls = 0.0, 0
+    for run, (_, row) in zip(done, per.iterrows(), strict=True):
+        frames[run.method] += int(row["frames"])
+        secs[run.method] += run.seconds
+        net_s += run.net_seconds
+        net_calls += run.net_calls
+    metrics = {"slam_evaluate_wall_s": wall, "slam_runs": len(done),
+               "costmap_net_ms_per_frame": 1e3 * net_s / max(net_calls, 1)}
+    names = {slam_runs.ORB_SLAM: "orbslam", slam_runs.IV_SLAM: "ivslam",
+             slam_runs.ORACLE: "ivslam_oracle"}
+    for m, n in names.items():
+        if frames[m]:
+            metrics[f"{n}_ms_per_frame_without_net"] = 1e3 * secs[m] / frames[m]
+    ctx.tracker.log_metrics(metrics)
+    log.info("IV-SLAM evaluate: %d runs in %.0f s; %s", len(done), wall,
+             ", ".join(f"{k} {v:.1f}" for k, v in metrics.items() if "ms_per" in k))
 
 
 def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None) -> None:

@@ -224,3 +224,27 @@ class CostmapPredictor:
         self.seconds += time.perf_counter() - t0
         self.calls += 1
         return out
+
+
+@torch.no_grad()
+def calibrate_export(module: CostmapModule, items: list[tuple[Path, Path, Path]],
+                     low_quantile: float, high_quantile: float) -> tuple[float, float]:
+    """(slope, center) of the exported sigmoid from the net's own predictions on the
+    training labels' masks: their ``low_quantile`` maps to cost 0.1, ``high_quantile`` to
+    0.9. The labels average ~0.1 (few features are badly wrong), so the original's fixed
+    sigmoid(20 (pred - 0.5)) gives every test feature a cost near 0 and IV-SLAM reduces to
+    ORB-SLAM; this normalisation is chosen on training sessions only."""
+    net = module.net.eval()
+    data = CostmapDataset(items, module.settings.input_width)
+    preds = []
+    for i in range(len(data)):
+        x, _, mask = data[i]
+        main, _ = net(x[None])
+        preds.append(main[0][mask > 0].numpy())
+    p = np.concatenate(preds) if preds else np.zeros(0)
+    if len(p) < 2:
+        return EXPORT_SLOPE, EXPORT_CENTER
+    lo, hi = np.quantile(p, [low_quantile, high_quantile])
+    if not hi - lo > 1e-6:  # a constant predictor: keep the original's map
+        return EXPORT_SLOPE, EXPORT_CENTER
+    return float(2.0 * np.log(9.0) / (hi - lo)), float((lo + hi) / 2.0)

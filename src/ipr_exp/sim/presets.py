@@ -1,7 +1,18 @@
-"""The easy preset: clear weather, no hard cases, no fast turns (KITTI's role for IV-SLAM).
+"""IV-SLAM's extra simulated data, rendered by the ``simulate`` stage next to the main
+dataset, so every stage after it only reads data (and DVC sees one stage that owns every
+rendered folder):
 
-Rendered by the ``simulate`` stage next to the main dataset, so every stage after it only
-reads data (and DVC sees one stage that owns every rendered folder).
+- the easy preset: clear weather, no hard cases, no fast turns (KITTI's role);
+- the SLAM test bed: more, longer challenging sessions of the test environments, for
+  SLAM only (no IVOA or stereo-net work), so failures and MDBF can be counted.
+
+The test bed's rule was fixed before any IV-SLAM result on it was read: the main
+simulator config unchanged (its hard cases and its weather and lighting cycle: the
+profile's ``sim.weather`` list cycled per environment, every second session at night and
+with fast turns), ``ivslam.testbed.sessions`` sessions per test environment of
+``ivslam.testbed.frames_per_session`` frames, drawn from their own seed stream
+(seed + 2000), so no session is a training, tuning or earlier test session. Whatever
+distance that draws is reported as it comes; the sessions are not re-drawn.
 """
 
 from __future__ import annotations
@@ -15,6 +26,8 @@ from ipr_exp.sim.config import HardCasesConfig, SimConfig
 
 #: the easy preset's sessions draw from their own seed stream
 EASY_SEED_OFFSET = 1000
+#: the SLAM test bed's sessions draw from theirs
+TESTBED_SEED_OFFSET = 2000
 
 
 def easy_root(cfg: DictConfig) -> Path | None:
@@ -49,4 +62,39 @@ def render_easy_preset(cfg: DictConfig) -> Path | None:
     sim = OmegaConf.to_object(cfg.sim)
     generate_dataset(easy_preset(sim, int(cfg.ivslam.easy.sessions)), root,
                      seed=int(cfg.seed) + EASY_SEED_OFFSET)
+    return root
+
+
+def testbed_root(cfg: DictConfig) -> Path | None:
+    """Where the SLAM test bed lives, or None when it is off or no part asks for it."""
+    parts = {str(p) for p in cfg.experiment.parts}
+    tb = cfg.ivslam.get("testbed") if "ivslam" in parts else None
+    if not cfg.dataset.generate or not tb or not tb.enabled:
+        return None
+    from ipr_exp.sim.generator import dataset_folder
+
+    seed = int(cfg.seed) + TESTBED_SEED_OFFSET
+    sim = testbed_preset(OmegaConf.to_object(cfg.sim), dict(tb.sessions),
+                         int(tb.frames_per_session))
+    return Path(cfg.paths.sim_dir) / str(cfg.profile.name) / dataset_folder(
+        sim, seed, "testbed-")
+
+
+def testbed_preset(sim: SimConfig, sessions: dict[str, int], frames: int) -> SimConfig:
+    """The main simulator config with the test bed's session counts and lengths."""
+    return dataclasses.replace(sim, sessions={str(k): int(v) for k, v in sessions.items()},
+                               frames_per_session=int(frames))
+
+
+def render_testbed(cfg: DictConfig) -> Path | None:
+    """Render (or resume) the SLAM test bed when IV-SLAM asks for it; return its root."""
+    root = testbed_root(cfg)
+    if root is None:
+        return None
+    from ipr_exp.sim.generator import generate_dataset  # MuJoCo only when rendering
+
+    tb = cfg.ivslam.testbed
+    generate_dataset(testbed_preset(OmegaConf.to_object(cfg.sim), dict(tb.sessions),
+                                    int(tb.frames_per_session)), root,
+                     seed=int(cfg.seed) + TESTBED_SEED_OFFSET)
     return root

@@ -12,6 +12,7 @@ from ipr_exp.pipeline import STATUS_FILE, StageContext
 from ipr_exp.report.degenerate import degenerate_notes, recorded_degenerate
 from ipr_exp.report.paper_numbers import PAPER_NOTES, PAPER_TABLES
 from ipr_exp.report.provenance import describe, mixed_data, read_provenance
+from ipr_exp.report.slam_verdicts import slam_verdicts
 from ipr_exp.report.tables import to_markdown
 
 #: Result tables in the order the report shows them (ARCHITECTURE.md 4.2), with titles.
@@ -70,8 +71,15 @@ SECTION_NOTES: dict[str, str] = {
     "(Kendall and Gal), added as a baseline; its estimate is its own net's, not F's.",
     "slam_aggregate": "trans_err_pct: RPE translation RMSE over segments delta_m apart (evo, "
     "per sub-trajectory, SE3-aligned, length-weighted), in % of delta_m; failures: tracking "
-    "losses of maps with more than 3 keyframes; mdbf_m: distance / failures. `easy` is the "
-    "easy preset (clear weather, no hard case), `challenging` the ID and OOD test sessions.",
+    "losses of maps with more than 3 keyframes; mdbf_m: distance / failures. Every method "
+    "runs each test session `repeats` times under the same seeded perturbation (start frame, "
+    "sensor noise); errors are length-weighted over all runs, failures and distance_m per "
+    "pass. `*_diff`: the method minus ORB-SLAM, with a 95 % paired bootstrap interval over "
+    "the repeats (`*_ci_low` / `*_ci_high`). `IV-SLAM (oracle cost)` gives every feature its "
+    "ground-truth reprojection error as cost (the headroom of a perfect introspection "
+    "function); gain_captured: the learned row's share of the oracle's translation-error "
+    "gain. `easy` is the easy preset (clear weather, no hard case), `challenging` the ID "
+    "and OOD test sessions and the SLAM test bed.",
     "feature_ranking": "Mean ground-truth reprojection error (each observation against its "
     "map point's true 3D position, projected with the true pose) of the top x% of ORB-SLAM's "
     "features, ordered at random, by the cost the introspection function predicts, and "
@@ -177,6 +185,8 @@ def build_report(results_dir: Path, profile: str) -> str:
                   describe(stamp), ""]
         if stem == "hard_case_effects":
             lines += _hard_case_verdicts(pd.read_csv(csv))
+        if stem == "slam_aggregate":
+            lines += slam_verdicts(pd.read_csv(csv))
         if stem in PAPER_TABLES:
             lines += ["Paper:", "", to_markdown(PAPER_TABLES[stem]), "",
                       f"_{PAPER_NOTES[stem]}_", ""]

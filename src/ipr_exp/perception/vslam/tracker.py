@@ -37,6 +37,9 @@ from ipr_exp.perception.vslam.map import KeyFrame, Map
 
 log = logging.getLogger(__name__)
 
+#: a cost-map function: left image -> per-pixel cost in [0, 1]. An object with a
+#: ``frame_cost(index, left)`` method is asked through it instead (a cost that depends on the
+#: frame, not only on its image: the oracle cost map of ``introspection.oracle_cost``)
 CostFn = Callable[[np.ndarray], np.ndarray]
 
 
@@ -221,7 +224,9 @@ class StereoSlam:
         self._hw = left.shape[:2]
         costmap = None
         if self.cost_fn is not None:
-            costmap = np.asarray(self.cost_fn(left), np.float32)
+            frame_cost = getattr(self.cost_fn, "frame_cost", None)
+            costmap = np.asarray(frame_cost(index, left) if frame_cost is not None
+                                 else self.cost_fn(left), np.float32)
             self.last_costmap = costmap
         feats = self.frontend.extract(left, right, costmap)
         cost = self._feature_cost(feats, costmap)

@@ -1,0 +1,207 @@
+"""Repeated SLAM runs of every method on every test session, in parallel processes.
+
+One job is one (session, repeat): ORB-SLAM, then the oracle cost map built from that very
+run, then IV-SLAM with the oracle cost and with the learned cost, all on the same perturbed
+frames. The perturbation is what a real robot's runs also see and is seeded, so a run is
+reproducible and every method's repeat r sees the same input (the pairing of
+``paired_stats``):
+
+- start frame: repeat r starts ``r * start_step_frames`` frames into the session (the
+  frames before it are not seen; the reference poses are those of the frames it saw);
+- sensor noise: zero-mean Gaussian noise of ``noise_std`` grey levels on every channel of
+  both images, drawn from ``(seed, repeat, crc32(session), frame)`` and rounded back to
+  uint8; 0 turns it off.
+
+Jobs run in ``workers`` spawned processes (one torch and one OpenCV thread each, so the
+numbers do not depend on how many run at once) and come back in job order.
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ipr_exp.data.sequence import Frame, Sequence
+from ipr_exp.evaluation import slam_metrics
+from ipr_exp.perception.vslam import SlamSettings, StereoSlam
+
+ORB_SLAM = "ORB-SLAM"
+IV_SLAM = "IV-SLAM"
+ORACLE = "IV-SLAM (oracle cost)"
+#: the methods' order in every table
+METHOD_ORDER = (ORB_SLAM, IV_SLAM, ORACLE)
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Repeat ``repeat``'s seeded change of a session's input (see the module docstring)."""
+
+    repeat: int
+    start_frame: int = 0
+    noise_std: float = 0.0
+    seed: int = 0
+
+    @classmethod
+    def of_repeat(cls, repeat: int, start_step_frames: int, noise_std: float,
+                  seed: int) -> Perturbation:
+        return cls(int(repeat), int(repeat) * int(start_step_frames), float(noise_std),
+                   int(seed))
+
+    def frames(self, seq: Sequence, session: str) -> Iterator[Frame]:
+        """The frames this repeat sees, noise added (frame indices stay the session's)."""
+        if self.start_frame >= len(seq) - 1:
+            raise ValueError(f"{seq.path}: repeat {self.repeat} would start at frame "
+                             f"{self.start_frame} of {len(seq)}; lower "
+                             "ivslam.repeats.start_step_frames or count")
+        key = zlib.crc32(session.encode())
+        for i in range(self.start_frame, len(seq)):
+            fr = seq[i]
+            if self.noise_std > 0:
+                rng = np.random.default_rng([self.seed, self.repeat, key, i])
+                fr = replace(fr, left=self._noisy(fr.left, rng),
+                             right=self._noisy(fr.right, rng))
+            yield fr
+
+    def _noisy(self, img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        out = img.astype(np.float32) + rng.normal(0.0, self.noise_std, img.shape).astype(
+            np.float32)
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+@dataclass
+class SlamRun:
+    """What the tables and figures need of one run (a ``StereoSlam`` without its map)."""
+
+    method: str
+    dataset: str
+    trajectory: str
+    repeat: int
+    metrics: dict[str, float]
+    subtrajectories: list[Any]
+    failures: list[int]
+    frames_tracked: int
+    seconds: float  # tracking time without the cost-map net
+    net_seconds: float = 0.0
+    net_calls: int = 0
+    logs: list[Any] = field(default_factory=list)  # kept for repeat 0 only
+    last_costmap: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class SessionJob:
+    """Every method on one session under one repeat's perturbation."""
+
+    order: int
+    dataset: str
+    trajectory: str
+    seq: Sequence
+    perturbation: Perturbation
+    settings: SlamSettings
+    delta_m: float
+    model_path: Path | None = None  # the exported cost-map net (None: no IV-SLAM row)
+    oracle_scale: Any = None  # introspection.oracle_cost.OracleScale, or None
+    keep_logs: bool = False
+
+
+def _run(job: SessionJob, cost_fn: object = None) -> tuple[StereoSlam, float]:
+    slam = StereoSlam(job.settings, job.seq.calib, cost_fn)  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    for fr in job.perturbation.frames(job.seq, job.trajectory):
+        slam.process(fr.index, fr.timestamp, fr.left, fr.right)
+    slam.finish()
+    return slam, time.perf_counter() - t0
+
+
+def _result(job: SessionJob, method: str, slam: StereoSlam, seconds: float,
+            net_seconds: float = 0.0, net_calls: int = 0) -> SlamRun:
+    subs = slam_metrics.subtrajectory_poses(slam.subtrajectories, job.seq.poses,
+                                            job.seq.times)
+    m = slam_metrics.trajectory_metrics(subs, len(slam.failures), job.delta_m)
+    return SlamRun(method, job.dataset, job.trajectory, job.perturbation.repeat, m,
+                   list(slam.subtrajectories), list(slam.failures),
+                   slam_metrics.frames_tracked(slam.logs), seconds - net_seconds,
+                   net_seconds, net_calls, list(slam.logs) if job.keep_logs else [],
+                   slam.last_costmap)
+
+
+def run_job(job: SessionJob) -> list[SlamRun]:
+    """ORB-SLAM, the oracle (where the session has depth and a scale was fitted) and the
+    learned IV-SLAM on one session and repeat."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the same numbers whatever the worker count
+    try:
+        out = []
+        orb, dt = _run(job)
+        out.append(_result(job, ORB_SLAM, orb, dt))
+        if job.oracle_scale is not None and job.seq.has_depth:
+            from ipr_exp.introspection.oracle_cost import oracle_costmap
+
+            seq = job.seq
+            oracle = oracle_costmap(orb.logs, seq.poses, lambda i: seq[i].depth,
+                                    seq.calib.K, job.oracle_scale, (seq.height, seq.width))
+            slam, dt = _run(job, oracle)
+            out.append(_result(job, ORACLE, slam, dt))
+        if job.model_path is not None:
+            predictor = _predictor(job.model_path)
+            s0, c0 = predictor.seconds, predictor.calls
+            slam, dt = _run(job, predictor)
+            out.append(_result(job, IV_SLAM, slam, dt, predictor.seconds - s0,
+                               predictor.calls - c0))
+        return sorted(out, key=lambda r: METHOD_ORDER.index(r.method))
+    finally:
+        torch.set_num_threads(threads)
+
+
+_PREDICTORS: dict[Path, Any] = {}
+
+
+def _predictor(path: Path) -> Any:
+    """One loaded cost-map net per process and file."""
+    from ipr_exp.introspection.costmap_net import CostmapPredictor
+
+    if path not in _PREDICTORS:
+        _PREDICTORS[path] = CostmapPredictor(path)
+    return _PREDICTORS[path]
+
+
+def _init_worker() -> None:
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def run_jobs(jobs: list[SessionJob], workers: int) -> list[SlamRun]:
+    """Every job's runs, in job order, with a progress bar; ``workers`` > 1 spawns that
+    many processes."""
+    from tqdm import tqdm
+
+    jobs = sorted(jobs, key=lambda j: j.order)
+    bar = tqdm(total=len(jobs), desc="IV-SLAM evaluate (session x repeat)", unit="job")
+    done: dict[int, list[SlamRun]] = {}
+    try:
+        if workers <= 1 or len(jobs) <= 1:
+            for job in jobs:
+                done[job.order] = run_job(job)
+                bar.update()
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
+                                     mp_context=mp.get_context("spawn"),
+                                     initializer=_init_worker) as pool:
+                futures = {pool.submit(run_job, job): job.order for job in jobs}
+                for fut in as_completed(futures):
+                    done[futures[fut]] = fut.result()
+                    bar.update()
+    finally:
+        bar.close()
+    return [run for job in jobs for run in done[job.order]]

@@ -1,0 +1,73 @@
+"""Paired repeat statistics: an interval that finds a real shift and not an absent one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ipr_exp.evaluation import paired_stats
+from ipr_exp.report.slam_verdicts import slam_verdicts
+
+
+def _runs(method: str, trans: np.ndarray, fails: np.ndarray) -> list[dict]:
+    T, R = trans.shape
+    return [{"method": method, "dataset": "challenging", "trajectory": f"t{t}", "repeat": r,
+             "trans_rmse_m": trans[t, r], "rot_rmse_deg": 0.1 * trans[t, r],
+             "evaluated_m": 100.0, "failures": fails[t, r], "distance_m": 120.0}
+            for t in range(T) for r in range(R)]
+
+
+def _noisy(seed: int, T: int = 4, R: int = 6) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return 0.5 + rng.uniform(0, 0.4, (1, R)) + rng.uniform(0, 0.3, (T, 1))
+
+
+def test_a_constant_improvement_is_found_and_lies_in_its_interval() -> None:
+    base = _noisy(0)
+    fails = np.ones_like(base)
+    per = pd.DataFrame(_runs("A", base, fails) + _runs("B", base - 0.1, fails))
+    d = paired_stats.paired_differences(per, "B", "A", delta_m=10.0, n_boot=500, seed=1)
+    assert d["trans_err_diff"] < 0
+    assert d["trans_err_diff_ci_high"] < 0  # the pairing removes the run-to-run noise
+    assert d["trans_err_diff_ci_low"] <= d["trans_err_diff"] <= d["trans_err_diff_ci_high"]
+    assert d["failures_diff"] == 0 and paired_stats.spans_zero(d["failures_diff_ci_low"],
+                                                                d["failures_diff_ci_high"])
+
+
+def test_no_difference_spans_zero_and_one_repeat_has_no_interval() -> None:
+    base = _noisy(2)
+    other = base + np.random.default_rng(3).normal(0, 0.1, base.shape)
+    fails = np.random.default_rng(4).integers(0, 3, base.shape).astype(float)
+    per = pd.DataFrame(_runs("A", base, fails) + _runs("B", other, fails[:, ::-1]))
+    d = paired_stats.paired_differences(per, "B", "A", delta_m=10.0, n_boot=500, seed=1)
+    assert paired_stats.spans_zero(d["trans_err_diff_ci_low"], d["trans_err_diff_ci_high"])
+    one = per[per["repeat"] == 0]
+    d1 = paired_stats.paired_differences(one, "B", "A", delta_m=10.0, n_boot=50)
+    assert np.isfinite(d1["trans_err_diff"]) and np.isnan(d1["trans_err_diff_ci_low"])
+    again = paired_stats.paired_differences(per, "B", "A", delta_m=10.0, n_boot=500, seed=1)
+    assert again == d  # seeded
+
+
+def test_repeat_aggregate_weights_by_length_and_counts_per_pass() -> None:
+    per = pd.DataFrame(_runs("A", np.full((2, 3), 0.5), np.ones((2, 3))))
+    a = paired_stats.repeat_aggregate(per, 10.0)
+    assert a["trans_err_pct"] == pytest.approx(5.0)
+    assert a["failures"] == 2.0 and a["distance_m"] == 240.0 and a["mdbf_m"] == 120.0
+    assert a["repeats"] == 3
+    assert paired_stats.gain_captured(5.0, 4.5, 4.0) == pytest.approx(0.5)
+    assert np.isnan(paired_stats.gain_captured(5.0, 4.5, 5.2))  # the oracle gains nothing
+
+
+def test_report_says_no_significant_difference_when_the_interval_spans_zero() -> None:
+    row = {"method": "IV-SLAM", "dataset": "easy", "repeats": 5, "gain_captured": 0.6}
+    for stem in ("trans_err", "rot_err", "failures", "mdbf"):
+        row |= {f"{stem}_diff": -0.1, f"{stem}_diff_ci_low": -0.3,
+                f"{stem}_diff_ci_high": 0.2}
+    lines = slam_verdicts(pd.DataFrame([row]))
+    text = "\n".join(lines)
+    assert "no significant difference" in text and "significantly" not in text
+    assert "captures 60%" in text
+    row["trans_err_diff_ci_high"] = -0.05
+    text = "\n".join(slam_verdicts(pd.DataFrame([row])))
+    assert "translation error -0.1 pp [-0.3, -0.05]: significantly better" in text
