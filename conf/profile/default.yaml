@@ -34,10 +34,10 @@ ivslam:
   delta_m: 10.0
   easy: {sessions: 2}
   # the SLAM test bed (sim/presets.py, rule fixed before its results were read): 4 City + 4
-  # Neighborhood sessions of 350 frames (~200 m each), so the challenging test set is over
+  # Neighborhood sessions of 450 frames (~190 m each), so the test bed alone is over
   # 1.5 km and failures can be counted; every method runs each test session 5 times
   # (seeded start frame and sensor noise) in 2 processes, for paired intervals
-  testbed: {enabled: true, sessions: {city: 4, neighborhood: 4}, frames_per_session: 350}
+  testbed: {enabled: true, sessions: {city: 4, neighborhood: 4}, frames_per_session: 450}
   repeats: {count: 5, workers: 2}
   # at least ORB-SLAM2's 1000 features, not the 500 that 320 px scales 1000 at 640 px to:
   # chosen on the training sessions and two tuning easy sessions (seed 7000), where it cut

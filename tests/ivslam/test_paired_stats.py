@@ -71,3 +71,11 @@ def test_report_says_no_significant_difference_when_the_interval_spans_zero() ->
     row["trans_err_diff_ci_high"] = -0.05
     text = "\n".join(slam_verdicts(pd.DataFrame([row])))
     assert "translation error -0.1 pp [-0.3, -0.05]: significantly better" in text
+
+
+def test_report_says_when_the_oracle_row_is_absent() -> None:
+    row = {"method": "IV-SLAM", "dataset": "challenging", "repeats": 5,
+           **{f"{m}_diff{s}": 0.0 for m in ("trans_err", "rot_err", "failures", "mdbf")
+              for s in ("", "_ci_low", "_ci_high")}}
+    text = "\n".join(slam_verdicts(pd.DataFrame([row])))
+    assert "No `IV-SLAM (oracle cost)` row" in text and "ground-truth depth" in text

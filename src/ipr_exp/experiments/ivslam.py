@@ -435,7 +435,8 @@ def evaluate(ctx: StageContext) -> None:
            for o in ("frame_oracle", "label_oracle", "tag_oracle")
            if f"{o}_gap_closed" in rank},
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
-        **cost_signal.cost_summary(c)})
+        **cost_signal.cost_summary(c),
+        **_high_error_recognition(work, e, c)})
     _record_cost_signal(results, c, ctx.tracker)
     hce_cfg = ctx.cfg.ivslam.hard_case_effects
     write_table(slam_hard_cases.failure_table(runs, by_key, int(hce_cfg.loss_window_frames),
@@ -505,6 +506,27 @@ def _timing(ctx: StageContext, done: list[slam_runs.SlamRun], per: pd.DataFrame,
     ctx.tracker.log_metrics(metrics)
     log.info("IV-SLAM evaluate: %d runs in %.0f s; %s", len(done), wall,
              ", ".join(f"{k} {v:.1f}" for k, v in metrics.items() if "ms_per" in k))
+
+
+def _high_error_recognition(work: Path, errors: np.ndarray, costs: np.ndarray) -> dict[
+        str, float]:
+    """How well the learned cost finds the features the oracle distrusts most (true error
+    at or over its high knot): AUROC and AP of the cost, and that class's prevalence (the
+    AP of a guess). Empty without an oracle scale."""
+    from sklearn.metrics import average_precision_score, roc_auc_score
+
+    from ipr_exp.introspection.oracle_cost import OracleScale
+
+    path = work / "model" / "oracle_cost.json"
+    ok = np.isfinite(errors) & np.isfinite(costs)
+    if not path.exists() or not ok.any():
+        return {}
+    y = errors[ok] >= OracleScale.load(path).high_px
+    if y.all() or not y.any():
+        return {}
+    return {"high_error_prevalence": float(y.mean()),
+            "high_error_cost_auroc": float(roc_auc_score(y, costs[ok])),
+            "high_error_cost_ap": float(average_precision_score(y, costs[ok]))}
 
 
 def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None) -> None:

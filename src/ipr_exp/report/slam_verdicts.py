@@ -62,6 +62,9 @@ def slam_verdicts(agg: pd.DataFrame) -> list[str]:
         lines.append(line)
     if not lines:
         return []
+    if "IV-SLAM (oracle cost)" not in set(agg["method"]):
+        lines.append("- No `IV-SLAM (oracle cost)` row: the oracle needs ground-truth depth, "
+                     "which these sessions do not have (or `ivslam.oracle.enabled=false`).")
     if len({int(r) for r in agg["repeats"].dropna()}) and int(agg["repeats"].max()) < 2:
         lines.append("- One repeat only: the intervals are those of a single run and say "
                      "nothing of the tracker's run-to-run noise (set ivslam.repeats.count).")

@@ -11,8 +11,10 @@ simulator config unchanged (its hard cases and its weather and lighting cycle: t
 profile's ``sim.weather`` list cycled per environment, every second session at night and
 with fast turns), ``ivslam.testbed.sessions`` sessions per test environment of
 ``ivslam.testbed.frames_per_session`` frames, drawn from their own seed stream
-(seed + 2000), so no session is a training, tuning or earlier test session. Whatever
-distance that draws is reported as it comes; the sessions are not re-drawn.
+(seed + 2000), so no session is a training, tuning or earlier test session. Its size is
+set from distance alone, before any SLAM ran on it (at profile=default 8 x 350 frames drew
+1.21 km, under the 1.5 km aimed at, so it became 8 x 450); the sessions are never re-drawn
+or changed after a SLAM result on them was read.
 """
 
 from __future__ import annotations
