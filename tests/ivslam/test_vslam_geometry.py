@@ -172,3 +172,57 @@ def test_local_ba_drops_the_kernel_and_gated_edges_in_its_second_pass(monkeypatc
     # gated edges (the outlier, perhaps its partner in keyframe 0) are left out
     assert not any(second) and len(obs) - 3 <= len(second) < len(obs)
     assert outlier[len(pts) + 3] and outlier.sum() <= 2
+
+
+def test_vectorised_pose_jacobian_matches_finite_differences_of_gtsam_retraction() -> None:
+    from ipr_exp.perception.vslam.pose_solver import StereoPoseProblem
+
+    pts = _scene(30, seed=7)
+    T = _pose(0.1, -0.2, (0.5, -0.2, 0.7))
+    obs, _ = backend.project_stereo(T, pts, FX, FY, CX, CY, B)
+    prob = StereoPoseProblem(pts, obs + 1.0, np.full(30, 1.5), (FX, FY, CX, CY, B))
+    r0, J = prob.residuals(T, jacobian=True)
+    num = np.zeros_like(J)
+    for k in range(6):
+        step = np.zeros(6)
+        step[k] = 1e-7
+        r1, _ = prob.residuals(gtsam.Pose3(T).retract(step).matrix())
+        num[:, :, k] = (r1 - r0) / 1e-7
+    assert np.allclose(J, num, rtol=1e-4, atol=1e-3 * np.abs(J).max())
+
+
+@pytest.mark.parametrize("robust_rounds", [3, 0])
+def test_vectorised_motion_only_ba_reaches_the_gtsam_solution(robust_rounds: int) -> None:
+    """The tracker's default solver minimises GTSAM's error: same pose, gates and chi2 in
+    every round, with outliers, per-edge Huber thresholds and a point behind the camera."""
+    pts = _scene(200, seed=8)
+    T_true = _pose(0.02, 0.04, (0.3, -0.1, 0.9))
+    obs, _ = backend.project_stereo(T_true, pts, FX, FY, CX, CY, B)
+    rng = np.random.default_rng(9)
+    obs += rng.normal(0, 0.8, obs.shape)
+    obs[:25] += rng.normal(0, 15.0, (25, 3))
+    pts[30] = T_true[:3, :3] @ np.array([0.0, 0.0, -5.0]) + T_true[:3, 3]  # behind
+    huber = HuberReprojection.from_cost(rng.uniform(0, 1, 200),
+                                        backend.THETA_MAX_STEREO).threshold
+    K = backend.calibration(FX, FY, CX, CY, B)
+    T0 = _pose(0.0, 0.0, (0.1, 0.0, 0.5))
+    a, b = (backend.motion_only_ba(T0, pts, obs, np.full(200, 1.2), huber, K,
+                                   robust_rounds=robust_rounds, solver=s)
+            for s in ("vectorised", "gtsam"))
+    assert a.rounds == b.rounds == 4
+    assert np.allclose(a.T_wc, b.T_wc, atol=1e-5)
+    assert np.array_equal(a.inliers, b.inliers) and not a.inliers[30]
+    # rounds stop at LM's relative tolerance, so intermediate poses agree to ~0.1 mm
+    for (ra, Ta, act_a), (rb, Tb, act_b) in zip(a.trace, b.trace, strict=True):
+        assert ra == rb and np.allclose(Ta, Tb, atol=1e-4) and np.array_equal(act_a, act_b)
+    assert np.linalg.norm(a.T_wc[:3, 3] - T_true[:3, 3]) < 0.05
+
+
+def test_unknown_motion_only_solver_is_named() -> None:
+    from ipr_exp.perception.vslam import SlamSettings
+
+    with pytest.raises(ValueError, match="motion_only_solver: 'g2o'"):
+        SlamSettings(motion_only_solver="g2o")
+    with pytest.raises(ValueError, match="'g2o' is not one of"):
+        backend.motion_only_ba(np.eye(4), np.zeros((3, 3)), np.zeros((3, 3)), np.ones(3),
+                               np.ones(3), backend.calibration(FX, FY, CX, CY, B), solver="g2o")

@@ -1,4 +1,5 @@
-"""GTSAM back end: motion-only and local bundle adjustment with stereo factors.
+"""Back end: motion-only and local bundle adjustment with stereo factors (GTSAM; the
+motion-only rounds by default as 6-unknown normal equations in numpy, ``pose_solver``).
 
 Each edge carries its own Huber threshold, given by the caller (the tracker takes it from
 the introspection function's error distribution,
@@ -9,6 +10,7 @@ quantile (REFERENCE.md section 3).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import gtsam
@@ -106,11 +108,17 @@ class MotionOnlyResult:
     trace: list[tuple[bool, np.ndarray, np.ndarray]] = field(default_factory=list)
 
 
+#: how motion-only BA solves each round: "vectorised" (pose_solver: the 6 pose unknowns'
+#: normal equations, vectorised) or "gtsam" (map points pinned as variables; the reference)
+MOTION_ONLY_SOLVERS = ("vectorised", "gtsam")
+
+
 def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
                    sigmas: np.ndarray, huber: np.ndarray, K: gtsam.Cal3_S2Stereo,
                    rounds: int = 4, iterations: int = 10, robust_rounds: int = 3,
-                   chi2_gate: float = CHI2_STEREO) -> MotionOnlyResult:
-    """ORB-SLAM2's PoseOptimization in GTSAM: map points fixed, the camera pose optimised.
+                   chi2_gate: float = CHI2_STEREO,
+                   solver: str = "vectorised") -> MotionOnlyResult:
+    """ORB-SLAM2's PoseOptimization: map points fixed, the camera pose optimised.
 
     ``rounds`` rounds of ``iterations`` LM iterations, every round restarting from
     ``T_init`` (as the original resets the vertex to the frame's initial pose); after each
@@ -118,26 +126,80 @@ def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
     not hide it) exceeds ``chi2_gate`` are deactivated, and re-activated if they fall back
     under it; the robust kernel is used in the first ``robust_rounds`` rounds only (the
     original drops it after ``it == 2``: rounds 1-3 robust, round 4 not; REFERENCE 3).
+    ``solver`` picks how a round is solved (``MOTION_ONLY_SOLVERS``); both minimise the
+    same error.
     """
+    if solver not in MOTION_ONLY_SOLVERS:
+        raise ValueError(f"motion-only BA solver '{solver}' is not one of "
+                         f"{', '.join(MOTION_ONLY_SOLVERS)}")
     n = len(obs)
     if n == 0:
         return MotionOnlyResult(np.asarray(T_init, float), np.zeros(0, bool), np.zeros(0), 0)
     sigmas = np.asarray(sigmas, float)
+    points_w = np.asarray(points_w, float)
+    obs = np.asarray(obs, float)
+    solve = (_vectorised_rounds if solver == "vectorised" else _gtsam_rounds)(
+        T_init, points_w, obs, sigmas, huber, K, iterations)
     active = np.ones(n, bool)
-    start = to_pose3(T_init)
-    pose = start
+    pose = np.asarray(T_init, float)
+    chi2 = np.zeros(n)
+    done = 0
+    trace: list[tuple[bool, np.ndarray, np.ndarray]] = []
+    for r in range(rounds):
+        robust = r < robust_rounds
+        idx = np.flatnonzero(active)
+        if len(idx) < 3:
+            break
+        found = solve(idx, robust)
+        if found is None:
+            break
+        pose = found
+        done = r + 1
+        pred, z = project_stereo(pose, points_w, K.fx(), K.fy(), K.px(), K.py(),
+                                 K.baseline())
+        err = pred - obs
+        chi2 = np.sum(err * err, axis=1) / sigmas ** 2
+        chi2[z <= 0] = np.inf
+        active = chi2 <= chi2_gate
+        trace.append((robust, pose.copy(), active.copy()))
+    return MotionOnlyResult(pose, active, chi2, done, trace=trace)
+
+
+RoundSolver = Callable[[np.ndarray, bool], "np.ndarray | None"]
+
+
+def _vectorised_rounds(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
+                        sigmas: np.ndarray, huber: np.ndarray, K: gtsam.Cal3_S2Stereo,
+                        iterations: int) -> RoundSolver:
+    from ipr_exp.perception.vslam.pose_solver import StereoPoseProblem, optimise_pose
+
+    problem = StereoPoseProblem(points_w, obs, sigmas,
+                                (K.fx(), K.fy(), K.px(), K.py(), K.baseline()))
+    # thresholds as the GTSAM path's shared noise models round them
+    delta = np.round(np.asarray(huber, float), HUBER_DECIMALS)
+
+    def solve(idx: np.ndarray, robust: bool) -> np.ndarray | None:
+        return optimise_pose(problem, T_init, idx, delta if robust else None, iterations,
+                             LM_RELATIVE_TOL, LM_ABSOLUTE_TOL)
+    return solve
+
+
+def _gtsam_rounds(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
+                  sigmas: np.ndarray, huber: np.ndarray, K: gtsam.Cal3_S2Stereo,
+                  iterations: int) -> RoundSolver:
     # Built once per call: every round starts from the same values, and only the set of
     # active stereo factors (and their kernel) changes. Points are variables pinned by
     # tight priors, which keeps every variable in the graph when its edge is inactive.
+    start = to_pose3(T_init)
     values = gtsam.Values()
     values.insert(X(0), start)
     priors = gtsam.NonlinearFactorGraph()
     tight = gtsam.noiseModel.Isotropic.Sigma(3, PIN_SIGMA)
-    for j, p in enumerate(np.asarray(points_w, float)):
+    for j, p in enumerate(points_w):
         pt = gtsam.Point3(*p)
         values.insert(L(j), pt)
         priors.add(gtsam.PriorFactorPoint3(L(j), pt, tight))
-    meas = [gtsam.StereoPoint2(*o) for o in np.asarray(obs, float)]
+    meas = [gtsam.StereoPoint2(*o) for o in obs]
     factors: dict[tuple[bool, int], gtsam.GenericStereoFactor3D] = {}
 
     def factor(j: int, robust: bool) -> gtsam.GenericStereoFactor3D:
@@ -147,32 +209,17 @@ def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
                 meas[j], _noise(sigmas[j], huber[j] if robust else None), X(0), L(j), K)
         return f
 
-    chi2 = np.zeros(n)
-    done = 0
-    trace: list[tuple[bool, np.ndarray, np.ndarray]] = []
-    for r in range(rounds):
-        robust = r < robust_rounds
-        idx = np.flatnonzero(active)
-        if len(idx) < 3:
-            break
+    def solve(idx: np.ndarray, robust: bool) -> np.ndarray | None:
         graph = gtsam.NonlinearFactorGraph(priors)
         for j in idx:
             graph.add(factor(int(j), robust))
         try:
             result = gtsam.LevenbergMarquardtOptimizer(graph, values,
                                                        _lm_params(iterations)).optimize()
-            pose = result.atPose3(X(0))
         except RuntimeError:
-            break
-        done = r + 1
-        pred, z = project_stereo(pose.matrix(), points_w, K.fx(), K.fy(), K.px(), K.py(),
-                                 K.baseline())
-        err = pred - obs
-        chi2 = np.sum(err * err, axis=1) / sigmas ** 2
-        chi2[z <= 0] = np.inf
-        active = chi2 <= chi2_gate
-        trace.append((robust, pose.matrix(), active.copy()))
-    return MotionOnlyResult(pose.matrix(), active, chi2, done, trace=trace)
+            return None
+        return result.atPose3(X(0)).matrix()
+    return solve
 
 
 @dataclass

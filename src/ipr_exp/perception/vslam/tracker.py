@@ -102,6 +102,9 @@ class SlamSettings(FrontendConfig):
     ba_rounds: int = 4
     ba_iterations: int = 10
     robust_rounds: int = 3
+    #: how each motion-only BA round is solved (backend.MOTION_ONLY_SOLVERS): the same error
+    #: minimised, "gtsam" ~10x slower (map points pinned as variables)
+    motion_only_solver: str = "vectorised"
     theta_max: float = backend.THETA_MAX_STEREO
     local_ba_keyframes: int = 5
     local_ba_iterations: list[int] = field(default_factory=lambda: [5, 10])
@@ -117,6 +120,11 @@ class SlamSettings(FrontendConfig):
     #: floor on the width-scaled feature count (0 = none): ORB-SLAM2's configurations never
     #: go below 1000 features, and at 320 px half of that loses accuracy (docs/IVSLAM.md)
     min_features: int = 0
+
+    def __post_init__(self) -> None:
+        if self.motion_only_solver not in backend.MOTION_ONLY_SOLVERS:
+            raise ValueError(f"perception.motion_only_solver: '{self.motion_only_solver}' is "
+                             f"not one of {', '.join(backend.MOTION_ONLY_SOLVERS)}")
 
     def frontend(self) -> FrontendConfig:
         return FrontendConfig(**{f.name: getattr(self, f.name) for f in fields(FrontendConfig)})
@@ -423,7 +431,7 @@ class StereoSlam:
         res = backend.motion_only_ba(
             T0, pos, self._obs(feats, fidx), self.sigmas[feats.octave[fidx]], huber[fidx],
             self.K, rounds=self.s.ba_rounds, iterations=self.s.ba_iterations,
-            robust_rounds=self.s.robust_rounds)
+            robust_rounds=self.s.robust_rounds, solver=self.s.motion_only_solver)
         res.fidx, res.pids = fidx, pids
         return res
 
