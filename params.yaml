@@ -346,6 +346,7 @@ ivslam:
     ba_rounds: 4
     ba_iterations: 10
     robust_rounds: 3
+    motion_only_solver: vectorised
     local_ba_keyframes: 5
     local_ba_iterations:
     - 5
@@ -393,7 +394,7 @@ ivslam:
     sessions:
       city: 4
       neighborhood: 4
-    frames_per_session: 350
+    frames_per_session: 450
   repeats:
     count: 5
     start_step_frames: 2
