@@ -347,6 +347,7 @@ ivslam:
     ba_iterations: 10
     robust_rounds: 3
     motion_only_solver: vectorised
+    cost_information: false
     local_ba_keyframes: 5
     local_ba_iterations:
     - 5

@@ -226,3 +226,35 @@ def test_unknown_motion_only_solver_is_named() -> None:
     with pytest.raises(ValueError, match="'g2o' is not one of"):
         backend.motion_only_ba(np.eye(4), np.zeros((3, 3)), np.zeros((3, 3)), np.ones(3),
                                np.ones(3), backend.calibration(FX, FY, CX, CY, B), solver="g2o")
+
+
+def test_information_scaling_removes_a_consistent_bias_the_huber_rule_keeps() -> None:
+    """Features off by a consistent 1.5 px (inside the gate: a reflection's wrong depth that
+    the pose can partly explain) bias the pose under ORB-SLAM's loss. A cost of 1 through
+    IV-SLAM's Huber rule alone leaves the bias exactly: the last round runs without the
+    kernel (ORB-SLAM2's PoseOptimization), so thresholds act only through which edges the
+    gate drops, and these pass it. The information scaling removes the bias."""
+    from ipr_exp.perception.vslam.tracker import information_weight
+
+    pts = _scene(200, seed=11)
+    T_true = _pose(0.0, 0.0, (0.0, 0.0, 0.0))
+    obs, _ = backend.project_stereo(T_true, pts, FX, FY, CX, CY, B)
+    obs = obs + np.random.default_rng(12).normal(0, 0.1, obs.shape)
+    bad = np.arange(60)
+    obs[bad, :2] += 1.5  # a horizontal shift of both columns: a consistent lateral bias
+    cost = np.zeros(200)
+    cost[bad] = 1.0
+    K = backend.calibration(FX, FY, CX, CY, B)
+    huber = HuberReprojection.from_cost(cost, backend.THETA_MAX_STEREO).threshold
+
+    def err(**kw: object) -> float:
+        res = backend.motion_only_ba(T_true, pts, obs, np.ones(200), **kw, K=K)
+        assert res.inliers[bad].mean() > 0.9  # inside the gate: gating does not help
+        return float(np.linalg.norm(res.T_wc[:3, 3] - T_true[:3, 3]))
+
+    plain = err(huber=_orb_thresholds(200))
+    huber_only = err(huber=huber)
+    scaled = err(huber=huber, info=information_weight(cost))
+    assert huber_only == pytest.approx(plain, rel=1e-6)
+    assert scaled < 0.2 * plain
+    assert information_weight(np.array([0.0, 0.5, 1.0])) == pytest.approx([1.0, 0.25, 1e-3])

@@ -116,8 +116,8 @@ MOTION_ONLY_SOLVERS = ("vectorised", "gtsam")
 def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
                    sigmas: np.ndarray, huber: np.ndarray, K: gtsam.Cal3_S2Stereo,
                    rounds: int = 4, iterations: int = 10, robust_rounds: int = 3,
-                   chi2_gate: float = CHI2_STEREO,
-                   solver: str = "vectorised") -> MotionOnlyResult:
+                   chi2_gate: float = CHI2_STEREO, solver: str = "vectorised",
+                   info: np.ndarray | None = None) -> MotionOnlyResult:
     """ORB-SLAM2's PoseOptimization: map points fixed, the camera pose optimised.
 
     ``rounds`` rounds of ``iterations`` LM iterations, every round restarting from
@@ -127,7 +127,8 @@ def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
     under it; the robust kernel is used in the first ``robust_rounds`` rounds only (the
     original drops it after ``it == 2``: rounds 1-3 robust, round 4 not; REFERENCE 3).
     ``solver`` picks how a round is solved (``MOTION_ONLY_SOLVERS``); both minimise the
-    same error.
+    same error. ``info`` scales each edge's information (its noise sigma by 1/sqrt(info));
+    the gate keeps the unscaled ``sigmas``.
     """
     if solver not in MOTION_ONLY_SOLVERS:
         raise ValueError(f"motion-only BA solver '{solver}' is not one of "
@@ -138,8 +139,9 @@ def motion_only_ba(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray,
     sigmas = np.asarray(sigmas, float)
     points_w = np.asarray(points_w, float)
     obs = np.asarray(obs, float)
+    noise = sigmas if info is None else sigmas / np.sqrt(np.asarray(info, float))
     solve = (_vectorised_rounds if solver == "vectorised" else _gtsam_rounds)(
-        T_init, points_w, obs, sigmas, huber, K, iterations)
+        T_init, points_w, obs, noise, huber, K, iterations)
     active = np.ones(n, bool)
     pose = np.asarray(T_init, float)
     chi2 = np.zeros(n)
@@ -235,6 +237,7 @@ class LocalBAProblem:
     obs: np.ndarray
     sigmas: np.ndarray
     huber: np.ndarray
+    info: np.ndarray | None = None  # information weights: the factor's sigma / sqrt(info)
 
 
 def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
@@ -254,6 +257,8 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
     if n == 0:
         return problem.kf_poses, problem.points, outlier
     meas = [gtsam.StereoPoint2(*o) for o in problem.obs]
+    noise = (problem.sigmas if problem.info is None
+             else problem.sigmas / np.sqrt(np.asarray(problem.info, float)))
     tight = gtsam.noiseModel.Isotropic.Sigma(6, PIN_SIGMA)
     for pass_no, it in enumerate(iterations):
         robust = pass_no == 0
@@ -264,7 +269,7 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
         for e in np.flatnonzero(~outlier):
             k, p = int(problem.kf_ids[e]), int(problem.point_ids[e])
             graph.add(gtsam.GenericStereoFactor3D(
-                meas[e], _noise(problem.sigmas[e], problem.huber[e] if robust else None),
+                meas[e], _noise(noise[e], problem.huber[e] if robust else None),
                 X(k), L(p), K))
             used_k.add(k)
             used_p.add(p)

@@ -28,6 +28,8 @@ class KeyFrame:
     feats: StereoFeatures
     point_ids: np.ndarray
     huber: np.ndarray
+    #: each feature's information weight (1 without ``cost_information``)
+    info: np.ndarray | None = None
 
 
 @dataclass
@@ -55,9 +57,10 @@ class Map:
         self._next_pt = 0
 
     def new_keyframe(self, frame_index: int, T_wc: np.ndarray, feats: StereoFeatures,
-                     huber: np.ndarray) -> KeyFrame:
+                     huber: np.ndarray, info: np.ndarray | None = None) -> KeyFrame:
         kf = KeyFrame(self._next_kf, frame_index, np.array(T_wc, float), feats,
-                      np.full(len(feats), -1, int), np.asarray(huber, float))
+                      np.full(len(feats), -1, int), np.asarray(huber, float),
+                      None if info is None else np.asarray(info, float))
         self.keyframes[kf.id] = kf
         self._next_kf += 1
         return kf

@@ -71,6 +71,17 @@ def nearest_pixels(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, 
             np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1))
 
 
+#: the smallest information weight a cost gives (c = 1: sigma x ~32)
+INFO_FLOOR = 1e-3
+
+
+def information_weight(cost: np.ndarray) -> np.ndarray:
+    """(1 - c)^2 for costs c in [0, 1], floored at :data:`INFO_FLOOR`: a feature predicted to
+    be off by much counts as a far noisier measurement, not only as a heavier-tailed one."""
+    c = np.clip(np.asarray(cost, np.float64), 0.0, 1.0)
+    return np.maximum((1.0 - c) ** 2, INFO_FLOOR)
+
+
 def costs_at(costmap: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """The cost c in [0, 1] of each feature: the cost map at its nearest pixel, so the
     tracker and the feature ranking read a feature's cost the same way."""
@@ -105,6 +116,10 @@ class SlamSettings(FrontendConfig):
     #: how each motion-only BA round is solved (backend.MOTION_ONLY_SOLVERS): the same error
     #: minimised, "gtsam" ~10x slower (map points pinned as variables)
     motion_only_solver: str = "vectorised"
+    #: also scale each edge's information by (1 - c)^2 (floored at INFO_FLOOR), in motion-only
+    #: and local BA; outlier gates keep the unscaled sigma. Off: REFERENCE.md s3's consumer
+    #: (the Huber threshold alone). A measured alternative (docs/IVSLAM.md)
+    cost_information: bool = False
     theta_max: float = backend.THETA_MAX_STEREO
     local_ba_keyframes: int = 5
     local_ba_iterations: list[int] = field(default_factory=lambda: [5, 10])
@@ -206,6 +221,7 @@ class StereoSlam:
         self.last_costmap: np.ndarray | None = None
         self._hw: tuple[int, int] = (0, 0)
         self._kf_logs: dict[int, FrameLog] = {}
+        self._info: np.ndarray | None = None  # the current frame's information weights
 
     # ------------------------------------------------------------------------------ helpers
 
@@ -241,6 +257,7 @@ class StereoSlam:
         # the predicted error distribution of each feature sets its Huber threshold; without
         # a cost map every cost is 0, which gives ORB-SLAM's theta_max
         huber = HuberReprojection.from_cost(cost, self.s.theta_max).threshold
+        self._info = information_weight(cost) if self.s.cost_information else None
         if self.state != "tracking":
             entry = self._initialise(index, timestamp, feats, huber, cost)
         else:
@@ -271,7 +288,7 @@ class StereoSlam:
             return FrameLog(index, ts, "skipped", self.n_maps, None)
         self.map = Map(self.n_maps)
         T = self.T_last.copy()
-        kf = self.map.new_keyframe(index, T, feats, huber)
+        kf = self.map.new_keyframe(index, T, feats, huber, self._info)
         pc = backend.triangulate_stereo(feats.uv[stereo], feats.u_right[stereo], *self._intr)
         pw = pc @ T[:3, :3].T + T[:3, 3]
         for f, p in zip(stereo, pw, strict=True):
@@ -431,7 +448,8 @@ class StereoSlam:
         res = backend.motion_only_ba(
             T0, pos, self._obs(feats, fidx), self.sigmas[feats.octave[fidx]], huber[fidx],
             self.K, rounds=self.s.ba_rounds, iterations=self.s.ba_iterations,
-            robust_rounds=self.s.robust_rounds, solver=self.s.motion_only_solver)
+            robust_rounds=self.s.robust_rounds, solver=self.s.motion_only_solver,
+            info=None if self._info is None else self._info[fidx])
         res.fidx, res.pids = fidx, pids
         return res
 
@@ -564,7 +582,7 @@ class StereoSlam:
 
     def _insert_keyframe(self, index: int, feats: StereoFeatures, huber: np.ndarray,
                          tracked_f: np.ndarray, tracked_p: np.ndarray) -> None:
-        kf = self.map.new_keyframe(index, self.T_last, feats, huber)
+        kf = self.map.new_keyframe(index, self.T_last, feats, huber, self._info)
         for f, p in zip(tracked_f, tracked_p, strict=True):
             if int(p) in self.map.points and kf.id not in self.map.points[int(p)].obs:
                 self.map.add_observation(kf, int(f), int(p))
@@ -595,7 +613,7 @@ class StereoSlam:
         if len(local) < 2:
             return
         pts = self.map.points_of(local)
-        kf_ids, pt_ids, obs, sig, hub = [], [], [], [], []
+        kf_ids, pt_ids, obs, sig, hub, inf = [], [], [], [], [], []
         fixed: set[int] = set()
         for pid in pts:
             mp = self.map.points[int(pid)]
@@ -610,6 +628,7 @@ class StereoSlam:
                 obs.append((o.feats.uv[f, 0], o.feats.u_right[f], o.feats.uv[f, 1]))
                 sig.append(self.sigmas[o.feats.octave[f]])
                 hub.append(o.huber[f])
+                inf.append(1.0 if o.info is None else o.info[f])
         if not kf_ids:
             return
         if not fixed:
@@ -618,7 +637,7 @@ class StereoSlam:
             kf_poses={k: self.map.keyframes[k].T_wc for k in set(kf_ids)}, fixed_kfs=fixed,
             points={int(p): self.map.points[int(p)].pos for p in pts},
             kf_ids=np.array(kf_ids), point_ids=np.array(pt_ids), obs=np.array(obs, float),
-            sigmas=np.array(sig), huber=np.array(hub))
+            sigmas=np.array(sig), huber=np.array(hub), info=np.array(inf))
         poses, points, outlier = backend.local_ba(problem, self.K,
                                                   tuple(self.s.local_ba_iterations))
         for k, T in poses.items():
