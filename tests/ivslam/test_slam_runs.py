@@ -59,3 +59,40 @@ def test_runs_are_the_same_serial_and_in_two_workers(seq) -> None:
         assert a.metrics == pytest.approx(b.metrics, nan_ok=True)
     assert serial[0].logs and not serial[1].logs  # repeat 0 keeps its frame logs
     assert serial[0].metrics != serial[1].metrics  # another start and noise, another run
+
+
+def test_finished_jobs_are_stored_and_read_back_instead_of_rerun(seq, tmp_path,
+                                                               monkeypatch) -> None:
+    """A killed evaluate resumes: stored jobs come back equal (poses, logs, metrics) without
+    running SLAM; a job whose settings changed, or a corrupt file, runs again."""
+    from dataclasses import replace
+
+    from ipr_exp.evaluation import slam_run_store
+
+    store = tmp_path / "jobs"
+    first = slam_runs.run_jobs(_jobs(seq, 2), workers=1, store=store)
+    assert sorted(p.name for p in store.iterdir()) == ["job00000.npz", "job00001.npz"]
+    calls: list[int] = []
+    real = slam_runs.run_job
+    monkeypatch.setattr(slam_runs, "run_job", lambda job: calls.append(job.order) or real(job))
+    again = slam_runs.run_jobs(_jobs(seq, 2), workers=1, store=store)
+    assert calls == []
+    for a, b in zip(first, again, strict=True):
+        assert (a.method, a.repeat, a.failures, a.frames_tracked) == \
+            (b.method, b.repeat, b.failures, b.frames_tracked)
+        assert a.metrics == pytest.approx(b.metrics, nan_ok=True)
+        assert [s.frames for s in a.subtrajectories] == [s.frames for s in b.subtrajectories]
+        assert all(np.allclose(x, y) for s, t in zip(a.subtrajectories, b.subtrajectories,
+                                                     strict=True)
+                   for x, y in zip(s.poses, t.poses, strict=True))
+        assert len(a.logs) == len(b.logs)
+        for la, lb in zip(a.logs, b.logs, strict=True):
+            assert la.event == lb.event and np.allclose(la.uv, lb.uv)
+            assert np.array_equal(la.point_ids, lb.point_ids)
+    changed = [replace(j, settings=replace(SETTINGS, n_features=300)) if j.order == 1 else j
+               for j in _jobs(seq, 2)]
+    slam_runs.run_jobs(changed, workers=1, store=store)
+    assert calls == [1]
+    slam_run_store.path_of(store, changed[0]).write_bytes(b"truncated")
+    slam_runs.run_jobs(changed, workers=1, store=store)
+    assert calls == [1, 0]

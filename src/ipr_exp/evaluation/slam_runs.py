@@ -178,30 +178,47 @@ def _init_worker() -> None:
     cv2.setNumThreads(1)
 
 
-def run_jobs(jobs: list[SessionJob], workers: int) -> list[SlamRun]:
+def run_jobs(jobs: list[SessionJob], workers: int,
+             store: Path | None = None) -> list[SlamRun]:
     """Every job's runs, in job order, with a progress bar; ``workers`` > 1 spawns that
-    many processes."""
+    many processes. With ``store`` (a folder), finished jobs are written there as they end
+    and read back instead of rerun (``slam_run_store``: a killed evaluate resumes)."""
     from tqdm import tqdm
 
+    from ipr_exp.evaluation import slam_run_store
+
     jobs = sorted(jobs, key=lambda j: j.order)
-    bar = tqdm(total=len(jobs), desc="IV-SLAM evaluate (session x repeat)", unit="job")
     done: dict[int, list[SlamRun]] = {}
+    if store is not None:
+        for job in jobs:
+            cached = slam_run_store.load(store, job)
+            if cached is not None:
+                done[job.order] = cached
+    todo = [j for j in jobs if j.order not in done]
+    by_order = {j.order: j for j in jobs}
+
+    def finished(order: int, runs: list[SlamRun]) -> None:
+        done[order] = runs
+        if store is not None:
+            slam_run_store.save(store, by_order[order], runs)
+        bar.update()
+
+    bar = tqdm(total=len(jobs), initial=len(done), unit="job",
+               desc="IV-SLAM evaluate (session x repeat)")
     try:
-        if workers <= 1 or len(jobs) <= 1:
-            for job in jobs:
-                done[job.order] = run_job(job)
-                bar.update()
+        if workers <= 1 or len(todo) <= 1:
+            for job in todo:
+                finished(job.order, run_job(job))
         else:
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
-            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)),
+            with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
                                      mp_context=mp.get_context("spawn"),
                                      initializer=_init_worker) as pool:
-                futures = {pool.submit(run_job, job): job.order for job in jobs}
+                futures = {pool.submit(run_job, job): job.order for job in todo}
                 for fut in as_completed(futures):
-                    done[futures[fut]] = fut.result()
-                    bar.update()
+                    finished(futures[fut], fut.result())
     finally:
         bar.close()
     return [run for job in jobs for run in done[job.order]]

@@ -362,7 +362,10 @@ def evaluate(ctx: StageContext) -> None:
     require_poses([s for _, s in tests], "test")
     by_key = {(d, _tag(s)): s for d, s in tests}
     t0 = time.perf_counter()
-    done = slam_runs.run_jobs(_jobs(cfg, tests, work), int(cfg.ivslam.repeats.workers))
+    # finished jobs are kept in evaluate_jobs/ (a killed evaluate resumes; a job whose
+    # session, settings, net or oracle changed runs again)
+    done = slam_runs.run_jobs(_jobs(cfg, tests, work), int(cfg.ivslam.repeats.workers),
+                              work / "evaluate_jobs")
     wall = time.perf_counter() - t0
     traj_root = results / "trajectories"
     rows: list[dict] = []
