@@ -144,13 +144,13 @@ def test_motion_only_ba_rounds_follow_the_original() -> None:
 def test_local_ba_drops_the_kernel_and_gated_edges_in_its_second_pass(monkeypatch) -> None:
     """Local BA: robust first pass, then only edges under the gate, without the kernel."""
     seen: list[tuple[int, bool]] = []
-    real = backend._noise
+    real = gtsam.GenericStereoFactor3D
 
-    def spy(sigma: float, delta: float | None):
-        seen.append((len(seen), delta is not None))
-        return real(sigma, delta)
+    def spy(meas, model, *rest):  # every stereo edge local BA builds, in order
+        seen.append((len(seen), isinstance(model, gtsam.noiseModel.Robust)))
+        return real(meas, model, *rest)
 
-    monkeypatch.setattr(backend, "_noise", spy)
+    monkeypatch.setattr(backend.gtsam, "GenericStereoFactor3D", spy)
     pts = _scene(30, seed=7)
     poses = {0: np.eye(4), 1: _pose(0.0, 0.01, (0.1, 0.0, 0.8))}
     kf, pid, obs = [], [], []

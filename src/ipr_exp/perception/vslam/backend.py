@@ -77,6 +77,16 @@ def _noise(sigma: float, delta: float | None) -> gtsam.noiseModel.Base:
     return model
 
 
+def _noise_models(sigmas: np.ndarray, deltas: np.ndarray | None) -> list[gtsam.noiseModel.Base]:
+    """:func:`_noise` of every edge, looked up once per distinct (sigma, delta)."""
+    sig = np.round(np.asarray(sigmas, float), 6)
+    dl = (np.full(len(sig), -1.0) if deltas is None
+          else np.round(np.asarray(deltas, float), HUBER_DECIMALS))
+    pairs, inverse = np.unique(np.stack([sig, dl], axis=1), axis=0, return_inverse=True)
+    made = [_noise(s, None if d < 0 else d) for s, d in pairs.tolist()]
+    return [made[i] for i in inverse.ravel().tolist()]
+
+
 def _make_noise(sigma: float, delta: float | None) -> gtsam.noiseModel.Base:
     base = gtsam.noiseModel.Isotropic.Sigma(3, float(sigma))
     if delta is None:
@@ -259,6 +269,12 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
     meas = [gtsam.StereoPoint2(*o) for o in problem.obs]
     noise = (problem.sigmas if problem.info is None
              else problem.sigmas / np.sqrt(np.asarray(problem.info, float)))
+    # per-edge keys and noise models made once for both passes (the per-edge Python work
+    # is most of local BA's time outside GTSAM's own optimize)
+    kf_list, pt_list = problem.kf_ids.astype(int).tolist(), problem.point_ids.astype(int).tolist()
+    x_key = {k: X(k) for k in set(kf_list)}
+    l_key = {p: L(p) for p in set(pt_list)}
+    models = {True: _noise_models(noise, problem.huber), False: _noise_models(noise, None)}
     tight = gtsam.noiseModel.Isotropic.Sigma(6, PIN_SIGMA)
     for pass_no, it in enumerate(iterations):
         robust = pass_no == 0
@@ -266,11 +282,11 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
         values = gtsam.Values()
         used_k: set[int] = set()
         used_p: set[int] = set()
-        for e in np.flatnonzero(~outlier):
-            k, p = int(problem.kf_ids[e]), int(problem.point_ids[e])
-            graph.add(gtsam.GenericStereoFactor3D(
-                meas[e], _noise(noise[e], problem.huber[e] if robust else None),
-                X(k), L(p), K))
+        pass_models = models[robust]
+        for e in np.flatnonzero(~outlier).tolist():
+            k, p = kf_list[e], pt_list[e]
+            graph.add(gtsam.GenericStereoFactor3D(meas[e], pass_models[e], x_key[k],
+                                                  l_key[p], K))
             used_k.add(k)
             used_p.add(p)
         for k in used_k:
