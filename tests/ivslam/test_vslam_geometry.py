@@ -161,10 +161,12 @@ def test_local_ba_drops_the_kernel_and_gated_edges_in_its_second_pass(monkeypatc
         obs.append(o)
     obs = np.concatenate(obs)
     obs[len(pts) + 3] += np.array([15.0, 15.0, 0.0])  # one gross outlier in keyframe 1
+    huber = np.full(len(obs), backend.THETA_MAX_STEREO)
+    huber[10:15] = MIN_HUBER_THRESHOLD  # cost 1: the kernel is built at the floor, not at 0
     problem = backend.LocalBAProblem(
         kf_poses=poses, fixed_kfs={0}, points={i: p for i, p in enumerate(pts)},
         kf_ids=np.array(kf), point_ids=np.array(pid), obs=obs,
-        sigmas=np.ones(len(obs)), huber=np.full(len(obs), backend.THETA_MAX_STEREO))
+        sigmas=np.ones(len(obs)), huber=huber)
     _, _, outlier = backend.local_ba(problem, backend.calibration(FX, FY, CX, CY, B))
     first = [robust for _, robust in seen[:len(obs)]]
     second = [robust for _, robust in seen[len(obs):]]
@@ -202,8 +204,9 @@ def test_vectorised_motion_only_ba_reaches_the_gtsam_solution(robust_rounds: int
     obs += rng.normal(0, 0.8, obs.shape)
     obs[:25] += rng.normal(0, 15.0, (25, 3))
     pts[30] = T_true[:3, :3] @ np.array([0.0, 0.0, -5.0]) + T_true[:3, 3]  # behind
-    huber = HuberReprojection.from_cost(rng.uniform(0, 1, 200),
-                                        backend.THETA_MAX_STEREO).threshold
+    cost = rng.uniform(0, 1, 200)
+    cost[40:60] = 1.0  # the smallest threshold (1e-3): its kernel must still be built
+    huber = HuberReprojection.from_cost(cost, backend.THETA_MAX_STEREO).threshold
     K = backend.calibration(FX, FY, CX, CY, B)
     T0 = _pose(0.0, 0.0, (0.1, 0.0, 0.5))
     a, b = (backend.motion_only_ba(T0, pts, obs, np.full(200, 1.2), huber, K,

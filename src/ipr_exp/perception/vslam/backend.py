@@ -65,23 +65,31 @@ def triangulate_stereo(uv: np.ndarray, u_right: np.ndarray, fx: float, fy: float
 _NOISE_CACHE: dict[tuple[float, float], gtsam.noiseModel.Base] = {}
 
 
+#: the smallest Huber threshold an edge gets once quantised (distributions.MIN_HUBER_THRESHOLD)
+MIN_DELTA = 1e-3
+
+
+def quantise_delta(delta: np.ndarray | float) -> np.ndarray:
+    """Huber thresholds to HUBER_DECIMALS decimals, never under MIN_DELTA (the threshold an
+    edge's kernel is built with, in both motion-only solvers and local BA)."""
+    return np.maximum(np.round(np.asarray(delta, float), HUBER_DECIMALS), MIN_DELTA)
+
+
 def _noise(sigma: float, delta: float | None) -> gtsam.noiseModel.Base:
     """Isotropic (or Huber-robust) stereo noise; models shared through a small cache."""
-    key = (round(float(sigma), 6),
-           -1.0 if delta is None else round(float(delta), HUBER_DECIMALS))
+    key = (round(float(sigma), 6), -1.0 if delta is None else float(quantise_delta(delta)))
     model = _NOISE_CACHE.get(key)
     if model is None:
         if len(_NOISE_CACHE) > NOISE_CACHE_SIZE:
             _NOISE_CACHE.clear()
-        model = _NOISE_CACHE[key] = _make_noise(sigma, delta)
+        model = _NOISE_CACHE[key] = _make_noise(key[0], None if delta is None else key[1])
     return model
 
 
 def _noise_models(sigmas: np.ndarray, deltas: np.ndarray | None) -> list[gtsam.noiseModel.Base]:
     """:func:`_noise` of every edge, looked up once per distinct (sigma, delta)."""
     sig = np.round(np.asarray(sigmas, float), 6)
-    dl = (np.full(len(sig), -1.0) if deltas is None
-          else np.round(np.asarray(deltas, float), HUBER_DECIMALS))
+    dl = np.full(len(sig), -1.0) if deltas is None else quantise_delta(deltas)
     pairs, inverse = np.unique(np.stack([sig, dl], axis=1), axis=0, return_inverse=True)
     made = [_noise(s, None if d < 0 else d) for s, d in pairs.tolist()]
     return [made[i] for i in inverse.ravel().tolist()]
@@ -187,8 +195,8 @@ def _vectorised_rounds(T_init: np.ndarray, points_w: np.ndarray, obs: np.ndarray
 
     problem = StereoPoseProblem(points_w, obs, sigmas,
                                 (K.fx(), K.fy(), K.px(), K.py(), K.baseline()))
-    # thresholds as the GTSAM path's shared noise models round them
-    delta = np.round(np.asarray(huber, float), HUBER_DECIMALS)
+    # thresholds as the GTSAM path's shared noise models quantise them
+    delta = quantise_delta(huber)
 
     def solve(idx: np.ndarray, robust: bool) -> np.ndarray | None:
         return optimise_pose(problem, T_init, idx, delta if robust else None, iterations,
