@@ -69,9 +69,10 @@ class Perturbation:
             yield fr
 
     def _noisy(self, img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        out = img.astype(np.float32) + rng.normal(0.0, self.noise_std, img.shape).astype(
-            np.float32)
-        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+        noise = rng.standard_normal(img.shape, dtype=np.float32)
+        noise *= np.float32(self.noise_std)
+        noise += img
+        return np.clip(np.rint(noise), 0, 255).astype(np.uint8)
 
 
 @dataclass
@@ -109,10 +110,11 @@ class SessionJob:
     keep_logs: bool = False
 
 
-def _run(job: SessionJob, cost_fn: object = None) -> tuple[StereoSlam, float]:
+def _run(job: SessionJob, frames: list[Frame],
+         cost_fn: object = None) -> tuple[StereoSlam, float]:
     slam = StereoSlam(job.settings, job.seq.calib, cost_fn)  # type: ignore[arg-type]
     t0 = time.perf_counter()
-    for fr in job.perturbation.frames(job.seq, job.trajectory):
+    for fr in frames:
         slam.process(fr.index, fr.timestamp, fr.left, fr.right)
     slam.finish()
     return slam, time.perf_counter() - t0
@@ -139,20 +141,25 @@ def run_job(job: SessionJob) -> list[SlamRun]:
     torch.set_num_threads(1)  # the same numbers whatever the worker count
     try:
         out = []
-        orb, dt = _run(job)
+        # the perturbed frames are read and made once and fed to every method
+        frames = list(job.perturbation.frames(job.seq, job.trajectory))
+        orb, dt = _run(job, frames)
         out.append(_result(job, ORB_SLAM, orb, dt))
         if job.oracle_scale is not None and job.seq.has_depth:
             from ipr_exp.introspection.oracle_cost import oracle_costmap
 
             seq = job.seq
-            oracle = oracle_costmap(orb.logs, seq.poses, lambda i: seq[i].depth,
-                                    seq.calib.K, job.oracle_scale, (seq.height, seq.width))
-            slam, dt = _run(job, oracle)
+            by_index = {fr.index: fr for fr in frames}
+            oracle = oracle_costmap(
+                orb.logs, seq.poses,
+                lambda i: (by_index[i].depth if i in by_index else seq[i].depth),
+                seq.calib.K, job.oracle_scale, (seq.height, seq.width))
+            slam, dt = _run(job, frames, oracle)
             out.append(_result(job, ORACLE, slam, dt))
         if job.model_path is not None:
             predictor = _predictor(job.model_path)
             s0, c0 = predictor.seconds, predictor.calls
-            slam, dt = _run(job, predictor)
+            slam, dt = _run(job, frames, predictor)
             out.append(_result(job, IV_SLAM, slam, dt, predictor.seconds - s0,
                                predictor.calls - c0))
         return sorted(out, key=lambda r: METHOD_ORDER.index(r.method))

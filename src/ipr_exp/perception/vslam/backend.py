@@ -305,7 +305,7 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
             k0 = min(used_k)
             graph.add(gtsam.PriorFactorPose3(X(k0), poses[k0], tight))
         for p in used_p:
-            values.insert(L(p), gtsam.Point3(*points[p]))
+            values.insert(l_key[p], points[p])
         try:
             result = gtsam.LevenbergMarquardtOptimizer(graph, values, _lm_params(it)).optimize()
         except RuntimeError:
@@ -314,9 +314,10 @@ def local_ba(problem: LocalBAProblem, K: gtsam.Cal3_S2Stereo,
             if k not in problem.fixed_kfs:
                 poses[k] = result.atPose3(X(k))
         for p in used_p:
-            points[p] = np.asarray(result.atPoint3(L(p)), float)
+            points[p] = result.atPoint3(l_key[p])
         # outlier check over every edge with the current estimate
-        P = np.stack([points[int(p)] for p in problem.point_ids])
+        uniq, inverse = np.unique(problem.point_ids, return_inverse=True)
+        P = np.stack([points[p] for p in uniq.tolist()])[inverse.ravel()]
         chi2 = np.empty(n)
         for k in np.unique(problem.kf_ids):
             sel = problem.kf_ids == k

@@ -613,31 +613,32 @@ class StereoSlam:
         if len(local) < 2:
             return
         pts = self.map.points_of(local)
-        kf_ids, pt_ids, obs, sig, hub, inf = [], [], [], [], [], []
-        fixed: set[int] = set()
-        for pid in pts:
-            mp = self.map.points[int(pid)]
-            for k, f in mp.obs.items():
-                o = self.map.keyframes[k]
-                if not np.isfinite(o.feats.u_right[f]):
-                    continue
-                if k not in local:
-                    fixed.add(k)
-                kf_ids.append(k)
-                pt_ids.append(int(pid))
-                obs.append((o.feats.uv[f, 0], o.feats.u_right[f], o.feats.uv[f, 1]))
-                sig.append(self.sigmas[o.feats.octave[f]])
-                hub.append(o.huber[f])
-                inf.append(1.0 if o.info is None else o.info[f])
-        if not kf_ids:
+        # every (keyframe, feature, point) observation, in point order, gathered per keyframe
+        trip = [(k, f, int(pid)) for pid in pts
+                for k, f in self.map.points[int(pid)].obs.items()]
+        if not trip:
             return
-        if not fixed:
-            fixed = {min(local)}
+        kf_ids, fi, pt_ids = (np.array(c, int) for c in zip(*trip, strict=True))
+        n = len(trip)
+        obs, sig = np.empty((n, 3)), np.empty(n)
+        hub, inf = np.empty(n), np.ones(n)
+        for k in np.unique(kf_ids).tolist():
+            sel = kf_ids == k
+            o, f = self.map.keyframes[k], fi[sel]
+            obs[sel] = np.stack([o.feats.uv[f, 0], o.feats.u_right[f], o.feats.uv[f, 1]], axis=1)
+            sig[sel] = self.sigmas[o.feats.octave[f]]
+            hub[sel] = o.huber[f]
+            if o.info is not None:
+                inf[sel] = o.info[f]
+        ok = np.isfinite(obs[:, 1])  # stereo edges only
+        if not ok.any():
+            return
+        kf_ids, pt_ids, obs, sig, hub, inf = (a[ok] for a in (kf_ids, pt_ids, obs, sig, hub, inf))
+        fixed = set(np.unique(kf_ids).tolist()) - set(local) or {min(local)}
         problem = backend.LocalBAProblem(
-            kf_poses={k: self.map.keyframes[k].T_wc for k in set(kf_ids)}, fixed_kfs=fixed,
-            points={int(p): self.map.points[int(p)].pos for p in pts},
-            kf_ids=np.array(kf_ids), point_ids=np.array(pt_ids), obs=np.array(obs, float),
-            sigmas=np.array(sig), huber=np.array(hub), info=np.array(inf))
+            kf_poses={k: self.map.keyframes[k].T_wc for k in set(kf_ids.tolist())},
+            fixed_kfs=fixed, points={int(p): self.map.points[int(p)].pos for p in pts},
+            kf_ids=kf_ids, point_ids=pt_ids, obs=obs, sigmas=sig, huber=hub, info=inf)
         poses, points, outlier = backend.local_ba(problem, self.K,
                                                   tuple(self.s.local_ba_iterations))
         for k, T in poses.items():
