@@ -391,7 +391,7 @@ ivslam:
     enabled: true
     sessions: 2
   testbed:
-    enabled: true
+    enabled: false
     sessions:
       city: 4
       neighborhood: 4

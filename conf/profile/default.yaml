@@ -34,10 +34,13 @@ ivslam:
   delta_m: 10.0
   easy: {sessions: 2}
   # the SLAM test bed (sim/presets.py, rule fixed before its results were read): 4 City + 4
-  # Neighborhood sessions of 450 frames (~190 m each), so the test bed alone is over
-  # 1.5 km and failures can be counted; every method runs each test session 5 times
-  # (seeded start frame and sensor noise) in 2 processes, for paired intervals
-  testbed: {enabled: true, sessions: {city: 4, neighborhood: 4}, frames_per_session: 450}
+  # Neighborhood sessions of 450 frames (~190 m each, 1.61 km in all), so failures can be
+  # counted. Off here: on 2 cores its evaluate alone takes ~2 h (5 repeats x 3 methods x
+  # 3600 frames at ~140 ms per frame and method, docs/IVSLAM.md), and rendering it 11 min;
+  # switch it on with ivslam.testbed.enabled=true (the paper profile has it, larger).
+  # Every method runs each test session 5 times (seeded start frame and sensor noise) in
+  # 2 processes, for paired intervals.
+  testbed: {enabled: false, sessions: {city: 4, neighborhood: 4}, frames_per_session: 450}
   repeats: {count: 5, workers: 2}
   # at least ORB-SLAM2's 1000 features, not the 500 that 320 px scales 1000 at 640 px to:
   # chosen on the training sessions and two tuning easy sessions (seed 7000), where it cut
