@@ -69,6 +69,11 @@ def main(overrides: list[str]) -> None:
                      f"{d['trans_err_diff_ci_high']:+.2f}] | {d['failures_diff']:+.1f} "
                      f"[{d['failures_diff_ci_low']:+.1f}, {d['failures_diff_ci_high']:+.1f}] |")
         print(line)
+    # per session: mean over repeats of each method's error and failures (where the
+    # aggregate's difference comes from)
+    table = per.pivot_table(index="trajectory", columns="method",
+                            values=["trans_err_pct", "failures"], aggfunc="mean")
+    print(table.round(2).to_string())
 
 
 if __name__ == "__main__":
