@@ -73,6 +73,18 @@ def test_report_says_no_significant_difference_when_the_interval_spans_zero() ->
     assert "translation error -0.1 pp [-0.3, -0.05]: significantly better" in text
 
 
+def test_a_lower_error_with_more_failures_is_not_called_better_tracking() -> None:
+    row = {"method": "IV-SLAM", "dataset": "challenging", "repeats": 5,
+           **{f"{m}_diff{s}": v for m in ("trans_err", "rot_err", "mdbf")
+              for s, v in (("", -1.0), ("_ci_low", -2.0), ("_ci_high", -0.5))},
+           "failures_diff": 0.8, "failures_diff_ci_low": 0.2, "failures_diff_ci_high": 1.4}
+    text = "\n".join(slam_verdicts(pd.DataFrame([row])))
+    assert "failures per pass +0.8 [+0.2, +1.4]: significantly worse" in text
+    assert "not read as better tracking" in text
+    row["failures_diff_ci_low"] = -0.1  # failures no longer significantly worse
+    assert "not read as better tracking" not in "\n".join(slam_verdicts(pd.DataFrame([row])))
+
+
 def test_report_says_when_the_oracle_row_is_absent() -> None:
     row = {"method": "IV-SLAM", "dataset": "challenging", "repeats": 5,
            **{f"{m}_diff{s}": 0.0 for m in ("trans_err", "rot_err", "failures", "mdbf")

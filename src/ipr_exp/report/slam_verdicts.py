@@ -52,6 +52,15 @@ def slam_verdicts(agg: pd.DataFrame) -> list[str]:
         reps = int(row["repeats"]) if np.isfinite(float(row.get("repeats", np.nan))) else 0
         line = (f"- `{row['dataset']}`, {row['method']} - ORB-SLAM over {reps} paired "
                 f"repeats (95 % bootstrap interval): " + "; ".join(parts) + ".")
+        if (_verdict(*(float(row.get(f"trans_err_diff{x}", np.nan))
+                       for x in ("", "_ci_low", "_ci_high")), True) == "significantly better"
+                and _verdict(*(float(row.get(f"failures_diff{x}", np.nan))
+                               for x in ("", "_ci_low", "_ci_high")), True)
+                == "significantly worse"):
+            # RPE is over tracked sub-trajectories: a failure cuts its worst stretch out
+            line += (" It also fails more often, and the translation error is measured over "
+                     "the tracked sub-trajectories only (a failure drops the stretch that "
+                     "caused it), so this is not read as better tracking.")
         share = float(row.get("gain_captured", np.nan))
         if np.isfinite(share):
             line += (f" The learned cost captures {100 * share:.0f}% of the oracle cost's "
