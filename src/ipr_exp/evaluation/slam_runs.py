@@ -149,11 +149,9 @@ def run_job(job: SessionJob) -> list[SlamRun]:
             from ipr_exp.introspection.oracle_cost import oracle_costmap
 
             seq = job.seq
-            by_index = {fr.index: fr for fr in frames}
-            oracle = oracle_costmap(
-                orb.logs, seq.poses,
-                lambda i: (by_index[i].depth if i in by_index else seq[i].depth),
-                seq.calib.K, job.oracle_scale, (seq.height, seq.width))
+            by_index = {fr.index: fr for fr in frames}  # the ORB-SLAM run logged only these
+            oracle = oracle_costmap(orb.logs, seq.poses, lambda i: by_index[i].depth,
+                                    seq.calib.K, job.oracle_scale, (seq.height, seq.width))
             slam, dt = _run(job, frames, oracle)
             out.append(_result(job, ORACLE, slam, dt))
         if job.model_path is not None:

@@ -2,8 +2,8 @@
 
 Motion-only BA is a 6-unknown problem with a few hundred edges, solved twice or more per
 frame. GTSAM's Python wrapper has no unary stereo-pose factor, so the GTSAM form
-(``backend.motion_only_ba_gtsam``) pins every map point as a variable with a tight prior:
-each iteration linearises 2N factors and factors a (6 + 3N)-unknown system, which took
+(``backend.motion_only_ba(..., solver="gtsam")``) pins every map point as a variable with a
+tight prior: each iteration linearises 2N factors and factors a (6 + 3N)-unknown system, which took
 ~200 ms per call at 500 edges and was most of the tracker's time. This module solves the
 same problem (same edge error, per-edge Huber kernel with GTSAM's block reweighting, same
 Pose3 retraction, same LM schedule and stopping rule) as vectorised normal equations of
