@@ -268,7 +268,8 @@ def _set_mmap_threshold(nbytes: int) -> None:
         pass
 
 
-def _measure_in_child(spec: dict[str, Any], conn: Any, log_path: str) -> None:
+def _measure_in_child(spec: dict[str, Any], conn: Any, log_path: str,
+                      parent_pid: int) -> None:
     """Body of one measuring process: the result, or the error's traceback, to ``conn``.
 
     Its output goes to ``log_path``, not the run's console: torch's profiler writes
@@ -277,6 +278,9 @@ def _measure_in_child(spec: dict[str, Any], conn: Any, log_path: str) -> None:
     """
     import traceback
 
+    from ipr_exp.worker_lifetime import die_with_parent
+
+    die_with_parent(parent_pid)  # its parent is the fork server: it watches the caller
     log = os.open(log_path, os.O_WRONLY | os.O_APPEND)
     for fd in (1, 2):
         os.dup2(log, fd)
@@ -313,7 +317,8 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0,
     fd, log_path = tempfile.mkstemp(prefix="ipr_exp_memory_", suffix=".log")
     os.close(fd)
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_measure_in_child, args=(dict(spec.__dict__), send, log_path),
+    proc = ctx.Process(target=_measure_in_child, args=(dict(spec.__dict__), send, log_path,
+                                                         os.getpid()),
                        name=f"memory of {spec.method} ({spec.mode})", daemon=True)
     what = f"memory measurement of {spec.method} ({spec.mode})"
     try:

@@ -18,6 +18,7 @@ numbers do not depend on how many run at once) and come back in job order.
 
 from __future__ import annotations
 
+import os
 import time
 import zlib
 from collections.abc import Iterator
@@ -177,7 +178,10 @@ def _predictor(path: Path) -> Any:
     return _PREDICTORS[path]
 
 
-def _init_worker() -> None:
+def _init_worker(parent_pid: int) -> None:
+    from ipr_exp.worker_lifetime import die_with_parent
+
+    die_with_parent(parent_pid)  # a killed evaluate leaves no worker behind
     import cv2
 
     cv2.setNumThreads(1)
@@ -220,7 +224,8 @@ def run_jobs(jobs: list[SessionJob], workers: int,
 
             with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
                                      mp_context=mp.get_context("spawn"),
-                                     initializer=_init_worker) as pool:
+                                     initializer=_init_worker,
+                                     initargs=(os.getpid(),)) as pool:
                 futures = {pool.submit(run_job, job): job.order for job in todo}
                 for fut in as_completed(futures):
                     finished(futures[fut], fut.result())

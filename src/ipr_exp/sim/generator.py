@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from ipr_exp.worker_lifetime import die_with_parent
+
 from .config import ENVIRONMENTS, SimConfig, enabled_hard_cases
 from .tags import TAG_LEGEND
 
@@ -150,8 +152,9 @@ def _finish_session(cfg: SimConfig, sdir: Path, env: str, index: int, seed: int)
 _PROGRESS: Any = None
 
 
-def _init_worker(q: Any) -> None:
+def _init_worker(q: Any, parent_pid: int) -> None:
     global _PROGRESS
+    die_with_parent(parent_pid)  # a killed simulate leaves no render worker behind
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("LP_NUM_THREADS", "1")
     _PROGRESS = q
@@ -246,7 +249,7 @@ def _run_pool(cfg: SimConfig, seed: int, tasks: list[tuple[Path, str, int, int, 
     os.environ.setdefault("LP_NUM_THREADS", "1")
     try:
         with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
-                                 initializer=_init_worker, initargs=(q,)) as ex:
+                                 initializer=_init_worker, initargs=(q, os.getpid())) as ex:
             futs = {ex.submit(render_chunk, cfg, sdir, env, index, seed, a, b)
                     for sdir, env, index, a, b in tasks}
             while futs:
