@@ -52,6 +52,7 @@ stages:
     params:
       - seed
       - dataset
+      - trainer
       - ivoa
     outs:
       - intermediate/${profile.name}/ivoa
@@ -87,6 +88,7 @@ stages:
     params:
       - seed
       - dataset
+      - trainer
       - stereo_uncertainty
     outs:
       - intermediate/${profile.name}/stereo_uncertainty
@@ -129,6 +131,7 @@ stages:
     params:
       - seed
       - dataset
+      - trainer
       - ivslam
     outs:
       - intermediate/${profile.name}/ivslam

@@ -32,6 +32,7 @@ from ipr_exp.report.provenance import (
     stamp_files,
     written_since,
 )
+from ipr_exp.safe_files import load_npz
 from ipr_exp.tracking import Tracker, data_hash, git_info
 
 log = logging.getLogger(__name__)
@@ -77,8 +78,7 @@ class StageContext:
         path = self.part_work_dir() / relpath
         if not path.exists():
             raise FileNotFoundError(f"{path}: not found; run the {stage} stage first")
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
+        return load_npz(path, f"{stage} output")
 
 
 StageFn = Callable[[StageContext], None]

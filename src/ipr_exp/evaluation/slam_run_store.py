@@ -18,9 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from ipr_exp.atomic_io import atomic_open
+from ipr_exp.data.errors import DataError
 from ipr_exp.evaluation.slam_runs import SessionJob, SlamRun
 from ipr_exp.perception.vslam.logio import logs_from_arrays, logs_to_arrays
 from ipr_exp.perception.vslam.tracker import SubTrajectory
+from ipr_exp.safe_files import UnsafeFileError, load_npz
 
 
 def _file_digest(path: Path | None) -> str | None:
@@ -84,11 +86,13 @@ def load(root: Path, job: SessionJob) -> list[SlamRun] | None:
     if not path.exists():
         return None
     try:
-        with np.load(path) as d:
-            if str(d["key"]) != job_key(job):
-                return None
-            return [_run(d, f"r{i}_") for i in range(int(d["n_runs"]))]
-    except (OSError, ValueError, KeyError, EOFError):
+        d = load_npz(path, "stored SLAM runs")
+        if str(d["key"]) != job_key(job):
+            return None
+        return [_run(d, f"r{i}_") for i in range(int(d["n_runs"]))]
+    except UnsafeFileError:
+        raise  # a planted pickle is refused, not silently replaced
+    except (DataError, OSError, ValueError, KeyError, EOFError):
         return None  # a partial or foreign file: the job runs again
 
 

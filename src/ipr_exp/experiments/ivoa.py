@@ -41,7 +41,8 @@ from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorL
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
-from ipr_exp.training.trainer import discard_stale_checkpoints, fingerprint
+from ipr_exp.safe_files import load_npz
+from ipr_exp.training.trainer import fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +60,11 @@ def _settings(cfg: DictConfig) -> dict[str, Any]:
 
 def _file(ctx: StageContext, stage: str, split: str, seq: Any) -> Path:
     return ctx.part_work_dir() / stage / split / f"{seq.environment}__{seq.name}.npz"
+
+
+def _read(ctx: StageContext, stage: str, split: str, seq: Any) -> dict[str, np.ndarray]:
+    """An earlier stage's arrays for ``seq``, every member read once, pickles refused."""
+    return load_npz(ctx.require(_file(ctx, stage, split, seq), stage), f"{stage} output")
 
 
 def _detector(cfg: DictConfig, seq: Any) -> ObstacleDetector:
@@ -113,7 +119,7 @@ def label(ctx: StageContext) -> None:
         counts = np.zeros(len(CLASSES), np.int64)
         abs_err: list[float] = []
         for seq in seqs:
-            data = np.load(ctx.require(_file(ctx, "perceive", split, seq), "perceive"))
+            data = _read(ctx, "perceive", split, seq)
             det = _detector(cfg, seq)
             grid = det.patch_grid(seq.width, seq.height)
             legend = {int(k): v for k, v in seq.meta.get("tag_legend", {}).items()}
@@ -176,7 +182,7 @@ def _f_depths(ctx: StageContext, split: str, seq: Any, frames: np.ndarray) -> np
     """F's depth maps of ``frames`` (the perceive stage's), read once per session (an
     npz member is decompressed again on every access)."""
     path = ctx.require(_file(ctx, "perceive", split, seq), "perceive")
-    per = np.load(path)
+    per = load_npz(path, "perceive output")
     if not np.array_equal(per["frames"], frames):
         raise DataError(f"{seq.name}: the perceive and label stages ran on different frames "
                         f"(rerun label) ({path})")
@@ -194,7 +200,7 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("x", "c", "y", "val", "pred_obs",
                                                          "ref_obs")}
     for seq in seqs:
-        lab = np.load(ctx.require(_file(ctx, "label", split, seq), "label"))
+        lab = _read(ctx, "label", split, seq)
         w, h, size, stride = (int(v) for v in lab["grid"])
         grid = PatchGrid(w, h, size, stride)
         n = len(lab["frames"])
@@ -277,14 +283,13 @@ def train(ctx: StageContext) -> None:
     data = _patches(ctx, "train", seqs, model, float(settings.get("val_fraction", 0.1)))
     x, c, y, val_mask = data["x"], data["c"], data["y"], data["val"]
     ckpt_dir = ctx.checkpoint_dir()
-    discard_stale_checkpoints(ckpt_dir, _stamp(ctx, data))
     from ipr_exp.tracking import lightning_logger
 
     start = time.perf_counter()
     model.fit(x[~val_mask], y[~val_mask], ckpt_dir, seed=int(cfg.seed),
               logger=lightning_logger(ctx.tracker), centres=c[~val_mask],
               val=(x[val_mask], y[val_mask], c[val_mask]),
-              settings=instantiate(cfg.trainer))
+              settings=instantiate(cfg.trainer), stamp=_stamp(ctx, data))
     calib, op, held_out = _calibrate(model, data, ckpt_dir)
     counts = np.bincount(y[~val_mask], minlength=len(CLASSES))
     ctx.tracker.log_metrics({"train_seconds": time.perf_counter() - start,
@@ -377,8 +382,8 @@ def evaluate(ctx: StageContext) -> None:
         best: dict[str, Any] | None = None
         session_labels: list[np.ndarray] = []
         for seq in seqs:
-            lab = np.load(ctx.require(_file(ctx, "label", split, seq), "label"))
-            session_labels.append(lab["labels_gt"] if "labels_gt" in lab.files
+            lab = _read(ctx, "label", split, seq)
+            session_labels.append(lab["labels_gt"] if "labels_gt" in lab
                                   else lab["labels"])
             depths = _f_depths(ctx, split, seq, lab["frames"])
             w, h, size, stride = (int(v) for v in lab["grid"])
@@ -502,7 +507,7 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
                            float(hc.bad_px), min_depth_m=float(sgbm.min_depth_m),
                            max_depth_m=float(hc.max_depth_m))
         for seq in seqs:
-            per = np.load(ctx.require(_file(ctx, "perceive", split, seq), "perceive"))
+            per = _read(ctx, "perceive", split, seq)
             fb = seq.calib.fx * seq.calib.baseline_m
             depths = per["depth"]  # once: each access of an npz member decompresses it
             for j, i in enumerate(per["frames"]):

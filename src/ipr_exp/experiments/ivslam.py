@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import logging
+import shutil
 import time
 from pathlib import Path
 
@@ -238,7 +239,9 @@ def train(ctx: StageContext) -> None:
     import torch
 
     from ipr_exp.introspection.costmap_net import CostmapDataset, CostmapModule, export
+    from ipr_exp.report.degenerate import record_degenerate
     from ipr_exp.tracking import lightning_logger
+    from ipr_exp.training.trainer import TrainerSettings, fingerprint, fit_resumable
 
     work, _ = _dirs(ctx)
     settings = instantiate(ctx.cfg.ivslam.introspection, _convert_="all")
@@ -248,33 +251,33 @@ def train(ctx: StageContext) -> None:
     L.seed_everything(int(ctx.cfg.seed), workers=True)
     module = CostmapModule(settings)
     model_dir = work / "model"
-    # a finished fit is resumed (settings.resume) only if the same config, seed and labels
-    # made it; otherwise its checkpoints are discarded and the net is trained again
-    from ipr_exp.training.trainer import TrainerSettings, discard_stale_checkpoints, fingerprint
-
+    # a fit is reused or resumed only if the same config, trainer, seed and labels made
+    # it; otherwise its checkpoints are discarded and the net is trained again
     labels = [hashlib.sha256(p.read_bytes()).hexdigest() for item in items for p in item]
-    discard_stale_checkpoints(model_dir, fingerprint(
-        OmegaConf.to_container(ctx.cfg.ivslam.introspection, resolve=True),
-        int(ctx.cfg.seed), labels))
-    from ipr_exp.report.degenerate import record_degenerate
-
+    stamp = fingerprint(OmegaConf.to_container(ctx.cfg.ivslam.introspection, resolve=True),
+                        OmegaConf.to_container(ctx.cfg.trainer, resolve=True),
+                        int(ctx.cfg.seed), labels)
+    if not settings.resume:
+        shutil.rmtree(model_dir, ignore_errors=True)
     untrained = [UNTRAINED_NOTE]
     record_degenerate(ctx.results_dir, "slam_aggregate", [] if items else untrained)
     if not items:
         log.warning("no labelled frames: exporting the untrained cost-map net")
         ctx.tracker.set_tag("degenerate.slam_aggregate", untrained[0])
     else:
+        # the loader's generator is kept in every checkpoint (RngState): a resumed fit
+        # draws the orders the uninterrupted one drew
         loader = torch.utils.data.DataLoader(
             CostmapDataset(items, settings.input_width), batch_size=settings.batch_size,
             shuffle=True, num_workers=0, generator=torch.Generator().manual_seed(
                 int(ctx.cfg.seed)))
-        ckpt = model_dir / "last.ckpt"
         trainer_settings: TrainerSettings = instantiate(ctx.cfg.trainer)
-        trainer = trainer_settings.build(settings.epochs, model_dir,
-                                         logger=lightning_logger(ctx.tracker), save_top_k=0)
-        trainer.fit(module, loader,
-                    ckpt_path=str(ckpt) if settings.resume and ckpt.exists() else None)
-        ctx.tracker.log_metrics({k: float(v) for k, v in trainer.callback_metrics.items()})
+        # the RNGs were seeded above, before the weight init drew from them
+        fitted: dict[str, float] = {}
+        fit_resumable(module, loader, trainer_settings, settings.epochs, model_dir,
+                      seed=None, logger=lightning_logger(ctx.tracker), stamp=stamp,
+                      save_top_k=0, metrics=fitted)
+        ctx.tracker.log_metrics(fitted)
         cal = ctx.cfg.ivslam.get("calibration")
         if cal is not None and cal.enabled:
             from ipr_exp.introspection.costmap_net import calibrate_export

@@ -20,6 +20,7 @@ from torch import nn
 from torchvision.models import mobilenet_v2
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
+from ipr_exp.safe_files import load_torch
 
 # The original's fixed choices (REFERENCE.md section 3); not settings in conf.
 #: loss weight of the auxiliary head on the 160-channel feature
@@ -86,7 +87,7 @@ class CostmapNet(nn.Module):
         super().__init__()
         feats = mobilenet_v2(weights=None, width_mult=width_mult).features
         if weights_path:
-            state = torch.load(weights_path, map_location="cpu")
+            state = load_torch(weights_path, "MobileNetV2 weights")
             feats.load_state_dict({k.removeprefix("features."): v for k, v in state.items()
                                    if k.startswith("features.")}, strict=False)
         _dilate(feats)
@@ -205,7 +206,7 @@ class CostmapPredictor:
         settings.weights_path = None
         net = CostmapNet(settings.width_mult, settings.decoder_channels)
         self.model = ExportedCostmap(net, settings.export_slope, settings.export_center)
-        self.model.load_state_dict(torch.load(path, map_location="cpu"))
+        self.model.load_state_dict(load_torch(path, "exported cost-map net"))
         self.model.eval()
         self.width = input_width or settings.input_width
         self.seconds = 0.0

@@ -32,7 +32,8 @@ from torchvision.models import AlexNet
 
 from ipr_exp.introspection.distributions import Piecewise
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP
-from ipr_exp.training.trainer import TrainerSettings
+from ipr_exp.safe_files import load_torch
+from ipr_exp.training.trainer import TrainerSettings, fit_resumable
 
 log = logging.getLogger(__name__)
 
@@ -423,11 +424,14 @@ class PatchClassifier:
     def fit(self, patches: np.ndarray, labels: np.ndarray, ckpt_dir: Path, seed: int = 0,
             logger: Any = False, val: tuple[np.ndarray, ...] | None = None,
             centres: np.ndarray | None = None,
-            settings: TrainerSettings | None = None) -> PatchClassifierModule:
-        """Train (or resume from ``ckpt_dir/last.ckpt``) with inverse-frequency sampling.
+            settings: TrainerSettings | None = None,
+            stamp: str | None = None) -> PatchClassifierModule:
+        """Train (or resume from ``ckpt_dir/last.ckpt``, written every epoch) with
+        inverse-frequency sampling, through the trainer's one resumable fit.
 
         ``val`` is (patches, labels[, centres]) of held-out training frames; ``settings``
-        the ``trainer`` config (one CPU process by default).
+        the ``trainer`` config (one CPU process by default); ``stamp`` what made the
+        checkpoints (another stamp's are discarded).
         """
         labels = np.asarray(labels, dtype=np.int64)
         if len(labels) == 0:
@@ -435,8 +439,8 @@ class PatchClassifier:
         present = np.bincount(labels, minlength=len(CLASSES))
         log.info("training patches per class: %s",
                  dict(zip(CLASSES, present.tolist(), strict=True)))
+        # seeded here, not in the fit: the weight init below draws from these RNGs
         L.seed_everything(seed, workers=True, verbose=False)
-        torch.use_deterministic_algorithms(True)
         x = self.prepare(patches)
         sampler = InverseFrequencySampler(labels, seed, self.samples_per_epoch or None)
         train_dl = DataLoader(TensorDataset(x, self._centres(centres, len(labels)),
@@ -449,20 +453,19 @@ class PatchClassifier:
                                               self._centres(vc, len(val[1])),
                                               torch.as_tensor(np.asarray(val[1], np.int64))),
                                 batch_size=self.infer_batch_size, shuffle=False)
-        ckpt_dir = Path(ckpt_dir)
-        ckpt_dir.mkdir(parents=True, exist_ok=True)
-        last = ckpt_dir / "last.ckpt"
         module = self.new_module(seed)
-        trainer = (settings or TrainerSettings()).build(self.epochs, ckpt_dir, logger=logger,
-                                                       save_top_k=0)
-        trainer.fit(module, train_dl, val_dl, ckpt_path=str(last) if last.exists() else None)
+        fit_resumable(module, train_dl, settings or TrainerSettings(), self.epochs,
+                      Path(ckpt_dir), seed=None, logger=logger, stamp=stamp,
+                      val_loader=val_dl, save_top_k=0)
         module.eval()
         self.module = module
         return module
 
     def load(self, ckpt: Path) -> PatchClassifierModule:
         """Load a trained checkpoint (what the evaluate stage reads)."""
-        module = PatchClassifierModule.load_from_checkpoint(str(ckpt), map_location="cpu")
+        load_torch(ckpt, "patch-classifier checkpoint")  # refuses code before Lightning reads it
+        module = PatchClassifierModule.load_from_checkpoint(str(ckpt), map_location="cpu",
+                                                            weights_only=True)
         # Checkpoints written before perception_input read the image only.
         has = bool(module.hparams.get("perception_input", False))
         if has != self.perception_input:

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
 from torch import nn
 
 from ipr_exp.perception.stereo_net import GANetLike
+from ipr_exp.safe_files import load_torch
 from ipr_exp.training.checkpoints import (
     CheckpointMismatchError,
     checkpoint_class,
@@ -29,7 +29,7 @@ def load_stereo_net(path: Path) -> nn.Module:
         return load_net_checkpoint(path)
     if not path.is_file():
         raise FileNotFoundError(f"stereo net weights not found: {path}")
-    blob = torch.load(path, map_location="cpu", weights_only=True)
+    blob = load_torch(path, "stereo-net member file")
     if not isinstance(blob, dict) or "net_kwargs" not in blob:
         raise CheckpointMismatchError(f"{path.name}: not a stereo-net member file (no "
                                       f"net_kwargs) ({path})")

@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import torch
 from torch import nn
 
 from ipr_exp.components import import_object
+from ipr_exp.safe_files import load_torch
 
 
 class CheckpointMismatchError(ValueError):
@@ -55,7 +55,7 @@ def load_net_checkpoint(path: Path, cls: type[nn.Module] | str | None = None,
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
     want = import_object(cls) if isinstance(cls, str) else cls
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    ckpt = load_torch(path, "checkpoint")
     hp = ckpt.get("hyper_parameters", {}) if isinstance(ckpt, dict) else {}
     arch = hp.get("architecture")
     net_cls = checkpoint_class(arch, want, path)

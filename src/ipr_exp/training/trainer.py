@@ -11,8 +11,10 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import random
 import shutil
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -20,15 +22,36 @@ import lightning as L  # noqa: N812
 import numpy as np
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.plugins.io import TorchCheckpointIO
 from torch.utils.data import DataLoader
 
 from ipr_exp.atomic_io import atomic_write_text
+from ipr_exp.safe_files import CorruptFileError, check_torch
 
 log = logging.getLogger(__name__)
 
 LAST = "last.ckpt"
 DONE = "done"
 FINGERPRINT = "fingerprint.txt"
+#: where a checkpoint that cannot be read is moved before the part trains again
+SET_ASIDE = ".corrupt"
+
+# The checkpoint folder is ours: it holds the fingerprint and done marker next to
+# Lightning's files, and a resumed fit finds its own last.ckpt there. Lightning's warning
+# about a non-empty folder is then always about our own files.
+warnings.filterwarnings("ignore", message=r"Checkpoint directory .* exists and is not empty")
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """Lightning writes a checkpoint in place, so a kill during the write leaves half a
+    ``last.ckpt``; this writes a sibling file and renames it over the old one."""
+
+    def save_checkpoint(self, checkpoint: dict[str, Any], path: Any,
+                        storage_options: Any | None = None) -> None:
+        path = Path(path)
+        partial = path.with_name(path.name + ".partial")
+        super().save_checkpoint(checkpoint, partial, storage_options)
+        os.replace(partial, path)
 
 
 def fingerprint(*parts: Any) -> str:
@@ -48,20 +71,29 @@ def fingerprint(*parts: Any) -> str:
 
 
 class RngState(L.Callback):
-    """Keeps the global RNGs (dropout masks, random crops, augmentation) in every
-    checkpoint and restores them on resume, so a fit resumed after a kill draws what the
-    uninterrupted fit drew and ends with the same weights."""
+    """Keeps the global RNGs (dropout masks, random crops, augmentation) and the training
+    loader's own generator (a shuffle carried across epochs) in every checkpoint and
+    restores them on resume, so a fit resumed after a kill draws what the uninterrupted
+    fit drew and ends with the same weights."""
+
+    def __init__(self, loader_generator: torch.Generator | None = None) -> None:
+        self.loader_generator = loader_generator
 
     def state_dict(self) -> dict[str, Any]:
         # tensors and plain lists only: Lightning reloads checkpoints with weights_only
         name, keys, pos, has_gauss, gauss = np.random.get_state()
         version, internal, gauss_next = random.getstate()
-        return {"torch": torch.get_rng_state(),
-                "numpy": [name, torch.from_numpy(keys.astype(np.int64)), int(pos),
-                          int(has_gauss), float(gauss)],
-                "python": [int(version), list(internal), gauss_next]}
+        state = {"torch": torch.get_rng_state(),
+                 "numpy": [name, torch.from_numpy(keys.astype(np.int64)), int(pos),
+                           int(has_gauss), float(gauss)],
+                 "python": [int(version), list(internal), gauss_next]}
+        if self.loader_generator is not None:
+            state["loader"] = self.loader_generator.get_state()
+        return state
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        if self.loader_generator is not None and "loader" in state_dict:
+            self.loader_generator.set_state(state_dict["loader"])
         torch.set_rng_state(state_dict["torch"])
         name, keys, pos, has_gauss, gauss = state_dict["numpy"]
         np.random.set_state((name, keys.numpy().astype(np.uint32), pos, has_gauss, gauss))
@@ -113,10 +145,17 @@ class TrainerSettings:
         after every epoch (plus the newest epoch's file unless ``save_top_k=0``)."""
         if self.num_threads > 0:
             torch.set_num_threads(self.num_threads)
-        ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="epoch{epoch:03d}",
-                               auto_insert_metric_name=False, save_last=True,
-                               every_n_epochs=1, save_top_k=save_top_k)
-        return L.Trainer(
+        if save_top_k == 0:
+            # Lightning writes last.ckpt only after a top-k save: with no epoch files kept,
+            # the top-1 file itself is last.ckpt, replaced after every epoch
+            ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename=Path(LAST).stem,
+                                   save_top_k=1, every_n_epochs=1, save_last=False,
+                                   enable_version_counter=False)
+        else:
+            ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="epoch{epoch:03d}",
+                                   auto_insert_metric_name=False, save_last=True,
+                                   every_n_epochs=1, save_top_k=save_top_k)
+        return L.Trainer(plugins=[AtomicCheckpointIO()],
             accelerator=self.accelerator, devices=self.devices, num_nodes=self.num_nodes,
             strategy=self._strategy(), precision=self.precision,
             deterministic=self.deterministic, max_epochs=int(max_epochs),
@@ -142,36 +181,66 @@ def discard_stale_checkpoints(ckpt_dir: Path, stamp: str | None) -> None:
         atomic_write_text(path, stamp + "\n")
 
 
+def usable_last(ckpt_dir: Path) -> tuple[Path, dict[str, Any]] | None:
+    """``ckpt_dir/last.ckpt`` if it loads safely; a truncated or corrupt one (a kill during
+    a write by an older version, a broken copy) is set aside with one warning and the part
+    trains again. A file holding code is refused (:class:`UnsafeFileError`), never run."""
+    last = Path(ckpt_dir) / LAST
+    if not last.exists():
+        return None
+    try:
+        return last, check_torch(last, "checkpoint")
+    except CorruptFileError as err:
+        aside = last.with_name(last.name + SET_ASIDE)
+        os.replace(last, aside)
+        (last.parent / DONE).unlink(missing_ok=True)
+        why = str(err).split("(", 1)[-1].split(")")[0]
+        log.warning("%s: checkpoint is corrupt or truncated (%s); moved to %s, training "
+                    "this part again", last, why, aside.name)
+        return None
+
+
 def fit_resumable(module: L.LightningModule, loader: DataLoader, settings: TrainerSettings,
-                  max_epochs: int, ckpt_dir: Path, seed: int, logger: Any = False,
+                  max_epochs: int, ckpt_dir: Path, seed: int | None, logger: Any = False,
                   callbacks: list[Any] | None = None, stamp: str | None = None,
-                  val_loader: DataLoader | None = None) -> L.LightningModule:
-    """Fit ``module``, resuming from ``ckpt_dir/last.ckpt`` when a run was interrupted.
+                  val_loader: DataLoader | None = None, save_top_k: int = 1,
+                  metrics: dict[str, float] | None = None) -> L.LightningModule:
+    """Fit ``module``, resuming from ``ckpt_dir/last.ckpt`` when a run was interrupted:
+    the one fit routine of every learned part.
 
     A ``done`` marker records a finished fit; a finished fit is not repeated, its last
     checkpoint is loaded instead (so a re-run stage is cheap and gives the same weights).
     ``stamp`` (see :func:`fingerprint`) names what made the checkpoints: a folder holding
     another fit's checkpoints is emptied and the fit starts again, never silently reused.
+    ``seed`` seeds the global RNGs before the fit; None keeps the state the caller left
+    (a caller that seeded before building the module, whose weight init drew from them).
+    Checkpoints are written every epoch and loaded with tensors and plain containers only.
+    ``metrics``, if given, receives the last epoch's logged values of a fit that ran.
     """
     ckpt_dir = Path(ckpt_dir)
     discard_stale_checkpoints(ckpt_dir, stamp)
-    last = ckpt_dir / LAST
+    found = usable_last(ckpt_dir)
+    last = None if found is None else found[0]
     done = ckpt_dir / DONE
-    if done.exists() and last.exists():
-        state = torch.load(last, map_location="cpu", weights_only=False)
+    if done.exists() and found is not None:
+        state = found[1]
         if int(state.get("epoch", -1)) + 1 >= max_epochs:
             module.load_state_dict(state["state_dict"])
             module.on_load_checkpoint(state)  # e.g. the validation history
             log.info("%s: training finished earlier; loaded %s", ckpt_dir.name, last)
             return module
         done.unlink()  # asked for more epochs than were trained: continue from last
-    L.seed_everything(seed, workers=True, verbose=False)
+    if seed is not None:
+        L.seed_everything(seed, workers=True, verbose=False)
     trainer = settings.build(max_epochs, ckpt_dir, logger=logger,
-                             callbacks=[RngState(), *(callbacks or [])])
-    resume = str(last) if last.exists() else None
-    if resume:
+                             callbacks=[RngState(getattr(loader, "generator", None)),
+                                        *(callbacks or [])], save_top_k=save_top_k)
+    if last is not None:
         log.info("%s: resuming from %s", ckpt_dir.name, last)
-    trainer.fit(module, loader, val_dataloaders=val_loader, ckpt_path=resume)
+    trainer.fit(module, loader, val_dataloaders=val_loader,
+                ckpt_path=None if last is None else str(last), weights_only=True)
+    if metrics is not None:
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
     if trainer.is_global_zero:
         done.write_text(f"epochs={max_epochs}\n")
     return module

@@ -9,6 +9,7 @@ import numpy as np
 
 from ipr_exp.atomic_io import atomic_open
 from ipr_exp.perception.vslam.tracker import FrameLog
+from ipr_exp.safe_files import load_npz
 
 EVENTS = ("init", "tracked", "lost", "skipped")
 _RAGGED = ("uv", "chi2", "inlier", "n_seen", "cost", "point_ids")
@@ -67,5 +68,5 @@ def save_logs(path: Path, logs: list[FrameLog], failures: list[int],
 
 
 def load_logs(path: Path) -> tuple[list[FrameLog], list[int], list[int]]:
-    d = np.load(path)
+    d = load_npz(path, "SLAM log")
     return logs_from_arrays(d), d["failures"].tolist(), d["saved_maps"].tolist()
