@@ -73,9 +73,9 @@ def load_torch(path: Path | str, what: str = "checkpoint") -> Any:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
-        # torch's refusal says "Weights only load failed"; any other unpickling error is a
-        # file that is not a torch.save archive at all
-        if "weights only" in str(err).lower() or "unsupported global" in str(err).lower():
+        # torch's refusal names the blocked GLOBAL; a pickle it cannot parse at all (another
+        # protocol's opcodes) is refused too when the bytes are a pickle, else it is garbage
+        if "global" in str(err).lower() or _looks_pickled(path):
             raise _unsafe(path, what) from None
         raise corrupt(path, what, err) from None
     except _BROKEN as err:

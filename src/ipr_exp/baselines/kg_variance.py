@@ -25,7 +25,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F  # noqa: N812
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
 from torch import nn
 
 from ipr_exp.components import dotted_path, import_object
@@ -176,9 +175,7 @@ class KGVariance(UncertaintyMethod):
                          length=self.steps * self.batch_size if self.steps else None)
         f_weights = [t.detach().numpy() for t in f.state_dict().values()]
         stamp = fingerprint(net_kwargs, self.module_kwargs, self.epochs, self.steps,
-                            self.batch_size, list(crop),
-                            OmegaConf.to_container(stage.ctx.cfg.trainer, resolve=True),
-                            seed, train_data_id, *f_weights)
+                            self.batch_size, list(crop), seed, train_data_id, *f_weights)
         settings: TrainerSettings = instantiate(stage.ctx.cfg.trainer)
         fit_resumable(module, seeded_loader(ds, self.batch_size, seed), settings, self.epochs,
                       self._ckpt(stage).parent, seed,

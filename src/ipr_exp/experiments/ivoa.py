@@ -231,12 +231,12 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
 
 def _stamp(ctx: StageContext, data: dict[str, np.ndarray]) -> str:
     """What makes I_F's weights, in the trainer's one fingerprint rule: its config (with
-    ``perception_input``), the trainer's, the seed and the training patches (inputs with
-    any planes of F's output, positions, labels, held-out mask). Checkpoints of another
-    stamp are discarded, never resumed."""
+    ``perception_input``), the seed and the training patches (inputs with any planes of
+    F's output, positions, labels, held-out mask); the fit adds the trainer's settings.
+    Checkpoints of another stamp are discarded, never resumed."""
     cfg = ctx.cfg
     return fingerprint(OmegaConf.to_container(cfg.ivoa.introspection, resolve=True),
-                       OmegaConf.to_container(cfg.trainer, resolve=True), int(cfg.seed),
+                       int(cfg.seed),
                        data["x"], data["c"], data["y"], data["val"])
 
 

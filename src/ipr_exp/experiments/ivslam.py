@@ -251,11 +251,10 @@ def train(ctx: StageContext) -> None:
     L.seed_everything(int(ctx.cfg.seed), workers=True)
     module = CostmapModule(settings)
     model_dir = work / "model"
-    # a fit is reused or resumed only if the same config, trainer, seed and labels made
-    # it; otherwise its checkpoints are discarded and the net is trained again
+    # a fit is reused or resumed only if the same config, seed and labels (and, added by
+    # the fit, trainer settings) made it; otherwise the net is trained again
     labels = [hashlib.sha256(p.read_bytes()).hexdigest() for item in items for p in item]
     stamp = fingerprint(OmegaConf.to_container(ctx.cfg.ivslam.introspection, resolve=True),
-                        OmegaConf.to_container(ctx.cfg.trainer, resolve=True),
                         int(ctx.cfg.seed), labels)
     if not settings.resume:
         shutil.rmtree(model_dir, ignore_errors=True)

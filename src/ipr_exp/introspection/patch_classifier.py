@@ -424,14 +424,14 @@ class PatchClassifier:
     def fit(self, patches: np.ndarray, labels: np.ndarray, ckpt_dir: Path, seed: int = 0,
             logger: Any = False, val: tuple[np.ndarray, ...] | None = None,
             centres: np.ndarray | None = None,
-            settings: TrainerSettings | None = None,
-            stamp: str | None = None) -> PatchClassifierModule:
+            settings: TrainerSettings | None = None, stamp: str | None = None,
+            callbacks: list[Any] | None = None) -> PatchClassifierModule:
         """Train (or resume from ``ckpt_dir/last.ckpt``, written every epoch) with
         inverse-frequency sampling, through the trainer's one resumable fit.
 
         ``val`` is (patches, labels[, centres]) of held-out training frames; ``settings``
         the ``trainer`` config (one CPU process by default); ``stamp`` what made the
-        checkpoints (another stamp's are discarded).
+        checkpoints (another stamp's are discarded); ``callbacks`` extra Lightning callbacks.
         """
         labels = np.asarray(labels, dtype=np.int64)
         if len(labels) == 0:
@@ -456,7 +456,7 @@ class PatchClassifier:
         module = self.new_module(seed)
         fit_resumable(module, train_dl, settings or TrainerSettings(), self.epochs,
                       Path(ckpt_dir), seed=None, logger=logger, stamp=stamp,
-                      val_loader=val_dl, save_top_k=0)
+                      val_loader=val_dl, save_top_k=0, callbacks=callbacks)
         module.eval()
         self.module = module
         return module

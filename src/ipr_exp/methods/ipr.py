@@ -65,7 +65,6 @@ class IPr(UncertaintyMethod):
                          (int(sched.crop_height), int(sched.crop_width)))
         net_kwargs = component_kwargs(cfg.introspection)
         architecture = str(cfg.introspection._target_)
-        trainer_cfg = OmegaConf.to_container(stage.ctx.cfg.trainer, resolve=True)
         intro_sched = {k: v for k, v in OmegaConf.to_container(sched, resolve=True).items()
                        if k.startswith(("introspection_", "crop_"))}
         from ipr_exp.tracking import lightning_logger
@@ -76,7 +75,7 @@ class IPr(UncertaintyMethod):
             module = PixelNetModule(net_kwargs, lr=float(sched.introspection_lr),
                                     architecture=architecture, log_prefix=f"pixel_net{k}")
             loader = seeded_loader(ds, int(sched.introspection_batch_size), seed)
-            stamp = fingerprint(net_kwargs, intro_sched, trainer_cfg, seed, errors,
+            stamp = fingerprint(net_kwargs, intro_sched, seed, errors,
                                 data["f_disp"])
             fit_resumable(module, loader, settings, int(sched.introspection_epochs),
                           stage.ctx.checkpoint_dir("pixel_net", k), seed,

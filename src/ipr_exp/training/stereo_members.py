@@ -58,12 +58,12 @@ def split_for_validation(frames: dict, val_sessions: int) -> tuple[dict, dict | 
 
 def _stereo_stamp(stage: MethodStage, net_kwargs: dict, module_kwargs: dict, seed: int,
                   epochs: int, fit_disp: np.ndarray, fit_left: np.ndarray) -> str:
-    """What makes a member's weights: architecture, schedule, trainer, seed and data."""
-    ctx, cfg = stage.ctx, stage.cfg
-    trainer = OmegaConf.to_container(ctx.cfg.trainer, resolve=True)
+    """What makes a member's weights: architecture, schedule, seed and data (the fit adds
+    the trainer's settings)."""
+    cfg = stage.cfg
     sched = OmegaConf.to_container(cfg.schedule, resolve=True)
     stereo_sched = {k: v for k, v in sched.items() if k.startswith(("stereo_", "crop_"))}
-    return fingerprint(net_kwargs, module_kwargs, stereo_sched, trainer, seed, epochs,
+    return fingerprint(net_kwargs, module_kwargs, stereo_sched, seed, epochs,
                        fit_disp, fit_left)
 
 

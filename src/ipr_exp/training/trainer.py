@@ -36,10 +36,10 @@ FINGERPRINT = "fingerprint.txt"
 #: where a checkpoint that cannot be read is moved before the part trains again
 SET_ASIDE = ".corrupt"
 
-# The checkpoint folder is ours: it holds the fingerprint and done marker next to
-# Lightning's files, and a resumed fit finds its own last.ckpt there. Lightning's warning
-# about a non-empty folder is then always about our own files.
-warnings.filterwarnings("ignore", message=r"Checkpoint directory .* exists and is not empty")
+#: The checkpoint folder is ours: it holds the fingerprint and done marker next to
+#: Lightning's files, and a resumed fit finds its own last.ckpt there. Lightning's warning
+#: about a non-empty folder is then always about our own files.
+OWN_FOLDER_WARNING = r"Checkpoint directory .* exists and is not empty"
 
 
 class AtomicCheckpointIO(TorchCheckpointIO):
@@ -124,6 +124,14 @@ class TrainerSettings:
         self.log_every_n_steps = int(log_every_n_steps)
         self.enable_progress_bar = bool(enable_progress_bar)
         self.num_threads = int(num_threads)
+
+    #: settings that do not change what a fit computes (left out of its fingerprint)
+    COSMETIC = ("log_every_n_steps", "enable_progress_bar")
+
+    def stamp_fields(self) -> dict[str, Any]:
+        """The settings that can change a fit's weights (devices, strategy, precision,
+        determinism, threads): part of every fit's fingerprint."""
+        return {k: v for k, v in sorted(vars(self).items()) if k not in self.COSMETIC}
 
     def _strategy(self) -> Any:
         if self.strategy == "ddp_spawn":
@@ -210,14 +218,17 @@ def fit_resumable(module: L.LightningModule, loader: DataLoader, settings: Train
 
     A ``done`` marker records a finished fit; a finished fit is not repeated, its last
     checkpoint is loaded instead (so a re-run stage is cheap and gives the same weights).
-    ``stamp`` (see :func:`fingerprint`) names what made the checkpoints: a folder holding
-    another fit's checkpoints is emptied and the fit starts again, never silently reused.
-    ``seed`` seeds the global RNGs before the fit; None keeps the state the caller left
+    ``stamp`` (see :func:`fingerprint`) names what made the checkpoints, besides the
+    trainer settings, which are added here so that no part can leave them out: a folder
+    holding another fit's checkpoints is emptied and the fit starts again, never silently
+    reused. ``seed`` seeds the global RNGs before the fit; None keeps the state the caller left
     (a caller that seeded before building the module, whose weight init drew from them).
     Checkpoints are written every epoch and loaded with tensors and plain containers only.
     ``metrics``, if given, receives the last epoch's logged values of a fit that ran.
     """
     ckpt_dir = Path(ckpt_dir)
+    if stamp is not None:
+        stamp = fingerprint(stamp, settings.stamp_fields())
     discard_stale_checkpoints(ckpt_dir, stamp)
     found = usable_last(ckpt_dir)
     last = None if found is None else found[0]
@@ -237,8 +248,10 @@ def fit_resumable(module: L.LightningModule, loader: DataLoader, settings: Train
                                         *(callbacks or [])], save_top_k=save_top_k)
     if last is not None:
         log.info("%s: resuming from %s", ckpt_dir.name, last)
-    trainer.fit(module, loader, val_dataloaders=val_loader,
-                ckpt_path=None if last is None else str(last), weights_only=True)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=OWN_FOLDER_WARNING)
+        trainer.fit(module, loader, val_dataloaders=val_loader,
+                    ckpt_path=None if last is None else str(last), weights_only=True)
     if metrics is not None:
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
     if trainer.is_global_zero:
