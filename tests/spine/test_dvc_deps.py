@@ -67,3 +67,14 @@ def test_part_and_report_stages_depend_on_the_package() -> None:
     stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
     for name in ("ivoa", "stereo_uncertainty", "ivslam", "report"):
         assert "src/ipr_exp" in stages[name]["deps"], name
+
+
+def test_every_part_stage_lists_the_parameters_that_make_its_weights() -> None:
+    """A learned part's weights depend on the seed, the data, the trainer and its own node:
+    `dvc exp run -S trainer.precision=...` must rerun every part stage (issue 26, item 3)."""
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    parts = [name for name, st in stages.items() if "experiment.parts=" in st["cmd"]]
+    assert set(parts) >= {"ivoa", "stereo_uncertainty", "ivslam"}
+    for name in parts:
+        params = set(stages[name]["params"])
+        assert params >= {"seed", "dataset", "trainer", name}, (name, sorted(params))
