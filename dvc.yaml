@@ -23,6 +23,8 @@ stages:
       - src/ipr_exp/report
       - src/ipr_exp/training/checkpoints.py
       - src/ipr_exp/components.py
+      - src/ipr_exp/safe_files.py
+      - src/ipr_exp/worker_lifetime.py
     params:
       - seed
       - sim
