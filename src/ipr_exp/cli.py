@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import fnmatch
 import inspect
 import logging
 import os
+import re
+import sys
 import warnings
 from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
@@ -17,8 +20,6 @@ from hydra.utils import _locate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ipr_exp.config import Config, register_configs
-from ipr_exp.pipeline import run_pipeline
-from ipr_exp.tracking import Tracker, parent_run_from_sweep
 from ipr_exp.writer_lock import LockHeldError, writer_lock
 
 log = logging.getLogger(__name__)
@@ -71,10 +72,6 @@ def validate(cfg: DictConfig) -> DictConfig:
         raise ConfigError("stages: empty list; give at least one of the pipeline's stages")
     if not merged.experiment.parts:
         raise ConfigError("experiment.parts: empty list; name at least one part")
-    for part in merged.experiment.parts:
-        check_targets(merged[str(part)], str(part))
-    check_targets(merged.trainer, "trainer")
-    check_targets(merged.dataset.loader, "dataset.loader")
     from ipr_exp.config_ranges import range_errors as part_range_errors
     from ipr_exp.sim.config import range_errors
 
@@ -83,8 +80,14 @@ def validate(cfg: DictConfig) -> DictConfig:
         problems += part_range_errors(merged[str(part)], str(part))
     if int(merged.seed) < 0:
         problems.append(f"seed: {merged.seed} is negative; give 0 or more")
+    problems += _split_errors(merged)
     if problems:
         raise ConfigError("; ".join(problems))
+    # after the value checks: importing the targets (torch, Lightning) takes seconds
+    for part in merged.experiment.parts:
+        check_targets(merged[str(part)], str(part))
+    check_targets(merged.trainer, "trainer")
+    check_targets(merged.dataset.loader, "dataset.loader")
     root = Path(merged.dataset.root)
     if not merged.dataset.generate and not root.is_dir():
         raise ConfigError(
@@ -96,6 +99,40 @@ def validate(cfg: DictConfig) -> DictConfig:
     for key in keys:
         _check_writable(key, Path(OmegaConf.select(merged, key)))
     return merged
+
+
+def _split_errors(cfg: DictConfig) -> list[str]:
+    """Split patterns that no rendered session can match, and simulator settings the
+    renderer would reject, found from the config alone: the simulate stage only checks the
+    splits after rendering the whole dataset (``sim.sessions.city=0`` used to render
+    before failing). Only for a generated dataset read by the simulator-format loader,
+    whose session names the config decides."""
+    from ipr_exp.sim.config import WEATHER_PRESETS
+    from ipr_exp.sim.generator import session_jobs
+
+    errors = [f"sim.weather: unknown preset '{w}'; expected one of {', '.join(WEATHER_PRESETS)}"
+              for w in cfg.sim.weather if str(w) not in WEATHER_PRESETS]
+    if not cfg.dataset.generate or (
+            str(cfg.dataset.loader.get("_target_")) != "ipr_exp.data.splits.load_sim_split"):
+        return errors
+    try:
+        names = [f"{env}/s{i:03d}" for env, i in session_jobs(cfg.sim)]
+    except ValueError as err:  # an environment the simulator has no scene for
+        return [*errors, f"sim.sessions: {err}"]
+    root = Path(cfg.dataset.root)
+    if root.is_dir():  # a dataset.root given by hand may hold sessions of its own
+        from ipr_exp.data.splits import session_dirs
+
+        names += session_dirs(root)
+    counts = ", ".join(f"{env}={n}" for env, n in cfg.sim.sessions.items())
+    for split in ("train", "id_test", "ood_test"):
+        unmatched = [str(p) for p in cfg.dataset[split] if not fnmatch.filter(names, str(p))]
+        if unmatched:
+            errors.append(
+                f"dataset.{split}: {', '.join(repr(p) for p in unmatched)} "
+                f"match{'es' if len(unmatched) == 1 else ''} no session the simulator "
+                f"renders (sim.sessions: {counts}); render more sessions or change the split")
+    return errors
 
 
 def _check_writable(key: str, folder: Path) -> None:
@@ -118,12 +155,18 @@ def _parent_run_id() -> str | None:
     hc = HydraConfig.get()
     if hc.mode != RunMode.MULTIRUN:
         return None
+    from ipr_exp.tracking import parent_run_from_sweep
+
     return parent_run_from_sweep(hc.sweep.dir)
 
 
 def run(cfg: DictConfig) -> dict[str, dict[str, str]]:
     """Validate, open the MLflow job run, run the stages."""
+    from ipr_exp.pipeline import run_pipeline  # MLflow and the stages: after the checks
+    from ipr_exp.tracking import Tracker
+
     cfg = validate(cfg)
+    quiet_libraries()  # imports Lightning (seconds): after the checks
     tracker = Tracker(cfg)
     with _folder_lock(cfg), tracker.job(parent_run_id=_parent_run_id()):
         return run_pipeline(cfg, tracker)
@@ -142,11 +185,14 @@ CONF_DIR = str(Path(__file__).resolve().parents[2] / "conf")
 
 
 def _user_errors() -> tuple[type[Exception], ...]:
-    """Errors a user fixes by changing a file, key or value (not bugs)."""
+    """Errors a user fixes by changing a file, key or value (not bugs). The checkpoint
+    error only once its module is loaded: nothing else can have raised it, and loading it
+    imports torch (seconds, after a config error at start-up)."""
     from ipr_exp.data.errors import DataError
-    from ipr_exp.training.checkpoints import CheckpointMismatchError
 
-    return ConfigError, DataError, CheckpointMismatchError, LockHeldError
+    checkpoints = sys.modules.get("ipr_exp.training.checkpoints")
+    errors: tuple[type[Exception], ...] = (ConfigError, DataError, LockHeldError)
+    return errors if checkpoints is None else (*errors, checkpoints.CheckpointMismatchError)
 
 
 def _in_multirun() -> bool:
@@ -181,11 +227,10 @@ def quiet_libraries() -> None:
 
 
 @hydra.main(version_base="1.3", config_path=CONF_DIR, config_name="config")
-def main(cfg: DictConfig) -> None:
-    """The ``ipr-exp`` command. A user error is one logged line and exit status 2 (the
-    MLflow job is already marked FAILED); ``HYDRA_FULL_ERROR=1`` shows the traceback, and
-    sweeps keep Hydra's own handling."""
-    quiet_libraries()
+def _app(cfg: DictConfig) -> None:
+    """One job. A user error is one logged line and exit status 2 (the MLflow job is
+    already marked FAILED); ``HYDRA_FULL_ERROR=1`` shows the traceback, and sweeps keep
+    Hydra's own handling."""
     try:
         summary = run(cfg)
     except _user_errors() as err:
@@ -195,3 +240,106 @@ def main(cfg: DictConfig) -> None:
         raise SystemExit(2) from None
     for stage, parts in summary.items():
         log.info("%s: %s", stage, ", ".join(f"{p}={s}" for p, s in parts.items()))
+
+
+def main() -> None:
+    """The ``ipr-exp`` command: Hydra's command line, whose composition errors are, like
+    every other user error, one line and exit status 2."""
+    problem = composition_error()
+    if problem is not None:
+        print(f"ipr-exp: error: {problem}", file=sys.stderr)
+        raise SystemExit(2)
+    _app()
+
+
+def composition_error() -> str | None:
+    """Why the command line's config does not compose, in one line, or None.
+
+    Hydra composes inside its ``run_and_report``, which prints a composition error over
+    7-12 lines and exits 1 before any of our code runs, with no hook to change that. So
+    the config is composed here first, from the same search path, config name and
+    overrides (a sweep's first value in multirun: its other values are only composed by
+    Hydra's sweeper), and Hydra then starts as if this were not here. This costs one
+    composition (~0.3 s; Hydra itself composes twice) and logs nothing. Skipped where
+    Hydra runs no job (``--help``, ``--info``, ``--cfg``, shell completion, rerun), for
+    ``--config-path`` (Hydra resolves it relative to this module) and with
+    ``HYDRA_FULL_ERROR=1``, so Hydra's own report and traceback show.
+    """
+    from hydra._internal.hydra import Hydra
+    from hydra._internal.utils import create_config_search_path, get_args_parser
+    from hydra.core.config_search_path import SearchPathQuery
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.override_parser.types import Override
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    arg_parser = get_args_parser()  # what @hydra.main parses sys.argv with
+    arg_parser.print_usage = lambda file=None: None  # type: ignore[method-assign]
+    args = arg_parser.parse_args()  # a bad flag: "ipr-exp: error: ...", exit 2, no usage
+    if (os.environ.get("HYDRA_FULL_ERROR") == "1" or args.help or args.hydra_help
+            or args.cfg or args.info is not None or args.shell_completion
+            or args.experimental_rerun is not None or args.config_path is not None):
+        return None
+    parser = OverridesParser.create()
+    parsed: list[Override] = []
+    for text in args.overrides:
+        try:
+            parsed.append(parser.parse_override(text))
+        except HydraException as err:
+            return f"cannot parse override '{text}': {_first_line(err)}"
+    multirun = args.multirun or any(
+        o.key_or_group == "hydra.mode" and str(o.value()) == "MULTIRUN" for o in parsed)
+    try:
+        with warnings.catch_warnings():  # Hydra gives them when it composes
+            warnings.simplefilter("ignore")
+            search_path = create_config_search_path(CONF_DIR)
+            if args.config_dir is not None:  # as Hydra's _run_hydra adds it
+                config_dir = os.path.abspath(args.config_dir)
+                if not os.path.isdir(config_dir):
+                    return f"--config-dir: '{config_dir}' is not a folder"
+                search_path.prepend(provider="command-line", path=f"file://{config_dir}",
+                                    anchor=SearchPathQuery(provider="schema"))
+            hydra_app = Hydra.create_main_hydra2(task_name="cli", config_search_path=search_path)
+            overrides: list[str] = []
+            for o in parsed:
+                if multirun and o.is_sweep_override() and not o.is_hydra_override():
+                    if not o.is_discrete_sweep():
+                        continue  # interval(): a sweeper plugin's to sample
+                    o.config_loader = hydra_app.config_loader  # glob() lists a group
+                    first = next(iter(o.sweep_string_iterator()), None)
+                    if first is None:
+                        continue
+                    overrides.append(f"{o.get_key_element()}={first}")
+                else:
+                    overrides.append(o.input_line)
+            hydra_app.compose_config(
+                config_name=args.config_name or "config", overrides=overrides,
+                run_mode=RunMode.MULTIRUN if multirun else RunMode.RUN, from_shell=True)
+    except (HydraException, OmegaConfBaseException) as err:
+        return _one_line(err)
+    finally:
+        GlobalHydra.instance().clear()
+    return None
+
+
+def _first_line(err: BaseException) -> str:
+    return next((ln.strip() for ln in str(err).splitlines() if ln.strip()), type(err).__name__)
+
+
+def _one_line(err: BaseException) -> str:
+    """Hydra's message in one line: its first line, the options of an unknown group
+    choice, the numbered fixes of an ambiguous value, the first line of OmegaConf's cause
+    (which names the key and the type)."""
+    from hydra.errors import MissingConfigException
+    from omegaconf.errors import OmegaConfBaseException
+
+    line = _first_line(err)
+    if isinstance(err, MissingConfigException) and err.options:
+        line += f" (options: {', '.join(err.options)})"
+    fixes = [ln.strip() for ln in str(err).splitlines()[1:] if re.match(r"\s*\d+\. ", ln)]
+    if fixes:
+        line += f" ({'; '.join(fixes)})"
+    if isinstance(err.__cause__, OmegaConfBaseException):
+        line = f"{line.rstrip('.')}: {_first_line(err.__cause__)}"
+    return line

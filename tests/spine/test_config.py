@@ -174,6 +174,98 @@ def test_cli_stops_before_rendering_on_a_bad_value(tmp_path) -> None:
     assert full.returncode == 1 and "Traceback" in full.stdout + full.stderr
 
 
+#: (Hydra flags, overrides, what the one line must say) for Hydra's composition errors
+HOSTILE = [
+    ([], ["sim.widht=3"], "Could not override 'sim.widht': Key 'widht' not in 'SimConfig'"),
+    ([], ["seed=abc"], "override seed=abc: Value 'abc' of type 'str' could not be converted"),
+    ([], ["sim.width=abc"], "override sim.width=abc: Value 'abc' of type 'str'"),
+    ([], ["profile=nope"], "Could not find 'profile/nope' (options: default, fast, paper)"),
+    ([], ["experiment=nope"], "Could not find 'experiment/nope' (options: ivoa, ivslam, "),
+    ([], ["stages=[nope]"], "override stages=[nope]: Invalid value 'nope', expected one of"),
+    ([], ["sim.width=[1"], "cannot parse override 'sim.width=[1'"),
+    ([], ["seed=0,1"], "Ambiguous value for argument 'seed=0,1'"),  # a sweep without -m
+    (["-m"], ["sim.width=abc,64"], "override sim.width=abc: Value 'abc'"),  # first value
+    (["-m"], ["seed=0,1", "sim.widht=3"], "Key 'widht' not in 'SimConfig'"),
+    (["-m"], ["hydra.job.chdir=true,false"], "Sweeping over Hydra's configuration"),
+    ([], ["hydra/launcher=nope"], "Could not find 'hydra/launcher/nope' (options: basic"),
+    (["--config-dir", str(REPO), "--config-name", "params"], ["sim.widht=3"],
+     "Could not override 'sim.widht'"),
+    (["--config-name", "nope"], [], "Cannot find primary config 'nope'"),
+    (["--bogus"], [], "error: unrecognized arguments: --bogus"),  # argparse's, no usage
+]
+
+
+@pytest.mark.parametrize("flags,overrides,needle", HOSTILE,
+                         ids=[" ".join(f[:1] + o) for f, o, _ in HOSTILE])
+def test_a_composition_error_is_one_line_and_exit_2(tmp_path: Path, flags: list[str],
+                                                   overrides: list[str], needle: str) -> None:
+    """Issue 26 item 7: Hydra's own errors (exit 1, 7-12 lines) are user errors too. (Were
+    one to compose, ``stages=[]`` stops its job at start-up.)"""
+    proc = run_cli([*flags, "stages=[]", f"paths.root={tmp_path}", *overrides],
+                   cwd=tmp_path, check=False)
+    lines = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert proc.returncode == 2, lines
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(("ipr-exp: error: ", "__main__.py: error: ")), lines[0]
+    assert needle in lines[0], lines[0]
+    assert not list(tmp_path.iterdir())  # stopped before Hydra made a run folder
+
+
+def test_hydra_full_error_still_shows_hydras_traceback(tmp_path: Path) -> None:
+    proc = run_cli(["sim.widht=3", f"paths.root={tmp_path}"], cwd=tmp_path, check=False,
+                   env={"HYDRA_FULL_ERROR": "1"})
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 1 and "Traceback" in out and "ConfigCompositionException" in out
+
+
+def test_a_valid_sweep_still_starts(tmp_path: Path) -> None:
+    """The check composes a sweep's first values only; Hydra then launches every job (here
+    each stops at its own start-up check, so the sweep is cheap)."""
+    proc = run_cli(["-m", "seed=0,1", "experiment=glob([ivoa,ivslam])", "profile=fast",
+                    f"paths.root={tmp_path}", "mlflow.enabled=false", "stages=[]"],
+                   cwd=tmp_path, check=False)
+    out = proc.stdout + proc.stderr
+    assert "ipr-exp: error" not in out
+    assert "Launching 4 jobs locally" in out and "#3 : seed=1 experiment=ivslam" in out
+    assert "stages: empty list" in out  # the jobs ran
+
+
+def test_a_split_no_session_can_match_fails_before_rendering(tmp_path: Path) -> None:
+    """Issue 26 item 7: ``sim.sessions.city=0`` rendered the whole dataset before the
+    simulate stage found that the fast profile's splits name City sessions."""
+    import time
+
+    start = time.monotonic()
+    proc = run_cli(["profile=fast", f"paths.root={tmp_path}", "sim.sessions.city=0"],
+                   cwd=tmp_path, check=False)
+    elapsed = time.monotonic() - start
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2 and "Traceback" not in out
+    assert ("dataset.train: 'city/s000', 'city/s001' match no session the simulator renders "
+            "(sim.sessions: city=0, neighborhood=1)") in out
+    assert "dataset.id_test: 'city/s002' matches no session" in out
+    assert not (tmp_path / "simdata").exists()  # nothing rendered, no session folder
+    assert elapsed < 60, elapsed  # start-up only (rendering the rest takes minutes)
+
+
+@pytest.mark.parametrize("override,needle", [
+    ("sim.sessions.city=1", r"dataset\.train: 'city/s001' matches no session"),
+    ("+sim.sessions.forest=1", r"sim\.sessions: unknown environment 'forest'"),
+    ("sim.weather=[clear,sunny]", r"sim\.weather: unknown preset 'sunny'"),
+])
+def test_session_settings_the_renderer_would_reject_fail_at_start_up(override: str,
+                                                                     needle: str) -> None:
+    with pytest.raises(ConfigError, match=needle):
+        validate(compose_cfg(["profile=fast", override]))
+
+
+def test_the_split_check_leaves_other_datasets_and_loaders_alone(tmp_path: Path) -> None:
+    validate(compose_cfg(["profile=fast", "sim.sessions.city=0", "dataset=custom",
+                          f"dataset.root={tmp_path}"]))  # read, not rendered
+    validate(compose_cfg(["profile=fast", "sim.sessions.city=0",
+                          "dataset.loader._target_=helpers.names_as_sequences"]))
+
+
 def test_a_second_job_on_the_same_folder_stops_naming_the_holder(tmp_path: Path) -> None:
     """Issue 13 item 2: while another process holds the folder's lock for the profile, a
     run stops at once with exit status 2 and says who holds it; another profile runs."""
