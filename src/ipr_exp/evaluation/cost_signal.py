@@ -23,6 +23,9 @@ def cost_summary(costs: np.ndarray) -> dict[str, float]:
 
 def cost_signal_reasons(costs: np.ndarray) -> list[str]:
     """Why the IV-SLAM rows cannot differ from ORB-SLAM's (empty: the cost map matters)."""
+    if not len(costs):
+        return ["ORB-SLAM tracked no test feature, so there was nothing for the cost map to "
+                "weigh"]
     frac = float((costs > COST_SIGNAL_LEVEL).mean()) if len(costs) else 0.0
     if frac >= MIN_COST_SIGNAL:
         return []

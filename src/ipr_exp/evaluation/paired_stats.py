@@ -62,7 +62,11 @@ def _grid(per: pd.DataFrame, method: str, trajs: list[str], reps: list[int]) -> 
     sub = per[per["method"] == method].set_index(["trajectory", "repeat"])
     full = pd.MultiIndex.from_product([trajs, reps], names=["trajectory", "repeat"])
     sub = sub.reindex(full)
-    sub = sub.fillna({"failures": 0.0, "distance_m": 0.0, "evaluated_m": 0.0})
+    # runs that are missing count as nothing; a run that never tracked keeps its NaN
+    # failures and distance (undefined, see slam_metrics.never_tracked)
+    missing = sub["method"].isna()
+    for col in ("failures", "distance_m", "evaluated_m"):
+        sub.loc[missing, col] = 0.0
     return tuple(a.reshape(len(trajs), len(reps)) for a in _run_arrays(sub.reset_index()))
 
 
@@ -100,6 +104,8 @@ def paired_differences(per: pd.DataFrame, method: str, baseline: str, delta_m: f
     hi = np.full(point.shape, np.nan)
     if R >= 2:  # one repeat has no run-to-run spread: no interval
         for k in range(point.shape[-1]):
+            if not np.isfinite(point[k]):
+                continue  # undefined (a run never tracked): no interval either
             col = boot[:, k][np.isfinite(boot[:, k])]
             if len(col):
                 lo[k], hi[k] = np.quantile(col, [alpha, 1.0 - alpha])
@@ -119,11 +125,13 @@ def spans_zero(lo: float, hi: float) -> bool:
 def repeat_aggregate(per: pd.DataFrame, delta_m: float) -> dict[str, float]:
     """One method's aggregate over all its repeats: errors length-weighted over every run,
     failures and distance per repeat (one pass over the sessions), MDBF = total distance /
-    total failures (the distance of one pass, a lower bound, when there was none)."""
+    total failures (the distance of one pass, a lower bound, when there was none); both
+    undefined (NaN) when a run never tracked a frame, counted in ``never_tracked``."""
     R = max(per["repeat"].nunique(), 1)
     t2l, r2l, L, f, d = _run_arrays(per)
     agg = _aggregate(t2l, r2l, L, f, d, delta_m, R)
-    return {"delta_m": float(delta_m), "repeats": int(R),
+    never = int((per["frames_tracked"] == 0).sum()) if "frames_tracked" in per else 0
+    return {"delta_m": float(delta_m), "repeats": int(R), "never_tracked": never,
             "trans_err_pct": float(agg[0]), "rot_err_deg_per_m": float(agg[1]),
             "failures": float(agg[2]), "distance_m": float(d.sum() / R),
             "mdbf_m": float(agg[3]),

@@ -136,6 +136,13 @@ def subtrajectory_poses(subtrajectories: list, ref_poses: np.ndarray,
     return out
 
 
+def never_tracked(metrics: dict[str, float]) -> dict[str, float]:
+    """A run that never initialised a map (black or blank images, no stereo matches) has
+    no failures to count and no distance between them: both undefined (NaN), not 0, so
+    no table reads it as a perfect run."""
+    return {**metrics, "failures": float("nan"), "distance_m": float("nan")}
+
+
 def frames_tracked(logs: list) -> int:
     """Frames a run initialised a map on or tracked (``FrameLog.event``)."""
     return sum(fl.event in ("init", "tracked") for fl in logs)

@@ -126,9 +126,12 @@ def _result(job: SessionJob, method: str, slam: StereoSlam, seconds: float,
     subs = slam_metrics.subtrajectory_poses(slam.subtrajectories, job.seq.poses,
                                             job.seq.times)
     m = slam_metrics.trajectory_metrics(subs, len(slam.failures), job.delta_m)
+    tracked = slam_metrics.frames_tracked(slam.logs)
+    if tracked == 0:
+        m = slam_metrics.never_tracked(m)
     return SlamRun(method, job.dataset, job.trajectory, job.perturbation.repeat, m,
-                   list(slam.subtrajectories), list(slam.failures),
-                   slam_metrics.frames_tracked(slam.logs), seconds - net_seconds,
+                   list(slam.subtrajectories), list(slam.failures), tracked,
+                   seconds - net_seconds,
                    net_seconds, net_calls, list(slam.logs) if job.keep_logs else [],
                    slam.last_costmap)
 

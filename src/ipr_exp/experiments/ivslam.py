@@ -442,7 +442,7 @@ def evaluate(ctx: StageContext) -> None:
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c),
         **_high_error_recognition(work, e, c)})
-    _record_cost_signal(results, c, ctx.tracker)
+    _record_cost_signal(results, c, ctx.tracker, never_tracked_notes(agg))
     hce_cfg = ctx.cfg.ivslam.hard_case_effects
     write_table(slam_hard_cases.failure_table(runs, by_key, int(hce_cfg.loss_window_frames),
                                               float(hce_cfg.dominant_share)),
@@ -485,8 +485,8 @@ def slam_aggregate(per: pd.DataFrame, delta_m: float, n_boot: int, seed: int) ->
     out = pd.DataFrame(rows)
     diff_cols = [f"{n}_diff{s}" for n in paired_stats.PAIRED_METRICS.values()
                  for s in ("", "_ci_low", "_ci_high")]
-    cols = slam_metrics.AGGREGATE_COLUMNS + ["repeats", "evaluated_m"] + diff_cols + [
-        "gain_captured"]
+    cols = slam_metrics.AGGREGATE_COLUMNS + ["repeats", "never_tracked", "evaluated_m"] + \
+        diff_cols + ["gain_captured"]
     return out.reindex(columns=cols)
 
 
@@ -534,13 +534,31 @@ def _high_error_recognition(work: Path, errors: np.ndarray, costs: np.ndarray) -
             "high_error_cost_ap": float(average_precision_score(y, costs[ok]))}
 
 
-def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None) -> None:
+def never_tracked_notes(agg: pd.DataFrame) -> list[str]:
+    """One note per (dataset, method) with runs that never tracked a frame: the cause is
+    the images (no map could be initialised), not the cost map."""
+    notes = []
+    for r in agg.to_dict("records"):
+        n = int(r.get("never_tracked", 0) or 0)
+        if n:
+            notes.append(f"{r['method']} never tracked a frame in {n} of its runs on "
+                         f"{r['dataset']}: no map could be initialised (too few stereo "
+                         "matches: black, blank or textureless images, or a wrong "
+                         "calibration), so its failures and MDBF are undefined; the "
+                         "cost-map net is not the cause")
+    return notes
+
+
+def _record_cost_signal(results: Path, costs: np.ndarray, tracker: object = None,
+                        never: list[str] | None = None) -> None:
     """Mark the IV-SLAM tables when the cost map hardly moves a threshold (next to a note
-    the train stage left about an untrained net), so equal-looking rows are read as such."""
+    the train stage left about an untrained net), so equal-looking rows are read as such;
+    runs that never tracked a frame are named first, as the cause they are."""
     from ipr_exp.report.degenerate import record_degenerate, recorded_degenerate
 
-    keep = [r for r in recorded_degenerate(results).get("slam_aggregate", [])
-            if r == UNTRAINED_NOTE]
+    keep = [*(never or []),
+            *[r for r in recorded_degenerate(results).get("slam_aggregate", [])
+              if r == UNTRAINED_NOTE]]
     keep += cost_signal.cost_signal_reasons(costs)
     record_degenerate(results, "slam_aggregate", keep)
     if keep and tracker is not None:

@@ -56,7 +56,10 @@ def degenerate_notes(results_dir: Path) -> list[str]:
         for dataset, g in slam.groupby("dataset", sort=False):
             rows = {m: r for m, r in zip(g["method"], g[cols].to_numpy(float), strict=True)}
             a, b = rows.get("IV-SLAM"), rows.get("ORB-SLAM")
-            if a is not None and b is not None and np.allclose(a, b, equal_nan=True):
+            never = float(g["never_tracked"].fillna(0).sum()) if "never_tracked" in g else 0
+            # runs that never tracked are named by the evaluate stage, as their own cause
+            if a is not None and b is not None and not never and np.allclose(
+                    a, b, equal_nan=True):
                 notes.append(f"`slam_aggregate` ({dataset}): IV-SLAM equals ORB-SLAM; the "
                              "cost map changed no Huber threshold that mattered.")
     ivoa = _read(results_dir, "ivoa_classification")

@@ -24,6 +24,8 @@ def _fmt(x: float) -> str:
 
 
 def _verdict(diff: float, lo: float, hi: float, lower_better: bool) -> str:
+    if not np.isfinite(diff):
+        return "undefined (a run never tracked a frame)"
     if not (np.isfinite(lo) and np.isfinite(hi)) or lo <= 0.0 <= hi:
         return "no significant difference"
     better = (hi < 0) == lower_better
