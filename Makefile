@@ -1,5 +1,5 @@
 # The two commands of the README.
-.PHONY: run test setup lint params stereo-weights
+.PHONY: run test setup lint params stereo-weights data
 
 setup:
 	bash scripts/setup.sh
@@ -23,3 +23,10 @@ stereo-weights: setup
 	  stages=[simulate,perceive] stereo_uncertainty.weights.init=null \
 	  stereo_uncertainty.weights.export=weights/stereo_net/default \
 	  stereo_uncertainty.schedule.stereo_epochs=12
+
+# data/: the example of your own data that data.dvc tracks (same bytes on every machine),
+# cached and pushed to the DVC remote, so that `dvc pull` restores it on another clone.
+data: setup
+	.venv/bin/python scripts/example_data.py data
+	.venv/bin/dvc commit -f -q data.dvc
+	.venv/bin/dvc push -q data.dvc

@@ -117,3 +117,27 @@ def test_exp_run_composes_conf_with_overrides(project: Path) -> None:
     assert params["profile"]["name"] == "fast"
     metrics = (project / "results" / "fast" / "dataset_metrics.json").read_text()
     assert '"train_frames": 12.0' in metrics
+
+
+def test_data_dvc_is_pulled_on_a_fresh_clone_after_make_data(project: Path,
+                                                             tmp_path: Path) -> None:
+    """data.dvc names bytes that `make data` writes on any machine and pushes; a second
+    clone pointed at that remote gets them with `dvc pull` (issue 26, item 8)."""
+    before = (project / "data.dvc").read_text()
+    _sh(["make", "-s", "-o", "setup", "data"], project)
+    assert (project / "data.dvc").read_text() == before  # the committed hash is reproduced
+    assert (project / "dvcstore").is_dir()
+    clone = tmp_path / "clone"
+    _sh(["git", "clone", "-q", str(project), str(clone)], tmp_path)
+    if not (clone / ".venv").exists():
+        (clone / ".venv").symlink_to(Path(sys.executable).parents[1])
+    assert not (clone / "data").exists()
+    _sh([DVC, "remote", "modify", "--local", "local", "url", str(project / "dvcstore")], clone)
+    _sh([DVC, "pull", "-q", "data.dvc"], clone)
+    ours = sorted(p.relative_to(clone / "data") for p in (clone / "data").rglob("*")
+                  if p.is_file())
+    theirs = sorted(p.relative_to(project / "data") for p in (project / "data").rglob("*")
+                    if p.is_file())
+    assert ours == theirs and len(ours) > 100
+    assert all((clone / "data" / p).read_bytes() == (project / "data" / p).read_bytes()
+               for p in ours)
