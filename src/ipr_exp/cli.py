@@ -27,6 +27,8 @@ register_configs()
 
 # Rendering runs on the CPU through Mesa's EGL unless the user picked otherwise.
 os.environ.setdefault("MUJOCO_GL", "egl")
+# numexpr (through pandas) logs a line on every start unless its thread cap is set
+os.environ.setdefault("NUMEXPR_MAX_THREADS", str(os.cpu_count() or 1))
 
 
 class ConfigError(ValueError):
@@ -199,6 +201,13 @@ def _in_multirun() -> bool:
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
 
 
+class _FileOnly(logging.Filter):
+    """Library INFO lines that belong in the job's log file, not on the console."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.WARNING or not record.name.startswith("lightning")
+
+
 class _DropTips(logging.Filter):
     """Lightning's advertising tips ("install litlogger") say nothing about the run."""
 
@@ -220,6 +229,15 @@ def quiet_libraries() -> None:
     rank_zero = logging.getLogger("lightning.pytorch.utilities.rank_zero")
     if not any(isinstance(f, _DropTips) for f in rank_zero.filters):
         rank_zero.addFilter(_DropTips())
+    # Lightning's per-fit banner ("GPU available", "Trainer.fit stopped", "Seed set"): the
+    # job's log file keeps it, the console does not (several lines per fit)
+    for h in logging.getLogger().handlers:
+        if not isinstance(h, logging.FileHandler) and not any(
+                isinstance(f, _FileOnly) for f in h.filters):
+            h.addFilter(_FileOnly())
+    # MLflow's schema set-up on a new store
+    for name in ("mlflow.store.db.utils", "alembic.runtime.migration"):
+        logging.getLogger(name).setLevel(logging.WARNING)
     logging.getLogger("evo").setLevel(logging.WARNING)
     logging.getLogger("OpenGL").setLevel(logging.WARNING)  # "No OpenGL_accelerate module"
     # Lightning's own use of a torch API that torch deprecated: nothing a user can act on

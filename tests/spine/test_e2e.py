@@ -131,6 +131,13 @@ def test_log_is_readable(fast_run: Path) -> None:
     assert "\r" not in console and "\r" not in text
     assert "deprecated" not in console and "OpenGL_accelerate" not in console
     assert re.search(r"sim shard 0/1: \d+/\d+ frame", text)
+    # issue 26 item 9: a fresh fast paper run is a short console with no Python warnings
+    # (Lightning's per-fit banner stays in the job's log file, checked above)
+    lines = [ln for ln in console.splitlines() if ln.strip()]
+    assert len(lines) <= 60, "\n".join(lines)
+    warned = [ln for ln in lines if re.search(r"\.py:\d+: ", ln)]
+    assert not warned, warned
+    assert "GPU available" not in console and "GPU available" in text
 
 
 def test_every_table_of_the_fast_run_says_what_made_it(fast_run: Path) -> None:

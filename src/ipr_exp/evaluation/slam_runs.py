@@ -195,9 +195,8 @@ def run_jobs(jobs: list[SessionJob], workers: int,
     """Every job's runs, in job order, with a progress bar; ``workers`` > 1 spawns that
     many processes. With ``store`` (a folder), finished jobs are written there as they end
     and read back instead of rerun (``slam_run_store``: a killed evaluate resumes)."""
-    from tqdm import tqdm
-
     from ipr_exp.evaluation import slam_run_store
+    from ipr_exp.progress import Progress
 
     jobs = sorted(jobs, key=lambda j: j.order)
     done: dict[int, list[SlamRun]] = {}
@@ -215,8 +214,10 @@ def run_jobs(jobs: list[SessionJob], workers: int,
             slam_run_store.save(store, by_order[order], runs)
         bar.update()
 
-    bar = tqdm(total=len(jobs), initial=len(done), unit="job",
-               desc="IV-SLAM evaluate (session x repeat)")
+    # a bar on a terminal, a few log lines elsewhere (tqdm's redraws fill a log file)
+    bar = Progress(len(jobs), "IV-SLAM evaluate (session x repeat)", "job")
+    if done:
+        bar.update(len(done))
     try:
         if workers <= 1 or len(todo) <= 1:
             for job in todo:

@@ -390,7 +390,7 @@ def evaluate(ctx: StageContext) -> None:
             grid = PatchGrid(w, h, size, stride)
             tag_names = [BLIND_BAND] + [str(t) for t in lab["tag_names"]]
             band = blind_band_frac(grid, sgbm.range_for(seq.calib, w))
-            has_gt = "labels_gt" in lab.files
+            has_gt = "labels_gt" in lab
             det = _detector(cfg, seq)
             acc.distance_m += driven_m(getattr(seq, "poses", None), lab["frames"])
             for j, i in enumerate(lab["frames"]):

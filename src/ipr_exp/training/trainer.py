@@ -147,10 +147,13 @@ class TrainerSettings:
         return self.strategy
 
     def build(self, max_epochs: int, ckpt_dir: Path, logger: Any = False,
-              callbacks: list[Any] | None = None, save_top_k: int = 1) -> L.Trainer:
+              callbacks: list[Any] | None = None, save_top_k: int = 1,
+              batches: int | None = None) -> L.Trainer:
         """The one place a ``lightning.Trainer`` is made, for every learned part (stereo
         members, pixel nets, patch classifier, cost-map net): ``last.ckpt`` in ``ckpt_dir``
-        after every epoch (plus the newest epoch's file unless ``save_top_k=0``)."""
+        after every epoch (plus the newest epoch's file unless ``save_top_k=0``).
+        ``batches`` per epoch, when known, caps the logging interval (an epoch shorter
+        than it would log nothing, and Lightning warns)."""
         if self.num_threads > 0:
             torch.set_num_threads(self.num_threads)
         if save_top_k == 0:
@@ -168,7 +171,9 @@ class TrainerSettings:
             strategy=self._strategy(), precision=self.precision,
             deterministic=self.deterministic, max_epochs=int(max_epochs),
             logger=logger, callbacks=[ckpt, *(callbacks or [])],
-            default_root_dir=str(ckpt_dir), log_every_n_steps=self.log_every_n_steps,
+            default_root_dir=str(ckpt_dir),
+            log_every_n_steps=max(1, min(self.log_every_n_steps, batches or
+                                         self.log_every_n_steps)),
             check_val_every_n_epoch=1, enable_progress_bar=self.enable_progress_bar,
             enable_model_summary=False,
             num_sanity_val_steps=0)
@@ -187,6 +192,13 @@ def discard_stale_checkpoints(ckpt_dir: Path, stamp: str | None) -> None:
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     if stamp is not None:
         atomic_write_text(path, stamp + "\n")
+
+
+def _batches(loader: DataLoader) -> int | None:
+    try:
+        return len(loader)
+    except TypeError:  # an iterable dataset has no length
+        return None
 
 
 def usable_last(ckpt_dir: Path) -> tuple[Path, dict[str, Any]] | None:
@@ -245,11 +257,15 @@ def fit_resumable(module: L.LightningModule, loader: DataLoader, settings: Train
         L.seed_everything(seed, workers=True, verbose=False)
     trainer = settings.build(max_epochs, ckpt_dir, logger=logger,
                              callbacks=[RngState(getattr(loader, "generator", None)),
-                                        *(callbacks or [])], save_top_k=save_top_k)
+                                        *(callbacks or [])], save_top_k=save_top_k,
+                             batches=_batches(loader))
     if last is not None:
         log.info("%s: resuming from %s", ckpt_dir.name, last)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=OWN_FOLDER_WARNING)
+        # held-out data is optional for the parts that validate (none: no val loop)
+        warnings.filterwarnings("ignore", message=r"You defined a `validation_step` but have "
+                                                  r"no `val_dataloader`")
         trainer.fit(module, loader, val_dataloaders=val_loader,
                     ckpt_path=None if last is None else str(last), weights_only=True)
     if metrics is not None:
