@@ -199,3 +199,31 @@ def test_lightning_resume_refuses_a_pickle_too(tmp_path: Path) -> None:
         fit_resumable(Tiny(), loader, TrainerSettings(), 1, tmp_path / "fit", seed=0)
     assert not marker.exists()
     assert os.listdir(tmp_path / "fit") == ["last.ckpt"]  # left for the user to inspect
+
+
+@pytest.mark.slow
+def test_a_run_refuses_a_planted_checkpoint_in_one_line(fast_run: Path, tmp_path: Path) -> None:
+    """The reported attack, end to end: a pickle placed at the IVOA classifier's
+    last.ckpt (a DVC output) is refused by the next run with exit 2 and one line naming
+    the file, and nothing it holds runs; a truncated one is one line too."""
+    import shutil
+
+    from helpers import run_cli
+
+    shutil.copytree(fast_run / "simdata", tmp_path / "simdata")
+    shutil.copytree(fast_run / "intermediate" / "fast" / "ivoa",
+                    tmp_path / "intermediate" / "fast" / "ivoa")
+    ckpt = tmp_path / "intermediate" / "fast" / "ivoa" / "checkpoints" / "last.ckpt"
+    good = ckpt.read_bytes()
+    marker = tmp_path / "code_ran"
+    args = ["experiment=ivoa", "profile=fast", "stages=[evaluate]", f"paths.root={tmp_path}"]
+    for name, plant in (("planted", lambda: _plant_torch(ckpt, marker)),
+                        ("truncated", lambda: ckpt.write_bytes(good[: len(good) // 3]))):
+        plant()
+        proc = run_cli(args, cwd=tmp_path, check=False)
+        errors = [ln for ln in (proc.stdout + proc.stderr).splitlines() if "ERROR" in ln
+                  or "Traceback" in ln]
+        assert proc.returncode == 2, (name, proc.stdout[-2000:], proc.stderr[-2000:])
+        assert len(errors) == 1 and str(ckpt) in errors[0], (name, errors)
+        assert ("could run code" if name == "planted" else "corrupt or truncated") in errors[0]
+    assert not marker.exists()
