@@ -78,7 +78,9 @@ def fit_costmap(ckpt: Path, epochs: int, pause: float) -> torch.Tensor:
 
 
 if __name__ == "__main__":
-    kind, ckpt, epochs, pause, out = sys.argv[1:6]
+    kind, ckpt, epochs, pause, out, threads = sys.argv[1:7]
+    # the caller's thread count: a conv's float sums can depend on how it is split
+    torch.set_num_threads(int(threads))
     fit = fit_patch_classifier if kind == "patch_classifier" else fit_costmap
     weights = fit(Path(ckpt), int(epochs), float(pause))
     np.save(out, weights.numpy())

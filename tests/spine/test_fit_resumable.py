@@ -25,7 +25,8 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "ipr_exp"
 
 def _run(kind: str, ckpt: Path, epochs: int, pause: float, out: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, str(SCRIPT), kind, str(ckpt), str(epochs),
-                             str(pause), str(out)], stdout=subprocess.PIPE,
+                             str(pause), str(out), str(torch.get_num_threads())],
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT)
 
 

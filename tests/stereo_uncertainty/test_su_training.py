@@ -21,7 +21,7 @@ from ipr_exp.perception.stereo_net import GANetLike  # noqa: E402
 from ipr_exp.training.checkpoints import load_net_checkpoint  # noqa: E402
 from ipr_exp.training.datasets import CropDataset, seeded_loader  # noqa: E402
 from ipr_exp.training.stereo_module import StereoNetModule  # noqa: E402
-from ipr_exp.training.trainer import fit_resumable  # noqa: E402
+from ipr_exp.training.trainer import fingerprint, fit_resumable  # noqa: E402
 
 SCRIPT = Path(su_train_script.__file__)
 
@@ -116,7 +116,9 @@ def test_checkpoints_of_another_config_are_not_reused(tmp_path: Path,
     with caplog.at_level("WARNING"):
         other = _fit(tmp_path / "fit", 2, stamp="lr=0.5", lr=0.5)
     assert "another config, data or seed" in caplog.text
-    assert (tmp_path / "fit" / "fingerprint.txt").read_text().strip() == "lr=0.5"
+    # the fit folds the trainer's settings into the stamp it was given
+    assert (tmp_path / "fit" / "fingerprint.txt").read_text().strip() == fingerprint(
+        "lr=0.5", su_train_script.settings(False).stamp_fields())
     diff = max(float((a - b).abs().max()) for a, b in
                zip(first.net.parameters(), other.net.parameters(), strict=True))
     assert diff > 1e-3  # retrained with the new learning rate, not the old weights
