@@ -134,7 +134,12 @@ def _split_errors(cfg: DictConfig) -> list[str]:
                 f"dataset.{split}: {', '.join(repr(p) for p in unmatched)} "
                 f"match{'es' if len(unmatched) == 1 else ''} no session the simulator "
                 f"renders (sim.sessions: {counts}); render more sessions or change the split")
-    return errors
+    from ipr_exp.data.splits import shared_sessions
+
+    return errors + shared_sessions(
+        {split: [n for n in dict.fromkeys(names)
+                 if any(fnmatch.fnmatchcase(n, str(p)) for p in cfg.dataset[split])]
+         for split in ("train", "id_test", "ood_test")})
 
 
 def _check_writable(key: str, folder: Path) -> None:

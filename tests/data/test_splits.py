@@ -33,3 +33,22 @@ def test_the_sim_loader_names_a_pattern_that_matches_nothing(tmp_path: Path) -> 
     cfg = compose_cfg(["dataset=custom", f"dataset.root={tmp_path}", "dataset.train=[x/*]"])
     with pytest.raises(DataError, match=r"dataset.train: pattern 'x/\*' matches no session"):
         resolve_split(cfg.dataset, "train")
+
+
+def test_a_session_in_two_splits_is_refused(tmp_path: Path) -> None:
+    """Issue 30, item 3: a test session that is also a training session is no test."""
+    from ipr_exp.data.street_scene import write_street_session
+
+    for env, name in (("site", "s000"), ("site", "s001"), ("other", "s000")):
+        write_street_session(tmp_path / env / name, 3, 64, 48, seed=1)
+    ok = compose_cfg(["dataset=custom", f"dataset.root={tmp_path}", "dataset.train=[site/*]",
+                      "dataset.id_test=[other/s000]", "dataset.ood_test=[]"])
+    assert set(resolve_splits(ok.dataset)) == {"train", "id_test"}
+    bad = compose_cfg(["dataset=custom", f"dataset.root={tmp_path}", "dataset.train=[site/*]",
+                       "dataset.id_test=[site/s001]", "dataset.ood_test=[*/s000]"])
+    with pytest.raises(DataError) as err:
+        resolve_splits(bad.dataset)
+    text = str(err.value)
+    assert "site/s001' is in dataset.train and dataset.id_test" in text
+    assert "site/s000' is in dataset.train and dataset.ood_test" in text
+    assert "other/s000" not in text

@@ -259,6 +259,14 @@ def test_session_settings_the_renderer_would_reject_fail_at_start_up(override: s
         validate(compose_cfg(["profile=fast", override]))
 
 
+def test_a_session_two_splits_match_fails_at_start_up() -> None:
+    """Issue 30, item 3: checked from the config, before anything is rendered."""
+    with pytest.raises(ConfigError, match=r"'city/s000' is in dataset.train and "
+                                          r"dataset.ood_test"):
+        validate(compose_cfg(["profile=fast", 'dataset.ood_test=["*/s000"]']))
+    validate(compose_cfg(["profile=default"]))  # the shipped splits are disjoint
+
+
 def test_the_split_check_leaves_other_datasets_and_loaders_alone(tmp_path: Path) -> None:
     validate(compose_cfg(["profile=fast", "sim.sessions.city=0", "dataset=custom",
                           f"dataset.root={tmp_path}"]))  # read, not rendered

@@ -95,4 +95,23 @@ def resolve_split(dataset: DictConfig, split: str) -> list[Sequence]:
 
 
 def resolve_splits(dataset: DictConfig) -> dict[str, list[Sequence]]:
-    return {split: resolve_split(dataset, split) for split in SPLITS if dataset[split]}
+    """Every split's sequences, refusing a sequence that two splits both hold (a test
+    session that is also trained on, or scored as in- and out-of-distribution at once)."""
+    out = {split: resolve_split(dataset, split) for split in SPLITS if dataset[split]}
+    problems = shared_sessions({s: [str(Path(q.path).resolve()) for q in seqs]
+                                for s, seqs in out.items()})
+    if problems:
+        raise DataError("; ".join(problems))
+    return out
+
+
+def shared_sessions(by_split: dict[str, list[str]]) -> list[str]:
+    """One line per session name found in more than one split (names: paths, or what a
+    split's patterns match)."""
+    owners: dict[str, list[str]] = {}
+    for split, names in by_split.items():
+        for name in dict.fromkeys(names):
+            owners.setdefault(name, []).append(split)
+    return [f"'{name}' is in dataset.{' and dataset.'.join(splits)}: a session belongs to "
+            "one split only (a test session must never be trained on)"
+            for name, splits in owners.items() if len(splits) > 1]
