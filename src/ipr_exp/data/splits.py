@@ -98,8 +98,9 @@ def resolve_splits(dataset: DictConfig) -> dict[str, list[Sequence]]:
     """Every split's sequences, refusing a sequence that two splits both hold (a test
     session that is also trained on, or scored as in- and out-of-distribution at once)."""
     out = {split: resolve_split(dataset, split) for split in SPLITS if dataset[split]}
-    problems = shared_sessions({s: [str(Path(q.path).resolve()) for q in seqs]
-                                for s, seqs in out.items()})
+    # a custom loader may return what it likes; sequences and pairs have a path
+    problems = shared_sessions({s: [str(Path(q.path).resolve()) for q in seqs
+                                    if hasattr(q, "path")] for s, seqs in out.items()})
     if problems:
         raise DataError("; ".join(problems))
     return out
