@@ -65,3 +65,25 @@ def test_report_says_which_data_made_each_table_and_when_they_differ(tmp_path: P
     warning = warning.split("\n## ")[0]
     assert "`sim aaaa`: `ivoa_classification`" in warning
     assert "`custom cccc`: `dataset_summary`" in warning
+
+
+def test_a_rise_in_missed_obstacles_is_never_called_an_improvement() -> None:
+    """Issue 30, item 5: false and missed obstacles are read apart; the total falls here
+    (1000 -> 300) while missed obstacles rise, and the report says so."""
+    import pandas as pd
+
+    from ipr_exp.report.obstacle_verdicts import obstacle_verdicts
+
+    df = pd.DataFrame([
+        {"split": "ID", "reference": "ground_truth", "method": "SGBM",
+         "false_per_100m": 900.0, "missed_per_100m": 100.0},
+        {"split": "ID", "reference": "ground_truth", "method": "SGBM + introspection",
+         "false_per_100m": 150.0, "missed_per_100m": 150.0},
+        {"split": "OOD", "reference": "ground_truth", "method": "SGBM",
+         "false_per_100m": 400.0, "missed_per_100m": 200.0},
+        {"split": "OOD", "reference": "ground_truth", "method": "SGBM + introspection",
+         "false_per_100m": 300.0, "missed_per_100m": 180.0}])
+    lines = [ln for ln in obstacle_verdicts(df) if ln.startswith("- ")]
+    assert len(lines) == 2
+    assert "100 -> 150 (+50 %)" in lines[0] and "not an improvement" in lines[0]
+    assert "not an improvement" not in lines[1] and "fewer of both" in lines[1]

@@ -10,6 +10,7 @@ import pandas as pd
 from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.pipeline import STATUS_FILE, StageContext
 from ipr_exp.report.degenerate import degenerate_notes, recorded_degenerate
+from ipr_exp.report.obstacle_verdicts import obstacle_verdicts
 from ipr_exp.report.paper_numbers import PAPER_NOTES, PAPER_TABLES
 from ipr_exp.report.provenance import describe, mixed_data, read_provenance
 from ipr_exp.report.slam_verdicts import slam_verdicts
@@ -187,6 +188,8 @@ def build_report(results_dir: Path, profile: str) -> str:
             lines += _hard_case_verdicts(pd.read_csv(csv))
         if stem == "slam_aggregate":
             lines += slam_verdicts(pd.read_csv(csv))
+        if stem == "ivoa_obstacle_errors":
+            lines += obstacle_verdicts(pd.read_csv(csv))
         if stem in PAPER_TABLES:
             lines += ["Paper:", "", to_markdown(PAPER_TABLES[stem]), "",
                       f"_{PAPER_NOTES[stem]}_", ""]
