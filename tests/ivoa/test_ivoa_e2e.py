@@ -20,7 +20,11 @@ def _check_results(results: Path) -> None:
     gt = df[df["reference"] == "ground_truth"]
     assert {"auroc", "ap", "nll", "nll_infinite"} <= set(df)
     assert gt[["auroc", "ap"]].dropna().apply(lambda c: c.between(0, 1)).all().all()
-    assert (gt.loc[gt["class"] == "macro avg", "nll_infinite"] >= 0).all()
+    # samples whose NLL is infinite: a whole count, at most the split's patches
+    for split, g in gt.groupby("split"):
+        inf = g.loc[g["class"] == "macro avg", "nll_infinite"]
+        total = g.loc[g["class"] != "macro avg", "support"].sum()
+        assert ((inf == inf.round()) & (inf >= 0) & (inf <= total)).all(), (split, inf)
     obst = pd.read_csv(results / "ivoa_obstacle_errors.csv")
     assert set(obst["method"]) == {"SGBM", "SGBM + introspection"}
     assert {"false_per_100m", "missed_per_100m", "drop_fp_at", "flag_fn_at"} <= set(obst)
@@ -56,11 +60,15 @@ def test_ivoa_on_synthetic_boxes(tmp_path: Path) -> None:
     work = tmp_path / "intermediate" / "fast" / "custom" / "ivoa"
     assert (work / "checkpoints" / "last.ckpt").exists()
     assert list((work / "label" / "train").glob("*.npz"))
-    # Rerunning evaluate alone reads only what earlier stages wrote.
+    # Rerunning evaluate alone reads only what earlier stages wrote, and gives the same
+    # tables to the byte (nothing it needs is recomputed differently)
+    tables = ("ivoa_classification.csv", "ivoa_obstacle_errors.csv")
+    before = {t: (results / t).read_bytes() for t in tables}
     run_cli(["experiment=ivoa", "profile=fast", f"paths.root={tmp_path}", "dataset=custom",
              f"dataset.root={data}", "dataset.train=[city/s000,city/s001]",
              "dataset.id_test=[city/s002]", "dataset.ood_test=[neighborhood/*]",
              "stages=[evaluate]", "mlflow.enabled=false"], cwd=tmp_path)
+    assert {t: (results / t).read_bytes() for t in tables} == before
 
 
 def test_ivoa_in_the_fast_paper_run(fast_run: Path) -> None:

@@ -39,14 +39,16 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
     assert "IV-SLAM vs ORB-SLAM" in report
     # the cost-map net of another config is not resumed: its folder is emptied first
     stamp = (work / "model" / "fingerprint.txt").read_text()
-    trained = (work / "model" / "last.ckpt").exists()
+    # the street sessions give labels, so the net was trained (not exported untrained)
+    assert (work / "model" / "last.ckpt").exists() and (work / "model" / "done").exists()
+    net = (work / "model" / "costmap_net.pt").read_bytes()
     proc = run_cli(["experiment=ivslam", "profile=fast", f"paths.root={tmp_path}",
                     "dataset=custom", f"dataset.root={data}", "dataset.train=[train/*]",
                     "dataset.id_test=[test/*]", "dataset.ood_test=[]", "stages=[train]",
                     "ivslam.introspection.lr=0.01"], cwd=tmp_path)
     assert (work / "model" / "fingerprint.txt").read_text() != stamp
-    assert not trained or "another config, data or seed" in proc.stdout + proc.stderr
-    assert (work / "model" / "costmap_net.pt").exists()
+    assert "another config, data or seed" in proc.stdout + proc.stderr
+    assert (work / "model" / "costmap_net.pt").read_bytes() != net  # retrained at lr 0.01
 
 
 def test_leave_one_out_holdout_selects_train_and_test(tmp_path: Path) -> None:

@@ -27,18 +27,25 @@ def check_results(results: Path) -> None:
     cost = pd.read_csv(results / "compute_cost.csv")
     assert list(cost.columns[:7]) == COST_COLS
     assert list(cost["method"]) == ["IPr", "Ensemble", "MCDropout", "KG"]
-    assert cost.loc[0, "time_ratio_vs_ipr"] == 1.0
+    # every ratio is the row's figure over IPr's (not just IPr's own 1.0)
+    np.testing.assert_allclose(cost["time_ratio_vs_ipr"],
+                               cost["time_ms"] / cost.loc[0, "time_ms"], rtol=1e-9)
+    np.testing.assert_allclose(cost["memory_ratio_vs_ipr"],
+                               cost["memory_mb"] / cost.loc[0, "memory_mb"], rtol=1e-9)
     assert (cost["runs"] >= 30).all() and (cost["total_time_ms"] > 0).all()
     # IPr's I_F and KG's head are timed on their own; the sampling baselines' extra is
     # their total minus F's pass, clipped at 0: at a tiny net the batched passes cost
     # about one pass, and the difference of two medians can read 0 on a busy machine
     timed_alone = cost["method"].isin(["IPr", "KG"])
     assert (cost.loc[timed_alone, "time_ms"] > 0).all(), cost
-    assert (cost["time_ms"] >= 0).all(), cost
+    sampling = cost["method"].isin(["Ensemble", "MCDropout"])
+    extra = (cost["total_time_ms"] - cost["perception_time_ms"]).clip(lower=0)
+    np.testing.assert_allclose(cost.loc[sampling, "time_ms"], extra[sampling], rtol=1e-9,
+                               atol=1e-9)
+    assert (cost["perception_time_ms"] > 0).all() and cost["perception_time_ms"].nunique() == 1
     # tensor peaks are exact and deterministic: 2 more batched passes of the stereo net
     # allocate more than one pass of the small introspection net
     assert (cost["memory_mb"] > 0).all()
-    sampling = cost["method"].isin(["Ensemble", "MCDropout"])
     assert (cost.loc[sampling, "memory_ratio_vs_ipr"] > 1.0).all(), cost
     # the total includes F's pass: more than the extra for every method
     assert (cost["total_time_ms"] > cost["time_ms"]).all(), cost
