@@ -28,7 +28,12 @@ class UnsafeFileError(DataError):
 
 
 class CorruptFileError(DataError):
-    """A file that is truncated or not what its name says (e.g. a run killed mid-write)."""
+    """A file that is truncated or not what its name says (e.g. a run killed mid-write);
+    ``reason`` is the library's own word on it."""
+
+    def __init__(self, message: str, reason: str = "") -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 #: what numpy and torch raise for a truncated or garbled archive
@@ -54,7 +59,7 @@ def corrupt(path: Path, what: str, err: BaseException | str) -> CorruptFileError
     """The one-line error for ``path`` that cannot be read."""
     why = err if isinstance(err, str) else _first_line(err)
     return CorruptFileError(f"{path}: {what} is corrupt or truncated ({why}); delete it and "
-                            "rerun the stage that writes it")
+                            "rerun the stage that writes it", why)
 
 
 def _require(path: Path, what: str) -> Path:

@@ -214,9 +214,8 @@ def usable_last(ckpt_dir: Path) -> tuple[Path, dict[str, Any]] | None:
         aside = last.with_name(last.name + SET_ASIDE)
         os.replace(last, aside)
         (last.parent / DONE).unlink(missing_ok=True)
-        why = str(err).split("(", 1)[-1].split(")")[0]
         log.warning("%s: checkpoint is corrupt or truncated (%s); moved to %s, training "
-                    "this part again", last, why, aside.name)
+                    "this part again", last, err.reason, aside.name)
         return None
 
 
