@@ -6,8 +6,9 @@ Usage (after ``stages=[perceive,label,train]``):
 
     .venv/bin/python scripts/oracle_on_training.py [HYDRA OVERRIDE ...]
 
-e.g. ``ivslam.repeats.count=5 ivslam.oracle.high_quantile=0.8``. Prints one Markdown row
-per method with the paired differences to ORB-SLAM.
+e.g. ``ivslam.repeats.count=5 ivslam.oracle.high_quantile=0.8``; ``--pose-oracle`` adds the
+pose oracle's row, ``--no-map-oracle`` leaves the map-point oracle out. Prints one Markdown
+row per method with the paired differences to ORB-SLAM.
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(overrides: list[str]) -> None:
+    pose = "--pose-oracle" in overrides
+    no_map = "--no-map-oracle" in overrides
+    overrides = [o for o in overrides if not o.startswith("--")]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("config", overrides=["experiment=ivslam", "profile=default",
                                            *overrides])
@@ -49,7 +53,8 @@ def main(overrides: list[str]) -> None:
         scale = fit_scale(np.concatenate(errs), float(ocfg.low_quantile),
                           float(ocfg.high_quantile))
     tests = [("training", s) for s in train_sequences(cfg)]
-    jobs = [replace(j, model_path=None, oracle_scale=scale, keep_logs=False)
+    jobs = [replace(j, model_path=None, oracle_scale=None if no_map else scale,
+                    pose_oracle=pose, keep_logs=False)
             for j in _jobs(cfg, tests, work)]
     runs = slam_runs.run_jobs(jobs, int(cfg.ivslam.repeats.workers))
     per = pd.DataFrame([{"method": r.method, "dataset": r.dataset, "trajectory": r.trajectory,

@@ -42,6 +42,8 @@ def job_key(job: SessionJob) -> str:
         "oracle": None if job.oracle_scale is None else asdict(job.oracle_scale),
         "keep_logs": job.keep_logs,
     }
+    if job.pose_oracle:  # absent when off, so the keys of runs stored before it still hold
+        what["pose_oracle"] = True
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()
 
 

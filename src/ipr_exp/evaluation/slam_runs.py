@@ -35,8 +35,9 @@ from ipr_exp.perception.vslam import SlamSettings, StereoSlam
 ORB_SLAM = "ORB-SLAM"
 IV_SLAM = "IV-SLAM"
 ORACLE = "IV-SLAM (oracle cost)"
+POSE_ORACLE = "IV-SLAM (pose oracle)"
 #: the methods' order in every table
-METHOD_ORDER = (ORB_SLAM, IV_SLAM, ORACLE)
+METHOD_ORDER = (ORB_SLAM, IV_SLAM, ORACLE, POSE_ORACLE)
 
 
 @dataclass(frozen=True)
@@ -108,12 +109,13 @@ class SessionJob:
     delta_m: float
     model_path: Path | None = None  # the exported cost-map net (None: no IV-SLAM row)
     oracle_scale: Any = None  # introspection.oracle_cost.OracleScale, or None
+    pose_oracle: bool = False  # the IV-SLAM (pose oracle) row (needs reference poses)
     keep_logs: bool = False
 
 
-def _run(job: SessionJob, frames: list[Frame],
-         cost_fn: object = None) -> tuple[StereoSlam, float]:
-    slam = StereoSlam(job.settings, job.seq.calib, cost_fn)  # type: ignore[arg-type]
+def _run(job: SessionJob, frames: list[Frame], cost_fn: object = None,
+         edge_oracle: object = None) -> tuple[StereoSlam, float]:
+    slam = StereoSlam(job.settings, job.seq.calib, cost_fn, edge_oracle)  # type: ignore[arg-type]
     t0 = time.perf_counter()
     for fr in frames:
         slam.process(fr.index, fr.timestamp, fr.left, fr.right)
@@ -137,8 +139,9 @@ def _result(job: SessionJob, method: str, slam: StereoSlam, seconds: float,
 
 
 def run_job(job: SessionJob) -> list[SlamRun]:
-    """ORB-SLAM, the oracle (where the session has depth and a scale was fitted) and the
-    learned IV-SLAM on one session and repeat."""
+    """ORB-SLAM, the oracles (the map-point oracle where the session has depth and a scale
+    was fitted, the pose oracle where asked) and the learned IV-SLAM on one session and
+    repeat."""
     import torch
 
     threads = torch.get_num_threads()
@@ -158,6 +161,11 @@ def run_job(job: SessionJob) -> list[SlamRun]:
                                     seq.calib.K, job.oracle_scale, (seq.height, seq.width))
             slam, dt = _run(job, frames, oracle)
             out.append(_result(job, ORACLE, slam, dt))
+        if job.pose_oracle and job.seq.poses is not None:
+            from ipr_exp.introspection.pose_oracle import PoseOracle
+
+            slam, dt = _run(job, frames, None, PoseOracle(job.seq.poses))
+            out.append(_result(job, POSE_ORACLE, slam, dt))
         if job.model_path is not None:
             predictor = _predictor(job.model_path)
             s0, c0 = predictor.seconds, predictor.calls

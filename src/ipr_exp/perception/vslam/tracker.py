@@ -15,6 +15,7 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from itertools import chain
+from typing import Protocol
 
 import cv2
 import numpy as np
@@ -41,6 +42,15 @@ log = logging.getLogger(__name__)
 #: ``frame_cost(index, left)`` method is asked through it instead (a cost that depends on the
 #: frame, not only on its image: the oracle cost map of ``introspection.oracle_cost``)
 CostFn = Callable[[np.ndarray], np.ndarray]
+
+
+class EdgeOracle(Protocol):
+    """Costs that depend on the matched map point, not only on the pixel: asked for every
+    pose optimisation's edges (``introspection.pose_oracle``)."""
+
+    def edge_costs(self, index: int, last_index: int, T_last: np.ndarray,
+                   points_w: np.ndarray, obs: np.ndarray, sigmas: np.ndarray,
+                   intr: tuple[float, float, float, float, float]) -> np.ndarray: ...
 
 
 #: settings measured in pixels, given at ``reference_width`` and scaled with the image width
@@ -195,11 +205,15 @@ class StereoSlam:
     """Stereo visual SLAM on one sequence; call :meth:`process` frame by frame."""
 
     def __init__(self, settings: SlamSettings, calib: StereoCalib,
-                 cost_fn: CostFn | None = None) -> None:
+                 cost_fn: CostFn | None = None, edge_oracle: EdgeOracle | None = None) -> None:
         self.settings = settings
         self.s = settings
         self.calib = calib
         self.cost_fn = cost_fn
+        #: overrides the cost of every matched edge (``introspection.pose_oracle``)
+        self.edge_oracle = edge_oracle
+        self._index = -1  # the frame being tracked
+        self._last_index = -1  # the frame whose pose T_last is
         self.frontend: OrbFrontend | None = None
         self.K = backend.calibration(calib.fx, calib.fy, calib.cx, calib.cy, calib.baseline_m)
         self.sigmas = settings.scale_factor ** np.arange(settings.n_levels)
@@ -222,6 +236,8 @@ class StereoSlam:
         self._hw: tuple[int, int] = (0, 0)
         self._kf_logs: dict[int, FrameLog] = {}
         self._info: np.ndarray | None = None  # the current frame's information weights
+        self._cost: np.ndarray | None = None  # and its features' costs
+        self._huber: np.ndarray | None = None  # and Huber thresholds
 
     # ------------------------------------------------------------------------------ helpers
 
@@ -253,11 +269,12 @@ class StereoSlam:
                                  else self.cost_fn(left), np.float32)
             self.last_costmap = costmap
         feats = self.frontend.extract(left, right, costmap)
-        cost = self._feature_cost(feats, costmap)
+        cost = np.asarray(self._feature_cost(feats, costmap), np.float64)
         # the predicted error distribution of each feature sets its Huber threshold; without
         # a cost map every cost is 0, which gives ORB-SLAM's theta_max
         huber = HuberReprojection.from_cost(cost, self.s.theta_max).threshold
         self._info = information_weight(cost) if self.s.cost_information else None
+        self._index, self._cost, self._huber = index, cost, huber
         if self.state != "tracking":
             entry = self._initialise(index, timestamp, feats, huber, cost)
         else:
@@ -299,6 +316,7 @@ class StereoSlam:
         self.last_kf_frame = index
         self.T_prev = None
         self.T_last = T
+        self._last_index = index
         self.state = "tracking"
         self._current = SubTrajectory(self.map.map_id, [index], [T.copy()], 1)
         return FrameLog(index, ts, "init", self.map.map_id, T.copy(), keyframe=True,
@@ -445,6 +463,8 @@ class StereoSlam:
         st = feats.has_stereo[fidx]
         fidx, pids = fidx[st], pids[st]
         pos, _, _, _ = self.map.arrays(pids)
+        if self.edge_oracle is not None:
+            self._oracle_costs(feats, fidx, pos)
         res = backend.motion_only_ba(
             T0, pos, self._obs(feats, fidx), self.sigmas[feats.octave[fidx]], huber[fidx],
             self.K, rounds=self.s.ba_rounds, iterations=self.s.ba_iterations,
@@ -452,6 +472,19 @@ class StereoSlam:
             info=None if self._info is None else self._info[fidx])
         res.fidx, res.pids = fidx, pids
         return res
+
+    def _oracle_costs(self, feats: StereoFeatures, fidx: np.ndarray, pos: np.ndarray) -> None:
+        """The edge oracle's cost of each matched feature, written into the frame's cost,
+        Huber and information arrays in place: this pose optimisation, the frame's log and
+        the keyframe (local BA) then read it as they read a cost map's."""
+        assert self._cost is not None and self._huber is not None
+        c = self.edge_oracle.edge_costs(  # type: ignore[union-attr]
+            self._index, self._last_index, self.T_last, pos, self._obs(feats, fidx),
+            self.sigmas[feats.octave[fidx]], self._intr)
+        self._cost[fidx] = c
+        self._huber[fidx] = HuberReprojection.from_cost(c, self.s.theta_max).threshold
+        if self._info is not None:
+            self._info[fidx] = information_weight(c)
 
     # ----------------------------------------------------------------------------- tracking
 
@@ -550,6 +583,7 @@ class StereoSlam:
                          inlier=res.inliers.copy(), n_seen=n_seen, cost=cost[fin].copy(),
                          point_ids=pin.copy())
         self.T_prev, self.T_last = self.T_last, res.T_wc.copy()
+        self._last_index = index
         if self._need_keyframe(index, feats, fin[res.inliers], n_in):
             self._insert_keyframe(index, feats, huber, fin[res.inliers], pin[res.inliers])
             entry.keyframe = True
