@@ -16,8 +16,12 @@ repeats:               # every method runs each test session this often (paired 
                        # (seed, repeat, session, frame); 0 turns it off
   workers: 1           # processes running (session, repeat) jobs; the default profile: 2
   bootstrap: 2000      # resamples of the paired bootstrap interval (95 %)
-oracle:                # IV-SLAM (oracle cost): each feature's cost from its true error
-  enabled: true        # needs ground-truth depth; the row is absent on data without it
+pose_oracle:           # IV-SLAM (pose oracle): each matched edge's cost from its chi2 at the
+  enabled: true        # reference's motion since the last tracked frame (the headroom of a
+                       # perfect per-feature cost; needs reference poses, no depth)
+oracle:                # IV-SLAM (oracle cost): each feature's cost from its map point's true
+  enabled: false       # position (needs ground-truth depth). Off: on the training sessions it
+                       # gained nothing and failed more (docs/IVSLAM.md); true adds its row
   low_quantile: 0.5    # cost 0 at or under this quantile of the training features' errors,
   high_quantile: 0.9   # 1 at or over this one, linear between (chosen on training sessions)
 calibration:           # the exported cost: the net's training predictions' low quantile ->

@@ -14,3 +14,7 @@ gp:                   # on a 0-255 scale, pixels at reference_width, scaled to t
   # constants of ipr_exp.labelers.costmap_gp; the two below are tuned per profile
   length_scale_px: 100.0
   var_threshold: 50.0
+# null: the GP above densifies the labels (REFERENCE.md s3). A radius (px at the GP's
+# reference width, scaled like it): each labelled feature keeps its own value in a disk and
+# the mask is the disks' union (labelers.costmap_gp.paint_sparse)
+sparse_radius_px: null

@@ -25,7 +25,7 @@ def test_ivslam_fast_end_to_end(tmp_path: Path) -> None:
     run_cli(["experiment=ivslam", "profile=fast", f"paths.root={tmp_path}"], cwd=tmp_path)
     res = tmp_path / "results" / "fast"
     agg = pd.read_csv(res / "slam_aggregate.csv")
-    assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM", "IV-SLAM (oracle cost)"}
+    assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM", "IV-SLAM (pose oracle)"}
     assert "delta_m" in agg.columns and (agg["repeats"] == 2).all()
     iv = agg[agg["method"] != "ORB-SLAM"]
     for stem in ("trans_err", "rot_err", "failures", "mdbf"):

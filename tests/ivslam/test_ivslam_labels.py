@@ -93,3 +93,29 @@ def test_gp_costmap_on_a_constructed_sparse_pattern() -> None:
     assert 0.0 <= cost.min() and cost.max() <= 1.0
     empty_cost, empty_mask = gp.fit_predict(np.zeros((0, 2)), np.zeros(0), (h, w))
     assert not empty_mask.any() and np.allclose(empty_cost, 0.0)
+
+
+def test_sparse_labels_keep_each_features_own_value_where_the_gp_blends_them() -> None:
+    """Two neighbours 12 px apart, one good (0) and one bad (1), on a 320 px image: the GP at
+    the default profile's length scale pulls each towards the other; the sparse labels
+    keep 0 and 1 at their pixels, average where disks overlap, and mask nothing else."""
+    from ipr_exp.labelers.costmap_gp import paint_sparse
+
+    uv = np.array([[100.0, 120.0], [112.0, 120.0], [300.0, 10.0], [-5.0, 3.0]])
+    val = np.array([0.0, 1.0, 0.5, 1.0])  # the last feature is off the image
+    gp = SpatioTemporalLabeler(gp={"length_scale_px": 150.0, "var_threshold": 300.0})
+    sparse = SpatioTemporalLabeler(sparse_radius_px=21.0)  # 7 px at 320 px width
+    from ipr_exp.labelers.spatiotemporal import FrameLabel
+
+    lab = FrameLabel(0, uv, val, 0.0, "labelled")
+    g, _ = gp.costmap(lab, (240, 320))
+    assert g[120, 100] > 0.25 and g[120, 112] < 0.75  # blended: 0.38 and 0.68
+    c, m = sparse.costmap(lab, (240, 320))
+    assert c[120, 100] == pytest.approx(0.0) and c[120, 112] == pytest.approx(1.0)
+    assert c[120, 106] == pytest.approx(0.5)  # both disks: their mean
+    assert c[10, 300] == pytest.approx(0.5) and m[10, 300]
+    assert not m[120, 100 + 20] and not m[200, 200]
+    # each disk has radius 7: 149 pixels (the off-image feature paints nothing)
+    disk = paint_sparse(uv[2:3], val[2:3], (240, 320), 7.0)[1]
+    assert disk.sum() == 149
+    assert not paint_sparse(uv[3:], val[3:], (240, 320), 7.0)[1].any()

@@ -20,8 +20,8 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
             cwd=tmp_path)
     res = tmp_path / "results" / "fast" / "custom"
     agg = pd.read_csv(res / "slam_aggregate.csv")
-    # the street sessions have true depth: the oracle cost row is there
-    assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM", "IV-SLAM (oracle cost)"}
+    # the street sessions have reference poses: the pose oracle row is there
+    assert set(agg["method"]) == {"IV-SLAM", "ORB-SLAM", "IV-SLAM (pose oracle)"}
     assert {"delta_m", "trans_err_pct", "rot_err_deg_per_m", "failures", "distance_m",
             "mdbf_m"} <= set(agg.columns)
     per = pd.read_csv(res / "slam_per_trajectory.csv")

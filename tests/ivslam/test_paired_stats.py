@@ -90,4 +90,28 @@ def test_report_says_when_the_oracle_row_is_absent() -> None:
            **{f"{m}_diff{s}": 0.0 for m in ("trans_err", "rot_err", "failures", "mdbf")
               for s in ("", "_ci_low", "_ci_high")}}
     text = "\n".join(slam_verdicts(pd.DataFrame([row])))
-    assert "No `IV-SLAM (oracle cost)` row" in text and "ground-truth depth" in text
+    assert "No oracle row" in text and "reference poses" in text
+
+
+def test_the_learned_share_is_read_against_the_pose_oracle_when_both_oracles_ran() -> None:
+    """ORB-SLAM 10 %, IV-SLAM 8 %, pose oracle 6 %, map-point oracle 9.9 % (translation
+    error over 20 m segments): the share is (10 - 8) / (10 - 6) = 0.5, not 2 / 0.1."""
+    from ipr_exp.experiments.ivslam import slam_aggregate
+
+    err = {"ORB-SLAM": 2.0, "IV-SLAM": 1.6, "IV-SLAM (pose oracle)": 1.2,
+           "IV-SLAM (oracle cost)": 1.98}
+    rows = [{"method": m, "dataset": "challenging", "trajectory": t, "repeat": r,
+             "trans_rmse_m": e + 0.01 * ((r + k) % 3), "rot_rmse_deg": 1.0,
+             "evaluated_m": 100.0, "failures": 0.0, "distance_m": 100.0, "frames_tracked": 50}
+            for m, e in err.items() for k, t in enumerate(("a", "b")) for r in range(5)]
+    agg = slam_aggregate(pd.DataFrame(rows), 20.0, 500, 0).set_index("method")
+    assert agg.loc["IV-SLAM (pose oracle)", "trans_err_diff_ci_high"] < 0
+    assert agg.loc["IV-SLAM", "gain_captured"] == pytest.approx(0.5, abs=0.02)
+    assert agg["gain_captured"].drop("IV-SLAM").isna().all()
+    text = "\n".join(slam_verdicts(agg.reset_index()))
+    assert "captures 50% of the IV-SLAM (pose oracle) row's" in text
+    # without the pose oracle the share falls back to the map-point oracle (which here
+    # gains significantly too: 10 -> 9.9 %)
+    less = slam_aggregate(pd.DataFrame([r for r in rows if "pose" not in r["method"]]),
+                          20.0, 500, 0).set_index("method")
+    assert less.loc["IV-SLAM", "gain_captured"] > 10

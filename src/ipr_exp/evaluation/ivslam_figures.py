@@ -14,7 +14,7 @@ import pandas as pd  # noqa: E402
 from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
 COLORS = {"ORB-SLAM": "tab:blue", "IV-SLAM": "tab:orange",
-          "IV-SLAM (oracle cost)": "tab:green"}
+          "IV-SLAM (oracle cost)": "tab:green", "IV-SLAM (pose oracle)": "tab:purple"}
 
 
 def per_trajectory_bars(per: pd.DataFrame, path: Path) -> Path:

@@ -40,6 +40,12 @@ POSE_ORACLE = "IV-SLAM (pose oracle)"
 METHOD_ORDER = (ORB_SLAM, IV_SLAM, ORACLE, POSE_ORACLE)
 
 
+def headroom_oracle(methods: Any) -> str | None:
+    """The oracle row a learned cost's share of the gain is read against: the pose oracle
+    (the sharper one, docs/IVSLAM.md) where present, else the map-point oracle."""
+    return next((m for m in (POSE_ORACLE, ORACLE) if m in methods), None)
+
+
 @dataclass(frozen=True)
 class Perturbation:
     """Repeat ``repeat``'s seeded change of a session's input (see the module docstring)."""

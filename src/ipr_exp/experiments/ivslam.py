@@ -340,6 +340,7 @@ def _jobs(cfg: DictConfig, tests: list[tuple[str, Sequence]], work: Path) -> lis
     scale = (OracleScale.load(scale_path) if ocfg is not None and ocfg.enabled
              and scale_path.exists() else None)
     settings = _settings(cfg)
+    pose_oracle = bool(cfg.ivslam.get("pose_oracle", {}).get("enabled", False))
     jobs = []
     for k, (dataset, seq) in enumerate(tests):
         for r in range(int(rep.count)):
@@ -349,7 +350,7 @@ def _jobs(cfg: DictConfig, tests: list[tuple[str, Sequence]], work: Path) -> lis
                     r, int(rep.start_step_frames), float(rep.noise_std), int(cfg.seed)),
                 settings=settings, delta_m=float(cfg.ivslam.delta_m),
                 model_path=work / "model" / "costmap_net.pt", oracle_scale=scale,
-                keep_logs=r == 0))
+                pose_oracle=pose_oracle and seq.poses is not None, keep_logs=r == 0))
     return jobs
 
 
@@ -462,7 +463,8 @@ def evaluate(ctx: StageContext) -> None:
 def slam_aggregate(per: pd.DataFrame, delta_m: float, n_boot: int, seed: int) -> pd.DataFrame:
     """One row per (dataset, method) over every repeat: the aggregate metrics, then for
     each IV-SLAM variant its paired difference to ORB-SLAM with a 95 % bootstrap interval
-    and, for the learned row, its share of the oracle's gain (translation error)."""
+    and, for the learned row, its share of the headroom oracle's gain (translation error:
+    the pose oracle where it ran, else the map-point oracle)."""
     rows = []
     for dataset in dict.fromkeys(per["dataset"]):
         d = per[per["dataset"] == dataset]
@@ -475,13 +477,14 @@ def slam_aggregate(per: pd.DataFrame, delta_m: float, n_boot: int, seed: int) ->
                                                            delta_m, n_boot, seed))
             rows.append(row)
         by = {r["method"]: r for r in rows if r["dataset"] == dataset}
-        # a share of the oracle's gain only where the oracle gains significantly (its
+        # a share of the headroom oracle's gain only where it gains significantly (its
         # interval below 0): a share of noise reads as any number
-        if {slam_runs.ORB_SLAM, slam_runs.IV_SLAM, slam_runs.ORACLE} <= set(by) and float(
-                by[slam_runs.ORACLE].get("trans_err_diff_ci_high", np.nan)) < 0:
+        oracle = slam_runs.headroom_oracle(by)
+        if oracle is not None and {slam_runs.ORB_SLAM, slam_runs.IV_SLAM} <= set(by) and float(
+                by[oracle].get("trans_err_diff_ci_high", np.nan)) < 0:
             by[slam_runs.IV_SLAM]["gain_captured"] = paired_stats.gain_captured(
                 by[slam_runs.ORB_SLAM]["trans_err_pct"], by[slam_runs.IV_SLAM]["trans_err_pct"],
-                by[slam_runs.ORACLE]["trans_err_pct"])
+                by[oracle]["trans_err_pct"])
     out = pd.DataFrame(rows)
     diff_cols = [f"{n}_diff{s}" for n in paired_stats.PAIRED_METRICS.values()
                  for s in ("", "_ci_low", "_ci_high")]
@@ -504,7 +507,7 @@ def _timing(ctx: StageContext, done: list[slam_runs.SlamRun], per: pd.DataFrame,
     metrics = {"slam_evaluate_wall_s": wall, "slam_runs": len(done),
                "costmap_net_ms_per_frame": 1e3 * net_s / max(net_calls, 1)}
     names = {slam_runs.ORB_SLAM: "orbslam", slam_runs.IV_SLAM: "ivslam",
-             slam_runs.ORACLE: "ivslam_oracle"}
+             slam_runs.ORACLE: "ivslam_oracle", slam_runs.POSE_ORACLE: "ivslam_pose_oracle"}
     for m, n in names.items():
         if frames[m]:
             metrics[f"{n}_ms_per_frame_without_net"] = 1e3 * secs[m] / frames[m]

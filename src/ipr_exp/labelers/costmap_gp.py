@@ -70,3 +70,30 @@ class CostmapGP:
         cost = np.clip(cv2.resize(grid_mean, (w, h), interpolation=cv2.INTER_LINEAR), 0, 1)
         var_img = cv2.resize(grid_var, (w, h), interpolation=cv2.INTER_LINEAR)
         return cost, var_img < self.var_threshold
+
+
+def paint_sparse(uv: np.ndarray, values: np.ndarray, shape: tuple[int, int],
+                 radius_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cost map and mask that keep each feature's own value: a disk of ``radius_px`` around
+    every feature holds its value (the mean where disks overlap), the mask is the disks'
+    union. The alternative to the GP where the features are too sparse for its length scale
+    to separate neighbours (at 320 px the default GP's 50 px scale spreads one value over
+    a tenth of the image, so the net cannot learn which feature *within* a region is bad)."""
+    h, w = shape
+    acc = np.zeros((h, w), np.float32)
+    cnt = np.zeros((h, w), np.float32)
+    r = max(int(round(radius_px)), 0)
+    dy, dx = np.mgrid[-r:r + 1, -r:r + 1]
+    disk = (dx * dx + dy * dy <= r * r + 1e-9)
+    uv = np.asarray(uv, float).reshape(-1, 2)
+    vals = np.clip(np.asarray(values, float).reshape(-1), 0.0, 1.0)
+    for (u, v), val in zip(np.rint(uv).astype(int), vals, strict=True):
+        if not (0 <= u < w and 0 <= v < h):
+            continue
+        y0, y1, x0, x1 = max(v - r, 0), min(v + r + 1, h), max(u - r, 0), min(u + r + 1, w)
+        m = disk[y0 - (v - r):y1 - (v - r), x0 - (u - r):x1 - (u - r)]
+        acc[y0:y1, x0:x1] += np.float32(val) * m
+        cnt[y0:y1, x0:x1] += m
+    mask = cnt > 0
+    cost = np.where(mask, acc / np.maximum(cnt, 1.0), 0.0).astype(np.float32)
+    return cost, mask

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import chi2 as chi2_dist
 
 from ipr_exp.labelers.base import Labeler
-from ipr_exp.labelers.costmap_gp import CostmapGP
+from ipr_exp.labelers.costmap_gp import CostmapGP, paint_sparse
 from ipr_exp.perception.vslam.tracker import FrameLog
 
 # The original's fixed frame and motion gates (REFERENCE.md section 3); not settings in conf.
@@ -86,7 +86,8 @@ class SpatioTemporalLabeler(Labeler):
                  info_trans: float = POSE_INFO_TRANS, min_speed_mps: float = MIN_SPEED_MPS,
                  min_rot_deg_s: float = MIN_ROT_DEG_S, min_seen: int = 3,
                  min_features: int = 5, dof: int = STEREO_EDGE_DOF, gp: dict | None = None,
-                 info_reference_focal_px: float | None = None) -> None:
+                 info_reference_focal_px: float | None = None,
+                 sparse_radius_px: float | None = None) -> None:
         self.min_back, self.max_back = min_back, max_back
         self.chi2_gate = chi2_gate
         self.info_rot, self.info_trans = info_rot, info_trans
@@ -94,6 +95,9 @@ class SpatioTemporalLabeler(Labeler):
         self.min_speed_mps, self.min_rot_deg_s = min_speed_mps, min_rot_deg_s
         self.min_seen, self.min_features, self.dof = min_seen, min_features, dof
         self.gp = CostmapGP(**(gp or {}))
+        #: None: the GP densifies the labels (REFERENCE.md s3); a radius (px at the GP's
+        #: reference width, scaled like it): each feature's own label in a disk instead
+        self.sparse_radius_px = sparse_radius_px
 
     def info_scale(self, focal_px: float | None) -> float:
         """How much to scale the gate's information for a camera of ``focal_px``.
@@ -150,4 +154,7 @@ class SpatioTemporalLabeler(Labeler):
 
     def costmap(self, label: FrameLabel, shape: tuple[int, int]) -> tuple[np.ndarray,
                                                                           np.ndarray]:
-        return self.gp.fit_predict(label.uv, label.value, shape)
+        if self.sparse_radius_px is None:
+            return self.gp.fit_predict(label.uv, label.value, shape)
+        scale = shape[1] / self.gp.reference_width
+        return paint_sparse(label.uv, label.value, shape, self.sparse_radius_px * scale)

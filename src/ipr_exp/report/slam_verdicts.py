@@ -32,8 +32,19 @@ def _verdict(diff: float, lo: float, hi: float, lower_better: bool) -> str:
     return "significantly better" if better else "significantly worse"
 
 
+#: the oracle rows, the sharper first: the learned cost's share is read against the first
+#: present (``slam_runs.headroom_oracle``)
+_ORACLES = ("IV-SLAM (pose oracle)", "IV-SLAM (oracle cost)")
+
+
+def _headroom(agg: pd.DataFrame, dataset: str) -> str | None:
+    present = set(agg.loc[agg["dataset"] == dataset, "method"])
+    return next((m for m in _ORACLES if m in present), None)
+
+
 def _oracle_gains_nothing(agg: pd.DataFrame, dataset: str) -> bool:
-    o = agg[(agg["dataset"] == dataset) & (agg["method"] == "IV-SLAM (oracle cost)")]
+    oracle = _headroom(agg, dataset)
+    o = agg[(agg["dataset"] == dataset) & (agg["method"] == oracle)]
     return len(o) == 1 and not float(o["trans_err_diff_ci_high"].iloc[0]) < 0
 
 
@@ -65,17 +76,18 @@ def slam_verdicts(agg: pd.DataFrame) -> list[str]:
                      "caused it), so this is not read as better tracking.")
         share = float(row.get("gain_captured", np.nan))
         if np.isfinite(share):
-            line += (f" The learned cost captures {100 * share:.0f}% of the oracle cost's "
-                     "translation-error gain.")
+            line += (f" The learned cost captures {100 * share:.0f}% of the "
+                     f"{_headroom(agg, row['dataset'])} row's translation-error gain.")
         elif row["method"] == "IV-SLAM" and _oracle_gains_nothing(agg, row["dataset"]):
-            line += (" The oracle cost gains no significant translation error here, so no "
-                     "share of its gain is read.")
+            line += (f" The {_headroom(agg, row['dataset'])} row gains no significant "
+                     "translation error here, so no share of its gain is read.")
         lines.append(line)
     if not lines:
         return []
-    if "IV-SLAM (oracle cost)" not in set(agg["method"]):
-        lines.append("- No `IV-SLAM (oracle cost)` row: the oracle needs ground-truth depth, "
-                     "which these sessions do not have (or `ivslam.oracle.enabled=false`).")
+    if not set(_ORACLES) & set(agg["method"]):
+        lines.append("- No oracle row: the pose oracle needs reference poses "
+                     "(`ivslam.pose_oracle.enabled`), the map-point oracle "
+                     "(`IV-SLAM (oracle cost)`, `ivslam.oracle.enabled`) ground-truth depth.")
     if len({int(r) for r in agg["repeats"].dropna()}) and int(agg["repeats"].max()) < 2:
         lines.append("- One repeat only: the intervals are those of a single run and say "
                      "nothing of the tracker's run-to-run noise (set ivslam.repeats.count).")

@@ -1,0 +1,100 @@
+"""Do IV-SLAM's training labels (each edge's chi2 at ORB-SLAM's *estimated* pose, REFERENCE.md
+s3) already say what the pose oracle says (its chi2 at the *reference* motion)? Runs plain
+ORB-SLAM on the training sessions and prints, per session, the agreement of the two over the
+final round's edges: Spearman's rho, the AUROC of the label for the edges the oracle gives a
+cost >= 0.5, and how many of those edges ORB-SLAM kept as inliers (the ones that bias its
+pose). Training sessions only.
+
+With ``--net=PATH`` (an exported cost-map net) the net's cost at each feature's pixel is
+scored the same way; ``--only=<env>/<session>`` keeps one session (e.g. a training session
+held out of the net's fit: the fold the label settings are chosen by).
+
+Usage: ``.venv/bin/python scripts/labels_vs_pose_oracle.py [--net=PATH] [--only=S] [OVERRIDE ...]``
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+from scipy.stats import spearmanr
+from sklearn.metrics import roc_auc_score
+
+import ipr_exp.config  # noqa: F401  (registers the schema)
+from ipr_exp.experiments.ivslam import _settings, train_sequences
+from ipr_exp.introspection.pose_oracle import PoseOracle
+from ipr_exp.labelers.spatiotemporal import normalised_chi2
+from ipr_exp.perception.vslam import StereoSlam
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class _Recorder(PoseOracle):
+    """Records the oracle's cost of each frame's last pose optimisation and applies none
+    (cost 0 everywhere: the run is ORB-SLAM's exactly)."""
+
+    def __init__(self, poses: np.ndarray) -> None:
+        super().__init__(poses)
+        self.last: dict[int, np.ndarray] = {}
+
+    def edge_costs(self, index, last_index, T_last, points_w, obs, sigmas, intr):  # type: ignore[override]
+        self.last[index] = super().edge_costs(index, last_index, T_last, points_w, obs,
+                                              sigmas, intr)
+        return np.zeros(len(points_w))
+
+
+def _flag(args: list[str], name: str) -> str | None:
+    return next((a.split("=", 1)[1] for a in args if a.startswith(f"--{name}=")), None)
+
+
+def main(args: list[str]) -> None:
+    net_path, only = _flag(args, "net"), _flag(args, "only")
+    overrides = [a for a in args if not a.startswith("--")]
+    predictor = None
+    if net_path:
+        from ipr_exp.introspection.costmap_net import CostmapPredictor
+        from ipr_exp.perception.vslam.tracker import costs_at
+
+        predictor = CostmapPredictor(Path(net_path))
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("config", overrides=["experiment=ivslam", "profile=default",
+                                           *overrides])
+    settings = _settings(cfg)
+    print("| session | edges | oracle mean | oracle >= 0.5 | label mean | Spearman | "
+          "AUROC | ORB-SLAM inliers among oracle >= 0.5 |"
+          + (" net Spearman | net AUROC |" if predictor else ""))
+    print("|---|---|---|---|---|---|---|---|" + ("---|---|" if predictor else ""))
+    for seq in train_sequences(cfg):
+        if only and f"{seq.environment}/{seq.name}" != only:
+            continue
+        rec = _Recorder(seq.poses)
+        slam = StereoSlam(settings, seq.calib, None, rec)
+        net: dict[int, np.ndarray] = {}
+        for i in range(len(seq)):
+            fr = seq[i]
+            fl = slam.process(fr.index, fr.timestamp, fr.left, fr.right)
+            if predictor is not None and fl.event == "tracked":
+                net[fl.index] = costs_at(np.asarray(predictor(fr.left)), fl.uv)
+        # the last pose optimisation of a tracked frame is the one its log describes
+        keep = [fl for fl in slam.logs if fl.event == "tracked" and fl.index in rec.last
+                and len(rec.last[fl.index]) == len(fl.chi2)]
+        lab = np.concatenate([normalised_chi2(fl.chi2) for fl in keep])
+        ora = np.concatenate([rec.last[fl.index] for fl in keep])
+        inl = np.concatenate([fl.inlier for fl in keep])
+        hi = ora >= 0.5
+        two = 0 < hi.sum() < len(hi)
+        auc = roc_auc_score(hi, lab) if two else float("nan")
+        line = (f"| {seq.environment}/{seq.name} | {len(lab)} | {ora.mean():.3f} | "
+                f"{hi.mean():.3f} | {lab.mean():.3f} | {spearmanr(lab, ora).statistic:.3f} | "
+                f"{auc:.3f} | {inl[hi].mean():.2f} |")
+        if predictor is not None:
+            c = np.concatenate([net[fl.index] for fl in keep])
+            line += (f" {spearmanr(c, ora).statistic:.3f} | "
+                     f"{roc_auc_score(hi, c) if two else float('nan'):.3f} |")
+        print(line)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
