@@ -27,6 +27,9 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
     per = pd.read_csv(res / "slam_per_trajectory.csv")
     assert len(per) == 6 and (per["trajectory"] == "test_s002").all()  # 3 methods x 2
     assert len(pd.read_csv(res / "feature_ranking.csv")) == 10
+    recog = pd.read_csv(res / "slam_cost_recognition.csv")  # the learned cost vs the oracle
+    assert list(recog["dataset"]) == ["challenging"] and (recog["edges"] > 0).all()
+    assert recog["learned_auroc"].between(0, 1).all() or recog["learned_auroc"].isna().all()
     for png in ("slam_per_trajectory", "slam_trajectories", "slam_features", "feature_ranking"):
         assert (res / f"{png}.png").stat().st_size > 0
     tdir = res / "trajectories" / "challenging" / "test_s002"

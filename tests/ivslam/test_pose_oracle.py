@@ -125,3 +125,21 @@ def _drift_m(run, seq) -> float:
     return max(float(np.linalg.norm((np.linalg.inv(T0) @ f.T_wc)[:3, 3]
                                     - (np.linalg.inv(P0) @ seq.poses[f.index])[:3, 3]))
                for f in fl)
+
+
+def test_cost_recognition_scores_the_learned_cost_against_the_oracles() -> None:
+    from ipr_exp.evaluation.cost_recognition import recognition_row, recognition_table
+
+    oracle = np.array([0.0, 0.1, 0.6, 1.0, np.nan])
+    good = recognition_row("d", oracle, np.array([0.1, 0.2, 0.7, 0.9, 0.5]))
+    assert good["edges"] == 4 and good["oracle_high_share"] == pytest.approx(0.5)
+    assert good["learned_auroc"] == pytest.approx(1.0)
+    assert good["learned_spearman"] == pytest.approx(1.0)
+    bad = recognition_row("d", oracle, np.array([0.9, 0.8, 0.2, 0.1, 0.0]))
+    assert bad["learned_auroc"] == pytest.approx(0.0)
+    flat = recognition_row("d", oracle, np.full(5, 0.3))
+    assert flat["learned_auroc"] == pytest.approx(0.5) and np.isnan(flat["learned_spearman"])
+    assert np.isnan(recognition_row("d", np.zeros(3), np.ones(3))["learned_auroc"])
+    t = recognition_table({"a": [(oracle[:2], np.zeros(2)), (oracle[2:4], np.ones(2))],
+                           "b": []})
+    assert list(t["dataset"]) == ["a"] and t["learned_auroc"].iloc[0] == pytest.approx(1.0)

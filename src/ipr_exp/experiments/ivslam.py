@@ -444,6 +444,13 @@ def evaluate(ctx: StageContext) -> None:
         **cost_signal.cost_summary(c),
         **_high_error_recognition(work, e, c)})
     _record_cost_signal(results, c, ctx.tracker, never_tracked_notes(agg))
+    recog = _cost_recognition(runs, by_key, predictor)
+    if len(recog):
+        write_table(recog, results, "slam_cost_recognition")
+        for r in recog.to_dict("records"):
+            ctx.tracker.log_metrics({f"{r['dataset']}.cost_recognition.{k}": float(v)
+                                     for k, v in r.items() if k != "dataset"
+                                     and np.isfinite(float(v))})
     hce_cfg = ctx.cfg.ivslam.hard_case_effects
     write_table(slam_hard_cases.failure_table(runs, by_key, int(hce_cfg.loss_window_frames),
                                               float(hce_cfg.dominant_share)),
@@ -514,6 +521,25 @@ def _timing(ctx: StageContext, done: list[slam_runs.SlamRun], per: pd.DataFrame,
     ctx.tracker.log_metrics(metrics)
     log.info("IV-SLAM evaluate: %d runs in %.0f s; %s", len(done), wall,
              ", ".join(f"{k} {v:.1f}" for k, v in metrics.items() if "ms_per" in k))
+
+
+def _cost_recognition(runs: dict, by_key: dict, predictor: object) -> pd.DataFrame:
+    """The learned cost against the pose oracle's at the oracle run's edges (repeat 0),
+    per dataset (``evaluation.cost_recognition``); empty without a pose-oracle run."""
+    from ipr_exp.evaluation import cost_recognition
+
+    pairs: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for (dataset, traj, method), run in runs.items():
+        if method != slam_runs.POSE_ORACLE or not run.logs:
+            continue
+        seq = by_key[(dataset, traj)]
+        tracked = [fl for fl in run.logs if fl.event == "tracked" and len(fl.uv)]
+        learned = feature_ranking.predicted_costs(tracked, lambda i, s=seq: s[i].left,
+                                                  predictor)  # type: ignore[arg-type]
+        pairs.setdefault(dataset, []).append(
+            (np.concatenate([fl.cost for fl in tracked]) if tracked else np.zeros(0),
+             np.concatenate([fl.cost for fl in learned]) if learned else np.zeros(0)))
+    return cost_recognition.recognition_table(pairs)
 
 
 def _high_error_recognition(work: Path, errors: np.ndarray, costs: np.ndarray) -> dict[

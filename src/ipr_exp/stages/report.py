@@ -34,6 +34,8 @@ SECTIONS: list[tuple[str, str]] = [
     ("slam_aggregate", "IV-SLAM vs ORB-SLAM: aggregate"),
     ("slam_per_trajectory", "IV-SLAM vs ORB-SLAM: per trajectory"),
     ("slam_failures", "IV-SLAM vs ORB-SLAM: each tracking failure and the hard case before it"),
+    ("slam_cost_recognition", "IV-SLAM: how well the learned cost finds the edges the pose "
+     "oracle distrusts"),
     ("ivslam_labels", "IV-SLAM: labeler coverage of the training keyframes"),
     ("feature_ranking", "IV-SLAM: feature ranking"),
 ]
@@ -84,6 +86,11 @@ SECTION_NOTES: dict[str, str] = {
     "oracle's translation-error gain (the map-point oracle's without it). `easy` is the "
     "easy preset (clear weather, no hard case), `challenging` the ID and OOD test sessions "
     "and the SLAM test bed.",
+    "slam_cost_recognition": "At the final-round edges of the pose oracle's runs (repeat 0): "
+    "oracle_mean / oracle_high_share: the oracle's cost and the share of edges it costs >= "
+    "0.5; learned_auroc: the learned cost (the net at the same pixels) as a ranking of those "
+    "edges (0.5 = a guess); learned_spearman: its rank correlation with the oracle's cost. "
+    "The learned row's share of the oracle's SLAM gain is bounded by how well it ranks them.",
     "feature_ranking": "Mean ground-truth reprojection error (each observation against its "
     "map point's true 3D position, projected with the true pose) of the top x% of ORB-SLAM's "
     "features, ordered at random, by the cost the introspection function predicts, and "
