@@ -47,7 +47,12 @@ ivslam:
   # failures 7 -> 2 and the easy error 4.3 / 4.3 -> 1.4 / 3.7 % (docs/IVSLAM.md); wider
   # images (KITTI, 640x480) are above the floor and unchanged
   perception: {min_features: 1000}
-  labeler: {min_back: 5, max_back: 10, gp: {length_scale_px: 150.0, var_threshold: 300.0}}
+  # each labelled feature keeps its own label in a 4 px disk (12 px at the GP's 960 px
+  # reference width) instead of the GP's 50 px blend: chosen on two folds of the training
+  # sessions (train on the other four, score the held-out one against the pose oracle):
+  # the net's AUROC 0.542 -> 0.601 (city/s004), 0.517 -> 0.533 (city/s005; docs/IVSLAM.md)
+  labeler: {min_back: 5, max_back: 10, gp: {length_scale_px: 150.0, var_threshold: 300.0},
+            sparse_radius_px: 12.0}
   introspection: {width_mult: 0.5, decoder_channels: 32, epochs: 10, batch_size: 8,
                   input_width: 160}
 # Learned stereo (IPr vs MC-Dropout / Ensemble): 320x240, f*b ~ 104 px m -> 64 px reach 1.6 m.
