@@ -372,6 +372,7 @@ ivslam:
     gp:
       length_scale_px: 150.0
       var_threshold: 300.0
+    sparse_radius_px: 12.0
   introspection:
     _target_: ipr_exp.introspection.costmap_net.CostmapNetSettings
     width_mult: 0.5
@@ -402,8 +403,10 @@ ivslam:
     noise_std: 1.0
     workers: 2
     bootstrap: 2000
-  oracle:
+  pose_oracle:
     enabled: true
+  oracle:
+    enabled: false
     low_quantile: 0.5
     high_quantile: 0.9
   calibration:

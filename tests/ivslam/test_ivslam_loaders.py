@@ -148,7 +148,8 @@ def test_ivslam_runs_every_stage_on_a_kitti_layout_folder(tmp_path: Path) -> Non
     per, res = _ivslam_stages(tmp_path, ["dataset=kitti", f"dataset.root={root}",
                                          "dataset.train=[\"00\",\"01\"]",
                                          "dataset.id_test=[\"02\"]"])
-    assert set(per["method"]) == {"ORB-SLAM", "IV-SLAM"}  # no true depth: no oracle row
+    # no true depth: no map-point oracle row; reference poses: the pose oracle's
+    assert set(per["method"]) == {"ORB-SLAM", "IV-SLAM", "IV-SLAM (pose oracle)"}
     assert (per["frames"] == 12 - per["repeat"]).all() and (per["frames_tracked"] > 6).all()
     labels = pd.read_csv(tmp_path / "intermediate" / "fast" / "kitti" / "ivslam" / "labels" /
                          "index.csv")
@@ -165,5 +166,6 @@ def test_ivslam_runs_every_stage_on_a_euroc_folder(tmp_path: Path) -> None:
         _write_euroc(tmp_path / "euroc" / name, frames, calib)
     per, _ = _ivslam_stages(tmp_path, ["dataset=euroc", f"dataset.root={tmp_path / 'euroc'}",
                                        "dataset.train=[MH_01]", "dataset.id_test=[MH_02]"])
-    assert len(per) == 4 and (per["frames_tracked"] > 6).all()  # 2 methods x 2 repeats
+    assert len(per) == 6 and (per["frames_tracked"] > 6).all()  # 3 methods x 2 repeats
+    assert "IV-SLAM (oracle cost)" not in set(per["method"])  # it needs true depth
     assert np.isfinite(per["trans_err_pct"]).all()
