@@ -42,6 +42,11 @@ def test_ivslam_fast_end_to_end(tmp_path: Path) -> None:
     orb = per[per["method"] == "ORB-SLAM"].set_index(["trajectory", "repeat"])["frames"]
     assert all(orb[(t, 1)] == orb[(t, 0)] - 1 for t, _ in orb.index)
     assert len(pd.read_csv(res / "feature_ranking.csv")) == 10
+    # the pose oracle logged a cost in [0, 1] on every dataset's edges, some of them bad
+    recog = pd.read_csv(res / "slam_cost_recognition.csv").set_index("dataset")
+    assert set(recog.index) == set(agg["dataset"]) and (recog["edges"] > 0).all()
+    assert recog["oracle_mean"].between(0, 1).all()
+    assert (recog.loc["challenging", "oracle_high_share"] > 0)
     for png in ("slam_per_trajectory", "slam_trajectories", "feature_ranking"):
         assert (res / f"{png}.png").exists()
     tums = list((res / "trajectories").rglob("*.tum"))
