@@ -30,20 +30,15 @@ import numpy as np
 
 from ipr_exp.data.sequence import Frame, Sequence
 from ipr_exp.evaluation import slam_metrics
+from ipr_exp.evaluation.slam_methods import (  # noqa: F401  (re-exported)
+    IV_SLAM,
+    METHOD_ORDER,
+    ORACLE,
+    ORB_SLAM,
+    POSE_ORACLE,
+    headroom_oracle,
+)
 from ipr_exp.perception.vslam import SlamSettings, StereoSlam
-
-ORB_SLAM = "ORB-SLAM"
-IV_SLAM = "IV-SLAM"
-ORACLE = "IV-SLAM (oracle cost)"
-POSE_ORACLE = "IV-SLAM (pose oracle)"
-#: the methods' order in every table
-METHOD_ORDER = (ORB_SLAM, IV_SLAM, ORACLE, POSE_ORACLE)
-
-
-def headroom_oracle(methods: Any) -> str | None:
-    """The oracle row a learned cost's share of the gain is read against: the pose oracle
-    (the sharper one, docs/IVSLAM.md) where present, else the map-point oracle."""
-    return next((m for m in (POSE_ORACLE, ORACLE) if m in methods), None)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ipr_exp.evaluation.slam_methods import ORACLES, headroom_oracle
+
 #: (difference column stem, what it is, unit, lower is better)
 _METRICS = [("trans_err", "translation error", "pp", True),
             ("rot_err", "rotation error", "deg/m", True),
@@ -32,14 +34,8 @@ def _verdict(diff: float, lo: float, hi: float, lower_better: bool) -> str:
     return "significantly better" if better else "significantly worse"
 
 
-#: the oracle rows, the sharper first: the learned cost's share is read against the first
-#: present (``slam_runs.headroom_oracle``)
-_ORACLES = ("IV-SLAM (pose oracle)", "IV-SLAM (oracle cost)")
-
-
 def _headroom(agg: pd.DataFrame, dataset: str) -> str | None:
-    present = set(agg.loc[agg["dataset"] == dataset, "method"])
-    return next((m for m in _ORACLES if m in present), None)
+    return headroom_oracle(agg.loc[agg["dataset"] == dataset, "method"])
 
 
 def _oracle_gains_nothing(agg: pd.DataFrame, dataset: str) -> bool:
@@ -84,7 +80,7 @@ def slam_verdicts(agg: pd.DataFrame) -> list[str]:
         lines.append(line)
     if not lines:
         return []
-    if not set(_ORACLES) & set(agg["method"]):
+    if not set(ORACLES) & set(agg["method"]):
         lines.append("- No oracle row: the pose oracle needs reference poses "
                      "(`ivslam.pose_oracle.enabled`), the map-point oracle "
                      "(`IV-SLAM (oracle cost)`, `ivslam.oracle.enabled`) ground-truth depth.")
