@@ -14,4 +14,11 @@ experiment:
 ivoa:
   max_frames_per_session: 0  # 0 = every frame (profiles cap it)
   val_fraction: 0.1          # last frames of each train session, to monitor training
-  clustering: {k: 0, k_min: 2, k_max: 6, max_points: 1500, min_tag_frac: 0.1, perplexity: 30.0}
+  # The price of a missed obstacle in false ones when choosing the operating point on the
+  # held-out training frames: a missed obstacle drives the robot into something, a false
+  # one only stops it (issue 30). Fixed before any test result under it was read.
+  missed_obstacle_cost: 5.0
+  # frame_wide_tags: conditions that cover whole frames (their own column, never a
+  # cluster's source: they would win every cluster of their frames)
+  clustering: {k: 0, k_min: 2, k_max: 6, max_points: 1500, min_tag_frac: 0.1, perplexity: 30.0,
+               frame_wide_tags: [low_light]}

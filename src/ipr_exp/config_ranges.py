@@ -27,6 +27,8 @@ RULES: tuple[tuple[str, float, float, bool], ...] = (
     ("*.repeats.workers", 1, INF, True), ("*.repeats.bootstrap", 1, INF, True),
     ("*.repeats.start_step_frames", 0, INF, True), ("*.oracle.*_quantile", 0, 1, False),
     ("*.testbed.frames_per_session", 2, INF, True),
+    # IVOA's operating point: a missed obstacle costs at least a false one
+    ("*.missed_obstacle_cost", 1, INF, False),
     # fractions and probabilities
     ("*frac", 0, 1, False), ("*fraction", 0, 1, False), ("*.dropout", 0, 0.99, False),
     ("*_share", 0, 1, False), ("*.momentum", 0, 1, False), ("*.p_threshold", 0, 1, False),

@@ -120,23 +120,44 @@ def test_tag_names_from_legend():
     assert hce.tag_names({}) == []
 
 
-def test_pooled_counts_give_a_dark_split_its_reference():
+def test_a_tag_is_compared_with_untagged_pixels_of_its_own_sessions_only():
+    """Issue 30, item 5: a dark session (every pixel tagged) has no reference of its own;
+    pooling it with a day session must not compare its pixels with the day's (another
+    place and light): its ratio is not measurable, and the pooled row keeps the day only."""
     gt, tags, est = _frame()
     dark = hce.PixelEffects(NAMES)
-    dark.add(est, gt, np.full_like(tags, 2), FB)  # every pixel glare: no untagged pixel
+    dark.add(est, gt, np.full_like(tags, 2), FB, session="night")  # every pixel glare
     day = hce.PixelEffects(NAMES)
     est2 = est.copy()
     est2[:, 20] = np.nan
-    day.add(est2, gt, tags, FB)
+    day.add(est2, gt, tags, FB, session="day")
     assert np.isnan(dark.table("F", "dark")["ratio"]).all()
-    pooled = hce.PixelEffects(NAMES)
-    pooled.absorb(dark)
-    pooled.absorb(day)
-    t = pooled.table("F", "all").set_index(["tag", "metric"])
+    assert dark.table("F", "dark")["support_untagged"].eq(0).all()
+    t = hce.effects_table({"dark": dark, "day": day}, "F")
+    t = t[t["split"] == "all"].set_index(["tag", "metric"])
     assert t.loc[("glare", "failure_rate"), "error_untagged"] == pytest.approx(1 / 12)
-    assert t.loc[("glare", "failure_rate"), "support_in_tag"] == 200 + 50
+    assert t.loc[("glare", "failure_rate"), "support_in_tag"] == 50  # the day's glare only
+    both = hce.PixelEffects(NAMES)
+    both.absorb(dark)
+    both.absorb(day)
+    assert both.n[1] == 200 + 50 and set(both.sessions) == {"night", "day"}
     with pytest.raises(ValueError, match="cannot pool"):
-        pooled.absorb(hce.PixelEffects(["other"]))
+        both.absorb(hce.PixelEffects(["other"]))
+    v = hce.verdicts(hce.effects_table({"dark": dark}, "F")).set_index("tag")
+    assert v.loc["glare", "verdict"] == hce.NOT_MEASURABLE
+
+
+def test_slam_feature_effects_compare_within_sessions():
+    # session 0: glare features err 4 px, untagged 1 px; session 1: untagged only, 10 px
+    errors = np.array([4.0, 4.0, 1.0, 1.0, 10.0, 10.0])
+    tags = np.array([2, 2, 0, 0, 0, 0])
+    sess = np.array([0, 0, 0, 0, 1, 1])
+    row = hce.feature_effects(errors, tags, NAMES, "ORB", "s", sess).iloc[0]
+    assert row["ratio"] == pytest.approx(4.0) and row["support_untagged"] == 2
+    pooled = hce.feature_effects(errors, tags, NAMES, "ORB", "s").iloc[0]
+    assert pooled["ratio"] == pytest.approx(4.0 / 5.5)  # without sessions: one pool
+    only = hce.feature_effects(errors[:2], tags[:2], NAMES, "ORB", "s", sess[:2]).iloc[0]
+    assert np.isnan(only["ratio"])
 
 
 def test_effects_table_adds_pooled_rows_and_tag_shares():

@@ -17,8 +17,11 @@ def _check_results(results: Path) -> None:
     assert set(df["class"]) == {"TP", "TN", "FP", "FN", "macro avg"}
     assert set(df["split"]) == {"ID", "OOD"}
     assert df[["precision", "recall", "f1"]].apply(lambda c: c.between(0, 1)).all().all()
+    assert {"auroc", "ap", "nll", "nll_infinite", "nll_infinite_share"} <= set(df)
     gt = df[df["reference"] == "ground_truth"]
-    assert {"auroc", "ap", "nll", "nll_infinite"} <= set(df)
+    # every labelled patch is in the mean, under the stated density floor
+    scored = gt[gt["support"] > 0]
+    assert scored["nll"].notna().all() and (scored["nll"] <= 9.2104).all()
     assert gt[["auroc", "ap"]].dropna().apply(lambda c: c.between(0, 1)).all().all()
     # samples whose NLL is infinite: a whole count, at most the split's patches
     for split, g in gt.groupby("split"):
@@ -28,6 +31,10 @@ def _check_results(results: Path) -> None:
     obst = pd.read_csv(results / "ivoa_obstacle_errors.csv")
     assert set(obst["method"]) == {"SGBM", "SGBM + introspection"}
     assert {"false_per_100m", "missed_per_100m", "drop_fp_at", "flag_fn_at"} <= set(obst)
+    # the operating point was chosen under the configured price of a missed obstacle
+    acted = obst[obst["method"] == "SGBM + introspection"]
+    assert (acted["missed_cost"] == 5.0).all() and obst.loc[
+        obst["method"] == "SGBM", "missed_cost"].isna().all()
     raw = obst[obst["method"] == "SGBM"].set_index("split")
     # The raw counts are the classification table's FP / FN support.
     for split in raw.index:

@@ -102,6 +102,49 @@ def test_operating_point_minimises_errors_on_the_given_patches() -> None:
     assert math.isnan(per_100m(3, 0.0))
 
 
+def test_nll_mean_takes_every_patch_under_the_density_floor() -> None:
+    """Issue 30, item 5: an infinite NLL is floored, not left out of the mean."""
+    from ipr_exp.evaluation.ivoa_metrics import (
+        DENSITY_FLOOR,
+        classification_rows,
+        floored_mean_nll,
+    )
+
+    cap = -math.log(DENSITY_FLOOR)
+    assert floored_mean_nll(np.array([1.0, np.inf, np.nan])) == pytest.approx((1 + cap) / 2)
+    assert math.isnan(floored_mean_nll(np.array([np.nan])))
+    y = np.array([TP, TP, FN, FN])
+    nll = np.array([0.5, 1.5, np.inf, 2.0])
+    rows = classification_rows(y, np.eye(4)[y], "ID", "ground_truth", nll, np.isinf(nll))
+    by = {r["class"]: r for r in rows}
+    assert by["TP"]["nll"] == pytest.approx(1.0) and by["TP"]["nll_infinite"] == 0
+    assert by["FN"]["nll"] == pytest.approx((cap + 2.0) / 2)
+    assert by["FN"]["nll_infinite_share"] == pytest.approx(0.5)
+    assert by["macro avg"]["nll"] == pytest.approx((0.5 + 1.5 + cap + 2.0) / 4)
+    assert by["macro avg"]["nll_infinite"] == 1
+
+
+def test_operating_point_prices_a_missed_obstacle_above_a_false_one() -> None:
+    """Issue 30, item 5: flagging the one missed obstacle (p(FN) 0.4) also flags two free
+    patches (p(FN) 0.5); dropping the ghost (p(FP) 0.6) also drops a real obstacle (0.7).
+    At equal prices neither pays; at 5 false per missed one the flag pays and the drop
+    never does."""
+    labels = np.array([FN, TN, TN, FP, TP])
+    pred = np.array([False, False, False, True, True])
+    ref = np.array([True, False, False, False, True])
+    p = _probs([[0, 0.6, 0, 0.4], [0, 0.5, 0, 0.5], [0, 0.5, 0, 0.5], [0, 0, 0.6, 0.4],
+                [0.3, 0, 0.7, 0]])
+    even = choose_operating_point(labels, pred, ref, p)
+    assert (even.drop_fp_at, even.flag_fn_at, even.missed_cost) == (1.01, 1.01, 1.0)
+    priced = choose_operating_point(labels, pred, ref, p, missed_cost=5.0)
+    assert priced.drop_fp_at == 1.01 and 0.35 < priced.flag_fn_at <= 0.4
+    assert priced.missed_cost == 5.0
+    e = count_errors(labels, pred, ref, p, priced)
+    assert (e["false_obstacles"], e["missed_obstacles"]) == (3, 0)
+    with pytest.raises(ValueError, match="missed_cost"):
+        choose_operating_point(labels, pred, ref, p, missed_cost=0.5)
+
+
 def test_label_persistence_tells_fixed_causes_from_noise() -> None:
     from ipr_exp.evaluation.label_persistence import persistence_rows
 

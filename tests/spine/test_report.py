@@ -86,4 +86,20 @@ def test_a_rise_in_missed_obstacles_is_never_called_an_improvement() -> None:
     lines = [ln for ln in obstacle_verdicts(df) if ln.startswith("- ")]
     assert len(lines) == 2
     assert "100 -> 150 (+50 %)" in lines[0] and "not an improvement" in lines[0]
-    assert "not an improvement" not in lines[1] and "fewer of both" in lines[1]
+    assert "not an improvement" not in lines[1] and "no more of the other" in lines[1]
+    assert "Priced" not in lines[0]  # no missed_cost column: no priced sentence
+
+
+def test_fewer_missed_but_more_false_obstacles_is_read_as_a_trade_with_its_price() -> None:
+    import pandas as pd
+
+    from ipr_exp.report.obstacle_verdicts import obstacle_verdicts
+
+    df = pd.DataFrame([
+        {"split": "ID", "method": "SGBM", "false_per_100m": 100.0, "missed_per_100m": 50.0,
+         "missed_cost": float("nan")},
+        {"split": "ID", "method": "SGBM + introspection", "false_per_100m": 140.0,
+         "missed_per_100m": 40.0, "missed_cost": 5.0}])
+    (line,) = [ln for ln in obstacle_verdicts(df) if ln.startswith("- ")]
+    assert "at the price of more false ones" in line
+    assert "= 5 false ones): 350 -> 340 (-3 %)" in line

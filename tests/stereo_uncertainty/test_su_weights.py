@@ -63,3 +63,33 @@ def test_a_changed_weight_file_is_an_error(tmp_path: Path) -> None:
         load_members(tmp_path / "w", read_provenance(tmp_path / "w"))
     with pytest.raises(FileNotFoundError, match="make stereo-weights"):
         read_provenance(tmp_path / "nowhere")
+
+
+def test_learning_curve_of_committed_weights_names_their_own_validation_sessions(
+        tmp_path, monkeypatch) -> None:
+    """Issue 30, item 5: the figure of a committed net's curves names the sessions those
+    curves were measured on (its provenance's), not the run's validation frames."""
+    import json
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from ipr_exp.training import stereo_members as sm
+
+    folder = Path(sm._CHECKOUT) / "weights" / "stereo_net" / "default"
+    prov = json.loads((folder / "provenance.json").read_text())
+    ctx = SimpleNamespace(cfg=SimpleNamespace(paths=SimpleNamespace(root=str(tmp_path))),
+                          tracker=SimpleNamespace(set_tag=lambda *a: None,
+                                                  log_artifact=lambda *a: None),
+                          results_dir=tmp_path, part_work_dir=lambda: tmp_path / "work")
+    got = sm._committed_members(ctx, str(folder), prov["net_kwargs"], None,
+                                prov["data_hash"], [int(m["seed"]) for m in prov["members"]])
+    assert got is not None
+    _, curves, _, sessions = got
+    assert sessions == prov["val_sessions"]
+    titles: list[list[str]] = []
+    monkeypatch.setattr(sm, "learning_curve_figure", lambda c, p, s: titles.append(s))
+    sm._learning_curve(ctx, curves, sessions)
+    sm._learning_curve(ctx, curves, None)  # no validation frames: no figure
+    assert titles == [prov["val_sessions"]]
+    assert sm._sessions({"name": ["city/s004/000001", "city/s005/000002"]}) == [
+        "city/s004", "city/s005"]

@@ -3,7 +3,11 @@
 The paper clustered the embeddings of patches predicted to fail (k-means, shown with
 t-SNE) and could only eyeball what each cluster was. The simulator tags every pixel
 with its hard case, so here each cluster gets a *dominant source* and a *purity*: the
-share of its patches whose own dominant tag is that source.
+share of its patches whose own dominant local tag is that source. Only local tags are
+sources: a frame-wide condition (``frame_wide_tags``, e.g. night) covers every patch of its
+frames and would win every cluster of them, so it gets its own column (the share of the
+cluster's patches under it), and a patch under no local tag has no source ("none" is never
+a cluster's source; such patches count against purity).
 """
 
 from __future__ import annotations
@@ -27,13 +31,16 @@ class ClusterResult:
     k: int
 
 
-def patch_sources(tag_frac: np.ndarray, tag_names: list[str], min_frac: float) -> np.ndarray:
-    """Each patch's dominant hard case: the tag covering most of it, if >= ``min_frac``."""
-    if tag_frac.size == 0 or not tag_names:
+def patch_sources(tag_frac: np.ndarray, tag_names: list[str], min_frac: float,
+                  frame_wide: tuple[str, ...] = ()) -> np.ndarray:
+    """Each patch's dominant local hard case: the local tag (not in ``frame_wide``)
+    covering most of it, if >= ``min_frac``; else NO_SOURCE."""
+    local = [i for i, t in enumerate(tag_names) if t not in frame_wide]
+    if tag_frac.size == 0 or not local:
         return np.full(len(tag_frac), NO_SOURCE, dtype=object)
-    best = tag_frac.argmax(axis=1)
-    names = np.array(tag_names, dtype=object)[best]
-    return np.where(tag_frac.max(axis=1) >= min_frac, names, NO_SOURCE)
+    frac = tag_frac[:, local]
+    names = np.array([tag_names[i] for i in local], dtype=object)[frac.argmax(axis=1)]
+    return np.where(frac.max(axis=1) >= min_frac, names, NO_SOURCE)
 
 
 def choose_k(emb: np.ndarray, k_min: int, k_max: int, seed: int) -> int:
@@ -56,8 +63,10 @@ def cluster_failures(emb: np.ndarray, patches: np.ndarray, tag_frac: np.ndarray,
                      tag_names: list[str], pred: np.ndarray, truth: np.ndarray,
                      split: np.ndarray, seed: int = 0, k: int = 0, k_min: int = 2,
                      k_max: int = 6, max_points: int = 1500, min_tag_frac: float = 0.1,
-                     perplexity: float = 30.0) -> ClusterResult:
+                     perplexity: float = 30.0, frame_wide_tags: tuple[str, ...] | list[str] = ()
+                     ) -> ClusterResult:
     """k-means (k given, or by silhouette when 0) plus t-SNE of failure embeddings."""
+    frame_wide = tuple(t for t in frame_wide_tags if t in tag_names)
     from sklearn.cluster import KMeans
     from sklearn.manifold import TSNE
     from sklearn.preprocessing import StandardScaler
@@ -80,23 +89,28 @@ def cluster_failures(emb: np.ndarray, patches: np.ndarray, tag_frac: np.ndarray,
                   random_state=seed).fit_transform(z)
     else:
         xy = np.zeros((len(z), 2))
-    sources = patch_sources(tag_frac, tag_names, min_tag_frac)
+    sources = patch_sources(tag_frac, tag_names, min_tag_frac, frame_wide)
+    wide_cols = [f"{t}_frac" for t in frame_wide]
     rows = []
     for c in range(k):
         m = assign == c
         if not m.any():
             continue
-        names, counts = np.unique(sources[m].astype(str), return_counts=True)
-        dom = names[counts.argmax()]
-        rows.append({
-            "cluster": c, "size": int(m.sum()), "dominant_source": dom,
-            "purity": float(counts.max() / m.sum()),
-            "pred_FP_frac": float((pred[m] == FP).mean()),
-            "true_failure_frac": float(np.isin(truth[m], (FP, FN)).mean()),
-            "ood_frac": float((split[m] == "OOD").mean()),
-        })
+        sourced = sources[m][sources[m] != NO_SOURCE].astype(str)
+        names, counts = np.unique(sourced, return_counts=True)
+        row = {"cluster": c, "size": int(m.sum()),
+               "dominant_source": names[counts.argmax()] if len(names) else "",
+               "purity": float(counts.max() / m.sum()) if len(names) else 0.0,
+               "sourced_frac": float(len(sourced) / m.sum()),
+               "pred_FP_frac": float((pred[m] == FP).mean()),
+               "true_failure_frac": float(np.isin(truth[m], (FP, FN)).mean()),
+               "ood_frac": float((split[m] == "OOD").mean())}
+        for t, col in zip(frame_wide, wide_cols, strict=True):
+            row[col] = float((tag_frac[m, tag_names.index(t)] >= min_tag_frac).mean())
+        rows.append(row)
     table = pd.DataFrame(rows, columns=["cluster", "size", "dominant_source", "purity",
-                                        "pred_FP_frac", "true_failure_frac", "ood_frac"])
+                                        "sourced_frac", *wide_cols, "pred_FP_frac",
+                                        "true_failure_frac", "ood_frac"])
     return ClusterResult(table, assign, xy, patches, k)
 
 

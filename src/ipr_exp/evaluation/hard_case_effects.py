@@ -43,26 +43,45 @@ def textured_mask(left: np.ndarray, window: int = 7, min_std: float = 4.0) -> np
 
 @dataclass
 class PixelEffects:
-    """Accumulates per-tag pixel counts of failures and bad-2 pixels over frames."""
+    """Accumulates per-tag pixel counts of failures and bad-2 pixels over frames, per
+    session: a tag's error is compared with the untagged pixels of the sessions that have
+    both, never with another session's (another place, light and weather)."""
 
     names: list[str]  # tag name of bit i
     failure_threshold_m: float = 1.0
     bad_px: float = 2.0
     min_depth_m: float = 0.0
     max_depth_m: float = float("inf")
-    n: np.ndarray = field(init=False)
-    fail: np.ndarray = field(init=False)
-    bad: np.ndarray = field(init=False)
+    #: session -> (3, tags + 2) counts: pixels, failures, bad-2 pixels
+    sessions: dict[str, np.ndarray] = field(init=False, default_factory=dict)
 
-    def __post_init__(self) -> None:
-        k = len(self.names) + 2  # every tag, untagged, untagged & textured
-        self.n = np.zeros(k, np.int64)
-        self.fail = np.zeros(k, np.int64)
-        self.bad = np.zeros(k, np.int64)
+    @property
+    def _k(self) -> int:
+        return len(self.names) + 2  # every tag, untagged, untagged & textured
+
+    def _total(self, row: int) -> np.ndarray:
+        out = np.zeros(self._k, np.int64)
+        for c in self.sessions.values():
+            out += c[row]
+        return out
+
+    @property
+    def n(self) -> np.ndarray:
+        return self._total(0)
+
+    @property
+    def fail(self) -> np.ndarray:
+        return self._total(1)
+
+    @property
+    def bad(self) -> np.ndarray:
+        return self._total(2)
 
     def add(self, est_depth: np.ndarray, gt_depth: np.ndarray, tags: np.ndarray,
-            fx_baseline: float, textured: np.ndarray | None = None, border_px: int = 0) -> None:
-        """One frame: estimated and ground-truth depth (m, NaN/inf/<=0 = none), tag bits.
+            fx_baseline: float, textured: np.ndarray | None = None, border_px: int = 0,
+            session: str = "") -> None:
+        """One frame of ``session``: estimated and ground-truth depth (m, NaN/inf/<=0 =
+        none), tag bits.
 
         Pixels whose true match lies outside the right image, and the `border_px` leftmost
         columns a matcher cannot search by construction (SGBM's disparity range), are
@@ -87,48 +106,53 @@ class PixelEffects:
         masks = [((tags >> b) & 1).astype(bool) for b in range(len(self.names))]
         masks.append(tags == 0)
         masks.append((tags == 0) & (textured if textured is not None else True))
+        c = self.sessions.setdefault(session, np.zeros((3, self._k), np.int64))
         for i, m in enumerate(masks):
             sel = m & in_range
-            self.n[i] += int(sel.sum())
-            self.fail[i] += int((failed & sel).sum())
-            self.bad[i] += int((bad & sel).sum())
+            c[0, i] += int(sel.sum())
+            c[1, i] += int((failed & sel).sum())
+            c[2, i] += int((bad & sel).sum())
 
     def absorb(self, other: PixelEffects) -> None:
-        """Add another accumulator's counts (same tags): pooled rows over several splits,
-        which give a reference to splits without untagged pixels (a dark session)."""
+        """Add another accumulator's sessions (same tags): the pooled ``all`` rows."""
         if other.names != self.names:
             raise ValueError(f"cannot pool tags {other.names} into {self.names}")
-        self.n += other.n
-        self.fail += other.fail
-        self.bad += other.bad
+        for name, c in other.sessions.items():
+            self.sessions.setdefault(name, np.zeros((3, self._k), np.int64))
+            self.sessions[name] += c
 
     def table(self, perception: str, split: str) -> pd.DataFrame:
-        """Rows for every tag seen (failure_rate and bad_2), plus the untagged references."""
-        rate_f = np.where(self.n > 0, self.fail / np.maximum(self.n, 1), np.nan)
-        rate_b = np.where(self.n > 0, self.bad / np.maximum(self.n, 1), np.nan)
+        """Rows for every tag seen (failure_rate and bad_2) against the untagged pixels of
+        the same sessions (only sessions with both count in a row; none: ratio NaN, and
+        ``error_untagged`` NaN says why), plus the untagged-textured reference."""
         u = len(self.names)
         rows = []
-        labels = [*self.names, UNTAGGED_TEXTURED]
-        idx = [*range(u), u + 1]
-        for name, i in zip(labels, idx, strict=True):
-            if self.n[i] == 0:
+        for name, i in zip([*self.names, UNTAGGED_TEXTURED], [*range(u), u + 1], strict=True):
+            have = [c for c in self.sessions.values() if c[0, i] > 0]
+            if not have:
                 continue
-            for metric, rate in (("failure_rate", rate_f), ("bad_2", rate_b)):
-                rows.append(_row(name, perception, split, metric, rate[i], rate[u],
-                                 int(self.n[i]), int(self.n[u])))
+            both = [c for c in have if c[0, u] > 0]
+            use = np.sum(both if both else have, axis=0)
+            n_in, n_un = int(use[0, i]), int(use[0, u]) if both else 0
+            for metric, r in (("failure_rate", 1), ("bad_2", 2)):
+                un = use[r, u] / n_un if n_un else np.nan
+                rows.append(_row(name, perception, split, metric, use[r, i] / n_in, un,
+                                 n_in, n_un))
         return pd.DataFrame(rows, columns=COLUMNS)
 
 
 def effects_table(by_split: dict[str, PixelEffects], perception: str) -> pd.DataFrame:
-    """Rows of every split, plus pooled ``all`` rows when there are several splits (they
-    give a split without untagged pixels, a dark session, its reference)."""
+    """Rows of every split, plus pooled ``all`` rows when there are several splits (each
+    tag against the untagged pixels of its own sessions, pooled over the sessions that have
+    both)."""
     tables = [eff.table(perception, split) for split, eff in by_split.items()]
     if len(by_split) > 1:
         first = next(iter(by_split.values()))
         pooled = PixelEffects(first.names, first.failure_threshold_m, first.bad_px,
                               first.min_depth_m, first.max_depth_m)
-        for eff in by_split.values():
-            pooled.absorb(eff)
+        for split, eff in by_split.items():
+            for name, c in eff.sessions.items():  # a session named in two splits stays two
+                pooled.sessions[f"{split}:{name}"] = c.copy()
         tables.append(pooled.table(perception, "all"))
     return pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=COLUMNS)
 
@@ -150,23 +174,31 @@ def _row(tag: str, perception: str, split: str, metric: str, inside: float, unta
 
 
 def feature_effects(errors: np.ndarray, tags: np.ndarray, names: list[str], perception: str,
-                    split: str) -> pd.DataFrame:
-    """Mean reprojection error of features inside each tag vs untagged features.
+                    split: str, sessions: np.ndarray | None = None) -> pd.DataFrame:
+    """Mean reprojection error of features inside each tag vs untagged features of the
+    same sessions (``sessions`` (N,), one id per feature; None: one session).
 
-    `errors` (N,) in pixels, `tags` (N,) the tag bits under each feature's keypoint.
+    `errors` (N,) in pixels, `tags` (N,) the tag bits under each feature's keypoint. A tag
+    is compared over the sessions that have both tagged and untagged features; with none,
+    its ratio is NaN (not measurable).
     """
     errors = np.asarray(errors, float)
     tags = np.asarray(tags).astype(np.int64)
+    sess = np.zeros(len(errors), int) if sessions is None else np.asarray(sessions)
     ok = np.isfinite(errors)
-    errors, tags = errors[ok], tags[ok]
+    errors, tags, sess = errors[ok], tags[ok], sess[ok]
     un = tags == 0
-    e_un = float(errors[un].mean()) if un.any() else np.nan
     rows = []
     for b, name in enumerate(names):
         m = ((tags >> b) & 1).astype(bool)
-        if m.any():
-            rows.append(_row(name, perception, split, "reproj_err_px", float(errors[m].mean()),
-                             e_un, int(m.sum()), int(un.sum())))
+        if not m.any():
+            continue
+        both = np.isin(sess, np.intersect1d(sess[m], sess[un]))
+        m_in = m & both if both.any() else m
+        u_in = un & both
+        e_un = float(errors[u_in].mean()) if u_in.any() else np.nan
+        rows.append(_row(name, perception, split, "reproj_err_px", float(errors[m_in].mean()),
+                         e_un, int(m_in.sum()), int(u_in.sum())))
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
@@ -242,12 +274,16 @@ def write_effects(results_dir: Path, df: pd.DataFrame, perceptions: list[str]) -
 
 #: a hard case "hurts" when it at least doubles a perception function's error
 HURT_RATIO = 2.0
+NOT_MEASURABLE = "not measurable: no untagged reference in the same session"
 _PRIMARY = {"failure_rate", "bad_2", "reproj_err_px"}
 
 
 def verdicts(df: pd.DataFrame) -> pd.DataFrame:
     """Per (perception, tag): the largest error ratio over splits and primary metrics, and
-    whether the hard case hurts (ratio >= HURT_RATIO) or is cosmetic for that function."""
+    whether the hard case hurts (ratio >= HURT_RATIO), is cosmetic for that function, or
+    is not measurable (no session has both the tag and untagged pixels or features: a
+    frame-wide condition such as night, whose effect only another session could show,
+    under other conditions too)."""
     d = df[df["metric"].isin(_PRIMARY) & (df["tag"] != UNTAGGED_TEXTURED)]
     if not len(d):
         return pd.DataFrame(columns=["perception", "tag", "max_ratio", "metric", "verdict"])
@@ -255,5 +291,6 @@ def verdicts(df: pd.DataFrame) -> pd.DataFrame:
     best = d.loc[d.groupby(["perception", "tag"], sort=True)["r"].idxmax()]
     out = best[["perception", "tag", "ratio", "metric", "split"]].rename(
         columns={"ratio": "max_ratio"})
-    out["verdict"] = np.where(out["max_ratio"] >= HURT_RATIO, "hurts", "cosmetic")
+    out["verdict"] = np.where(out["max_ratio"].isna(), NOT_MEASURABLE,
+                              np.where(out["max_ratio"] >= HURT_RATIO, "hurts", "cosmetic"))
     return out.reset_index(drop=True)

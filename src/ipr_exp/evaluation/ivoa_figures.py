@@ -139,7 +139,8 @@ def tsne_figure(result: ClusterResult, path: Path, samples: int = 6) -> Path:
             a.axis("off")
             if s == 0 and rows is not None and c in rows.index:
                 r = rows.loc[c]
-                a.set_title(f"{c}: {r['dominant_source']} ({r['purity']:.2f})", fontsize=7,
+                src = r["dominant_source"] or "no local tag"
+                a.set_title(f"{c}: {src} ({r['purity']:.2f})", fontsize=7,
                             loc="left")
     save_figure(fig, path, dpi=90)
     return path

@@ -60,6 +60,21 @@ def label_errors(labels: np.ndarray, alpha: np.ndarray, r_max: float) -> np.ndar
     return np.where(labels == FN, mid, x)
 
 
+#: The density floor of the reported NLL (per metre of depth error): a patch whose piece
+#: got probability 0 scores -log(DENSITY_FLOOR) = 9.21 instead of being left out, so a
+#: method cannot improve its mean by being certain and wrong (issue 30).
+DENSITY_FLOOR = 1e-4
+
+
+def floored_mean_nll(nll: np.ndarray) -> float:
+    """Mean NLL over every scored patch, each capped at -log(DENSITY_FLOOR); NaN if none."""
+    nll = np.asarray(nll, dtype=np.float64)
+    nll = nll[~np.isnan(nll)]
+    if not nll.size:
+        return float("nan")
+    return float(np.minimum(nll, -np.log(DENSITY_FLOOR)).mean())
+
+
 def patch_nll(dist: Piecewise, labels: np.ndarray) -> np.ndarray:
     """Piecewise NLL of each labelled patch under ``dist`` (one distribution per patch,
     its central piece as wide as the label's tolerance): inf where the piece the label
@@ -78,8 +93,9 @@ def classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
     """``ivoa_classification.csv`` rows of one split against one reference: per-class
     precision / recall / F1 of the predicted class ``y_pred`` (the decision rule's,
     ``PatchClassifier.decide``; plain argmax of ``probs`` when None), AUROC / AP of the
-    class probability (one vs rest) and the mean NLL of the patches of each true class,
-    then their macro average."""
+    class probability (one vs rest) and the mean NLL of the patches of each true class
+    (every patch, under :data:`DENSITY_FLOOR`, with the share that hit the floor), then
+    their macro average."""
     from sklearn.metrics import precision_recall_fscore_support
 
     y_pred = probs.argmax(1) if y_pred is None else np.asarray(y_pred)
@@ -92,9 +108,8 @@ def classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
                "recall": r[k], "f1": f[k], "support": int(s[k]), "auroc": rank[c]["auroc"],
                "ap": rank[c]["ap"]}
         if nll is not None:
-            m = (y_true == k) & np.isfinite(nll)
-            row["nll"] = float(nll[m].mean()) if m.any() else float("nan")
-            row["nll_infinite"] = int(((y_true == k) & nll_inf).sum())
+            m = y_true == k
+            row.update(_nll_columns(nll[m], nll_inf[m]))
         rows.append(row)
     pm, rm, fm, _ = precision_recall_fscore_support(y_true, y_pred, labels=labels,
                                                     average="macro", zero_division=0)
@@ -103,11 +118,17 @@ def classification_rows(y_true: np.ndarray, probs: np.ndarray, split: str,
              "auroc": float(np.nanmean([rank[c]["auroc"] for c in CLASSES])),
              "ap": float(np.nanmean([rank[c]["ap"] for c in CLASSES]))}
     if nll is not None:
-        fin = np.isfinite(nll)
-        macro["nll"] = float(nll[fin].mean()) if fin.any() else float("nan")
-        macro["nll_infinite"] = int(nll_inf.sum())
+        macro.update(_nll_columns(nll, nll_inf))
     rows.append(macro)
     return rows
+
+
+def _nll_columns(nll: np.ndarray, nll_inf: np.ndarray | None) -> dict[str, float]:
+    scored = ~np.isnan(nll)
+    inf = np.isinf(nll) if nll_inf is None else np.asarray(nll_inf, bool)
+    n = int(scored.sum())
+    return {"nll": floored_mean_nll(nll), "nll_infinite": int((inf & scored).sum()),
+            "nll_infinite_share": float((inf & scored).sum() / n) if n else float("nan")}
 
 
 def headline_metrics(key: str, rows: list[dict[str, Any]],
@@ -124,11 +145,12 @@ def headline_metrics(key: str, rows: list[dict[str, Any]],
                 out[f"ivoa_{key}_{r['class']}_{col}"] = float(r[col])
     out[f"ivoa_{key}_nll"] = float(macro["nll"])
     out[f"ivoa_{key}_nll_infinite"] = float(macro["nll_infinite"])
+    out[f"ivoa_{key}_nll_infinite_share"] = float(macro["nll_infinite_share"])
     raw, after = obstacle_rows
     out[f"ivoa_{key}_errors_per_100m_raw"] = raw["errors_per_100m"]
     out[f"ivoa_{key}_errors_per_100m_introspection"] = after["errors_per_100m"]
     return out
 
 
-__all__ = ["classification_rows", "headline_metrics", "label_errors", "label_tolerance",
-           "patch_nll", "ranking_scores"]
+__all__ = ["DENSITY_FLOOR", "classification_rows", "floored_mean_nll", "headline_metrics",
+           "label_errors", "label_tolerance", "patch_nll", "ranking_scores"]

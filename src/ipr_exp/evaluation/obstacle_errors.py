@@ -13,7 +13,9 @@ obstacle whose p(FP) >= ``drop_fp_at`` is dropped (so it can no longer be false,
 real obstacle dropped is now missed); a patch where F sees no obstacle and p(FN) >=
 ``flag_fn_at`` is flagged as an obstacle (a real one is no longer missed; a flag on free
 space is a false obstacle). The operating point is chosen on held-out frames of the
-training sessions, against the supervisory labels, never on test sessions.
+training sessions, against the supervisory labels, never on test sessions, under a stated
+price: a missed obstacle costs ``missed_cost`` false ones (``ivoa.missed_obstacle_cost``),
+since a missed obstacle drives the robot into something and a false one only stops it.
 """
 
 from __future__ import annotations
@@ -31,10 +33,12 @@ GRID = tuple(np.round(np.arange(0.05, 1.0, 0.05), 2).tolist()) + (1.01,)
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """Probability thresholds at which F's obstacle map is corrected."""
+    """Probability thresholds at which F's obstacle map is corrected, and the price of a
+    missed obstacle (in false ones) they were chosen under."""
 
     drop_fp_at: float = 1.01
     flag_fn_at: float = 1.01
+    missed_cost: float = 1.0
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -65,21 +69,26 @@ def count_errors(labels: np.ndarray, pred_obstacle: np.ndarray, ref_obstacle: np
 
 def choose_operating_point(labels: np.ndarray, pred_obstacle: np.ndarray,
                            ref_obstacle: np.ndarray, probs: np.ndarray,
-                           grid: tuple[float, ...] = GRID) -> OperatingPoint:
-    """The thresholds that minimise false + missed obstacles on the given (training) patches.
+                           grid: tuple[float, ...] = GRID, missed_cost: float = 1.0
+                           ) -> OperatingPoint:
+    """The thresholds that minimise false + ``missed_cost`` x missed obstacles on the given
+    (training) patches.
 
     The two actions touch disjoint patches (F obstacle / no F obstacle), so each threshold
     is chosen on its own; ties go to the more cautious (higher) threshold.
     """
+    if not np.isfinite(missed_cost) or missed_cost < 1.0:
+        raise ValueError(f"missed_cost must be a finite number >= 1 (a missed obstacle "
+                         f"costs at least a false one), got {missed_cost}")
     best: dict[str, float] = {}
     for name in ("drop_fp_at", "flag_fn_at"):
         scores = []
         for t in grid:
-            op = OperatingPoint(**{name: t})
+            op = OperatingPoint(**{name: t})  # type: ignore[arg-type]
             e = count_errors(labels, pred_obstacle, ref_obstacle, probs, op)
-            scores.append((e["false_obstacles"] + e["missed_obstacles"], -t))
+            scores.append((e["false_obstacles"] + missed_cost * e["missed_obstacles"], -t))
         best[name] = -min(scores)[1]
-    return OperatingPoint(**best)
+    return OperatingPoint(**best, missed_cost=float(missed_cost))
 
 
 def per_100m(count: int, distance_m: float) -> float:
@@ -116,7 +125,8 @@ def error_rows(split: str, reference: str, labels: np.ndarray, pred_obstacle: np
                                         + counts["missed_obstacles"], distance_m),
             "distance_m": distance_m, "patches": counts["patches"],
             "drop_fp_at": op.drop_fp_at if acted else float("nan"),
-            "flag_fn_at": op.flag_fn_at if acted else float("nan")})
+            "flag_fn_at": op.flag_fn_at if acted else float("nan"),
+            "missed_cost": op.missed_cost if acted else float("nan")})
     return rows
 
 

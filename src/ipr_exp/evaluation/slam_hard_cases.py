@@ -52,14 +52,15 @@ def effects_table(runs: list[tuple[str, Any, Any]], method: str, window: int,
         by_dataset.setdefault(dataset, []).append((seq, slam))
     for dataset, items in by_dataset.items():
         names = hce.tag_names(items[0][0].meta)
-        errs, tags, shares = [], [], []
-        for seq, slam in items:
+        errs, tags, sess, shares = [], [], [], []
+        for k, (seq, slam) in enumerate(items):
             fe = feature_ranking.gt_reprojection_errors(
                 slam.logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
                 lambda i, s=seq: s[i].tags)
             e, t = fe.errors, fe.tags
             errs.append(e)
             tags.append(t)
+            sess.append(np.full(len(e), k))
             need = sorted({i for f in slam.failures for i in range(max(0, f - window), f)})
             fr = np.zeros((len(seq), len(names)))
             for i in need:
@@ -68,7 +69,7 @@ def effects_table(runs: list[tuple[str, Any, Any]], method: str, window: int,
         if not names:
             continue
         tables.append(hce.feature_effects(np.concatenate(errs), np.concatenate(tags), names,
-                                          method, dataset))
+                                          method, dataset, np.concatenate(sess)))
         sh = np.concatenate(shares)
         if len(sh):
             tables.append(hce.loss_precursors(sh, names, method, dataset, min_share))

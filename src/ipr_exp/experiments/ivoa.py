@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -240,12 +241,13 @@ def _stamp(ctx: StageContext, data: dict[str, np.ndarray]) -> str:
                        data["x"], data["c"], data["y"], data["val"])
 
 
-def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray], ckpt_dir: Path
-               ) -> tuple[dict[str, Any], OperatingPoint, dict[str, float]]:
+def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray], ckpt_dir: Path,
+               missed_cost: float) -> tuple[dict[str, Any], OperatingPoint, dict[str, float]]:
     """The decision rule, chosen on the held-out training frames: the class prior given
     back to the probabilities (by NLL), the per-class weights that turn them into a class
     (by macro F1), then the thresholds for acting on them; with the held-out macro F1 of
-    plain argmax and of the weighted rule (metrics)."""
+    plain argmax and of the weighted rule (metrics). The thresholds minimise false +
+    ``missed_cost`` x missed obstacles."""
     val = data["val"]
     counts = np.bincount(data["y"][~val], minlength=len(CLASSES))
     metrics: dict[str, float] = {}
@@ -253,7 +255,7 @@ def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray], ckpt_dir: Pa
         log.warning("ivoa train: no held-out training frames (ivoa.val_fraction); "
                     "probabilities stay uncalibrated, classes are the plain argmax and the "
                     "obstacle map is never corrected")
-        op = OperatingPoint()
+        op = OperatingPoint(missed_cost=missed_cost)
     else:
         y = data["y"][val]
         raw = model.predict_proba(data["x"][val], data["c"][val], calibrated=False)
@@ -262,7 +264,8 @@ def _calibrate(model: PatchClassifier, data: dict[str, np.ndarray], ckpt_dir: Pa
         model.choose_decision_rule(probs, y)
         metrics = {"heldout_macro_f1_argmax": macro_f1(y, probs.argmax(1)),
                    "heldout_macro_f1": macro_f1(y, model.decide(probs))}
-        op = choose_operating_point(y, data["pred_obs"][val], data["ref_obs"][val], probs)
+        op = choose_operating_point(y, data["pred_obs"][val], data["ref_obs"][val], probs,
+                                    missed_cost=missed_cost)
     calib = model.calibration()
     out = {"calibration": calib, "operating_point": op.to_dict()}
     atomic_write_text(ckpt_dir / DECISION_RULE, json.dumps(out, indent=2) + "\n")
@@ -290,7 +293,7 @@ def train(ctx: StageContext) -> None:
               logger=lightning_logger(ctx.tracker), centres=c[~val_mask],
               val=(x[val_mask], y[val_mask], c[val_mask]),
               settings=instantiate(cfg.trainer), stamp=_stamp(ctx, data))
-    calib, op, held_out = _calibrate(model, data, ckpt_dir)
+    calib, op, held_out = _calibrate(model, data, ckpt_dir, _missed_cost(cfg))
     counts = np.bincount(y[~val_mask], minlength=len(CLASSES))
     ctx.tracker.log_metrics({"train_seconds": time.perf_counter() - start,
                              "prior_power": float(calib["prior_power"]),
@@ -299,6 +302,7 @@ def train(ctx: StageContext) -> None:
                              **held_out,
                              "operating_point_drop_fp_at": op.drop_fp_at,
                              "operating_point_flag_fn_at": op.flag_fn_at,
+                             "operating_point_missed_cost": op.missed_cost,
                              "train_patches": float((~val_mask).sum()),
                              "val_patches": float(val_mask.sum()),
                              **{f"train_{c}": float(n) for c, n in zip(CLASSES, counts,
@@ -308,21 +312,32 @@ def train(ctx: StageContext) -> None:
 # ------------------------------------------------------------------------------ evaluate
 
 
+def _missed_cost(cfg: DictConfig) -> float:
+    return float(cfg.ivoa.get("missed_obstacle_cost", 1.0))
+
+
 def _decision_rule(ctx: StageContext, model: PatchClassifier) -> OperatingPoint:
     """Restore the calibration (class prior and class weights) into ``model``; return the
-    operating point."""
+    operating point. A rule chosen under another ``ivoa.missed_obstacle_cost`` is refused:
+    its thresholds price errors differently from what the config says."""
     path = ctx.checkpoint_dir() / DECISION_RULE
+    cost = _missed_cost(ctx.cfg)
     if not path.exists():
         log.warning("ivoa evaluate: %s missing (rerun the train stage); probabilities are "
                     "uncalibrated, classes are the plain argmax and the obstacle map is not "
                     "corrected", path.name)
-        return OperatingPoint()
+        return OperatingPoint(missed_cost=cost)
     try:
         rule = json.loads(path.read_text())
         model.set_calibration(rule["calibration"])
-        return OperatingPoint(**rule["operating_point"])
+        op = OperatingPoint(**rule["operating_point"])
     except (ValueError, TypeError, KeyError) as e:
         raise DataError(f"{path.name}: not a decision rule ({e}) ({path})") from e
+    if not math.isclose(op.missed_cost, cost):
+        raise DataError(f"ivoa.missed_obstacle_cost: {cost:g}, but the operating point in "
+                        f"{path} was chosen at {op.missed_cost:g}; rerun the train stage "
+                        f"(the fit is reused, only the decision rule is chosen again)")
+    return op
 
 
 class _SplitScores:
@@ -513,7 +528,8 @@ def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],
             for j, i in enumerate(per["frames"]):
                 frame = seq[int(i)]
                 eff.add(depths[j], frame.depth, frame.tags, fb, textured_mask(frame.left),
-                        border_px=sgbm.range_for(seq.calib, frame.left.shape[1]))
+                        border_px=sgbm.range_for(seq.calib, frame.left.shape[1]),
+                        session=f"{seq.environment}/{seq.name}")
         by_split[split] = eff
     if not by_split:
         return []

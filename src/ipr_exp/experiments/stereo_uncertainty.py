@@ -289,7 +289,8 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
                            float(hc.bad_px), max_depth_m=float(hc.max_depth_m))
         for j in range(len(data["depth"])):
             eff.add(data["f_depth"][j], data["depth"][j], data["tags"][j],
-                    float(data["fxb"][j]), textured_mask(data["left"][j]))
+                    float(data["fxb"][j]), textured_mask(data["left"][j]),
+                    session=str(data["name"][j]).rsplit("/", 1)[0])
         by_split[split] = eff
     if by_split:
         for p in write_effects(ctx.results_dir, effects_table(by_split, F_NAME), [F_NAME]):

@@ -9,6 +9,8 @@ missed ones.
 
 from __future__ import annotations
 
+import math
+
 import pandas as pd
 
 RAW, ACTED = "SGBM", "SGBM + introspection"
@@ -38,12 +40,19 @@ def obstacle_verdicts(df: pd.DataFrame) -> list[str]:
         if mb > ma:
             verdict = ("more real obstacles are missed, so this is not an improvement for a "
                        "robot that must not drive into one, whatever the total")
+        elif mb < ma and fb > fa:
+            verdict = "fewer missed obstacles at the price of more false ones"
         elif fb < fa or mb < ma:
-            verdict = "fewer of both kinds (or fewer of one, no more of the other)"
+            verdict = "fewer of one kind and no more of the other"
         else:
             verdict = "no fewer obstacle errors of either kind"
+        cost = float(b.get("missed_cost", float("nan")))
+        priced = ""
+        if math.isfinite(cost):
+            priced = (f" Priced as the operating point was chosen (a missed obstacle = "
+                      f"{cost:g} false ones): {_change(fa + cost * ma, fb + cost * mb)}.")
         lines.append(f"- {where}: false obstacles per 100 m {_change(fa, fb)}; missed "
-                     f"obstacles per 100 m {_change(ma, mb)}: {verdict}.")
+                     f"obstacles per 100 m {_change(ma, mb)}: {verdict}.{priced}")
     if not lines:
         return []
     return ["Acting on introspection, read per kind of error (a missed obstacle is the one "

@@ -49,19 +49,27 @@ SECTION_NOTES: dict[str, str] = {
     "one-vs-rest ranking (AP of a guess = the class's share of the support); nll: mean "
     "negative log density of the piecewise error distribution over the patches of that "
     "true class (macro row: all labelled patches), its central piece as wide as the "
-    "label's tolerance max(0.5 m, 0.1 x distance); nll_infinite: patches whose piece got "
-    "probability 0 (left out of the mean).",
+    "label's tolerance max(0.5 m, 0.1 x distance), over every labelled patch with the "
+    "density floored at 1e-4 per m (a patch whose piece got probability 0 scores 9.21); "
+    "nll_infinite / nll_infinite_share: the patches that hit the floor.",
     "ivoa_label_persistence": "Per failure class on the test sessions: its share of the "
     "labelled patches; persistence = P(the same grid cell has it in the next frame | it has "
     "it now); cell_oracle_f1 = F1 of predicting it wherever its rate on that very session "
     "is above the best threshold (fitted on what it scores: optimistic). A failure that "
     "jumps from cell to cell is driven by noise, not by something in view, and no "
     "classifier of the image finds it reliably.",
+    "error_clusters": "k-means clusters of the patches predicted FP or FN, in the "
+    "classifier's embedding. dominant_source: the local hard-case tag (at least "
+    "min_tag_frac of the patch) most of the cluster's patches carry; purity: its share of "
+    "all the cluster's patches (a patch under no local tag counts against it); "
+    "sourced_frac: the share under any local tag; <tag>_frac: the share under a frame-wide "
+    "condition (ivoa.clustering.frame_wide_tags), which is never a source.",
     "ivoa_obstacle_errors": "False obstacles (label FP) and missed obstacles (label FN) "
     "per 100 m driven on the test sessions. `SGBM + introspection` drops an SGBM obstacle "
     "where p(FP) >= drop_fp_at and flags an obstacle-free patch where p(FN) >= "
     "flag_fn_at; both thresholds are chosen on held-out frames of the training sessions "
-    "(1.01 = never act).",
+    "to minimise false + missed_cost x missed obstacles (missed_cost: "
+    "ivoa.missed_obstacle_cost; 1.01 = never act).",
     "perception_accuracy": "Pooled over the evaluated pixels (ground truth within the "
     "failure-prediction range). bad-k: share of pixels whose estimate is missing or off by "
     "more than k px (missing counted as bad, as Middlebury does); failure_rate: |depth "
@@ -126,7 +134,11 @@ def _hard_case_verdicts(df: pd.DataFrame) -> list[str]:
     v = verdicts(df)
     lines = [f"A hard case *hurts* a perception function when it raises the error at least "
              f"{HURT_RATIO:g}x over untagged pixels (features) in some split; otherwise it "
-             "is *cosmetic* for that function. Largest ratio per pair:", "",
+             "is *cosmetic* for that function; where no session has both the tag and untagged "
+             "pixels (a frame-wide condition such as night), it is *not measurable*: a ratio "
+             "against another session would compare places and light, not the hard case. "
+             "Each tag is compared with the untagged pixels of its own sessions, the pooled "
+             "`all` rows too. Largest ratio per pair:", "",
              to_markdown(v, ".2f"), ""]
     ref = df[(df["tag"] == UNTAGGED_TEXTURED) & (df["metric"] == "bad_2")]
     if len(ref):

@@ -113,8 +113,8 @@ def train_stereo_members(stage: MethodStage, frames: dict,
     committed = _committed_members(ctx, weights.get("init"), net_kwargs, architecture,
                                    data_hash, seeds)
     if committed is not None:
-        nets, curves, files = committed
-        _learning_curve(ctx, curves, val)
+        nets, curves, files, val_sessions = committed
+        _learning_curve(ctx, curves, val_sessions if val is not None else None)
         _record_members(ctx, files)
         return nets
     nets, curves = [], {}
@@ -140,10 +140,9 @@ def train_stereo_members(stage: MethodStage, frames: dict,
             "config": OmegaConf.to_container(cfg, resolve=True),
             "command": "make stereo-weights",
             "fit_sessions": sorted({n.rsplit("/", 1)[0] for n in fit["name"]}),
-            "val_sessions": sorted({n.rsplit("/", 1)[0] for n in val["name"]})
-            if val is not None else []})
+            "val_sessions": _sessions(val) if val is not None else []})
         log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
-    _learning_curve(ctx, curves, val)
+    _learning_curve(ctx, curves, _sessions(val) if val is not None else None)
     _record_members(ctx, [stage.ctx.checkpoint_dir("stereo_net", m) / LAST
                           for m in range(members)])
     return nets
@@ -174,8 +173,9 @@ def weights_dir(ctx: StageContext, folder: str, must_exist: bool = False) -> Pat
 
 def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
                        architecture: str, data_hash: str, seeds: list[int]
-                       ) -> tuple[list[nn.Module], dict[str, list], list[Path]] | None:
-    """The committed members when they are what this run would train, else None."""
+                       ) -> tuple[list[nn.Module], dict[str, list], list[Path], list[str]] | None:
+    """The committed members when they are what this run would train, else None; with
+    their learning curves and the sessions those were measured on (their provenance's)."""
     if not folder:
         return None
     path = weights_dir(ctx, folder, must_exist=True)
@@ -198,15 +198,22 @@ def _committed_members(ctx: StageContext, folder: str | None, net_kwargs: dict,
     ctx.tracker.set_tag("stereo_weights", f"committed: {folder}")
     curves = {f"member{k}": list(m.get("val_history", []))
               for k, m in enumerate(prov["members"])}
-    return nets, curves, member_files(path, prov)
+    return nets, curves, member_files(path, prov), [str(v) for v in prov.get("val_sessions", [])]
 
 
-def _learning_curve(ctx: StageContext, curves: dict[str, list], val: dict | None) -> None:
+def _sessions(frames: dict) -> list[str]:
+    """The sessions (environment/session) that a frame stack's frames come from."""
+    return sorted({str(n).rsplit("/", 1)[0] for n in frames["name"]})
+
+
+def _learning_curve(ctx: StageContext, curves: dict[str, list],
+                    val_sessions: list[str] | None) -> None:
+    """The curves and their figure, titled with the sessions the curves were measured on
+    (a committed net's own validation sessions, not this run's)."""
     out = ctx.part_work_dir() / "perceive"
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "learning_curve.json", json.dumps(curves, indent=2))
-    if val is not None and any(curves.values()):
+    if val_sessions is not None and any(curves.values()):
         path = ctx.results_dir / "stereo_learning_curve.png"
-        learning_curve_figure(curves, str(path),
-                              sorted({n.rsplit("/", 1)[0] for n in val["name"]}))
+        learning_curve_figure(curves, str(path), val_sessions)
         ctx.tracker.log_artifact(path, "figures")
