@@ -2,8 +2,9 @@ paths:
   root: .
   data_dir: ${paths.root}/data
   sim_dir: ${paths.root}/simdata
-  results_dir: ${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}
-  work_dir: ${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}
+  results_dir: ${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}${replicate_subdir:${replicates.enabled},${seed}}
+  work_dir: ${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}${replicate_subdir:${replicates.enabled},${seed}}
+  replicates_dir: ${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}/replicates
 mlflow:
   tracking_uri: ${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root}/mlflow.db}
   experiment_name: ipr-exp
@@ -112,6 +113,9 @@ profile:
     - city/s003
     ood_test:
     - neighborhood/*
+replicates:
+  enabled: false
+  level: 0.95
 stages:
 - simulate
 - perceive
@@ -197,6 +201,7 @@ ivoa:
     dominant_share: 0.2
   max_frames_per_session: 150
   val_fraction: 0.1
+  missed_obstacle_cost: 5.0
   clustering:
     k: 0
     k_min: 2
@@ -204,6 +209,8 @@ ivoa:
     max_points: 1500
     min_tag_frac: 0.1
     perplexity: 30.0
+    frame_wide_tags:
+    - low_light
 stereo_uncertainty:
   perception:
     _target_: ipr_exp.perception.stereo_net.GANetLike

@@ -24,3 +24,5 @@ hydra:
   callbacks:
     mlflow_sweep:
       _target_: ipr_exp.tracking.MlflowSweepCallback
+    replicates:  # replicates.enabled: aggregate the seeds when the sweep ends
+      _target_: ipr_exp.replicates.callback.ReplicatesCallback

@@ -184,7 +184,10 @@ def _folder_lock(cfg: DictConfig) -> AbstractContextManager[None]:
     sessions of one dataset and are meant to run side by side."""
     if int(cfg.sim.num_shards) > 1 and [str(s) for s in cfg.stages] == ["simulate"]:
         return nullcontext()
-    return writer_lock(Path(cfg.paths.root), str(cfg.profile.name), wait=_in_multirun())
+    name = str(cfg.profile.name)
+    if cfg.replicates.enabled:  # a replicate job writes its seed's own folders
+        name += f"-seed{int(cfg.seed)}"
+    return writer_lock(Path(cfg.paths.root), name, wait=_in_multirun())
 
 
 #: the project's conf/ tree (the package is installed editable from the project root)

@@ -58,9 +58,15 @@ class PathsConfig:
     data_dir: str = "${paths.root}/data"
     #: datasets our simulator renders (a DVC stage output, so not under data/)
     sim_dir: str = "${paths.root}/simdata"
-    #: results of the simulated data here, of any other dataset in a subfolder named for it
-    results_dir: str = "${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}"
-    work_dir: str = "${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}"
+    #: results of the simulated data here, of any other dataset in a subfolder named for it;
+    #: a replicate job's (``replicates.enabled``) in ``<replicates_dir>/seed<k>``
+    results_dir: str = ("${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}"
+                        "${replicate_subdir:${replicates.enabled},${seed}}")
+    work_dir: str = ("${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}"
+                     "${replicate_subdir:${replicates.enabled},${seed}}")
+    #: where the replicate jobs' folders and their aggregate (across seeds) go
+    replicates_dir: str = ("${paths.root}/results/${profile.name}"
+                           "${dataset_subdir:${dataset.name}}/replicates")
 
 
 @dataclass
@@ -112,6 +118,17 @@ class ProfileConfig:
 
 
 @dataclass
+class ReplicatesConfig:
+    """``ipr-exp -m seed=0,1,2 replicates.enabled=true``: each seed's job writes its own
+    results and intermediate folders, and the sweep's end aggregates them across seeds
+    (``ipr_exp.replicates``): means, intervals, paired differences and the paper's claims."""
+
+    enabled: bool = False
+    #: two-sided level of the intervals across seeds
+    level: float = 0.95
+
+
+@dataclass
 class Config:
     paths: PathsConfig = field(default_factory=PathsConfig)
     mlflow: MlflowConfig = field(default_factory=MlflowConfig)
@@ -119,6 +136,7 @@ class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
     profile: ProfileConfig = field(default_factory=ProfileConfig)
+    replicates: ReplicatesConfig = field(default_factory=ReplicatesConfig)
     stages: list[Stage] = field(default_factory=lambda: list(Stage))
     seed: int = 0
     #: every learned part's Lightning trainer and torch threads (conf/trainer: cpu, ddp)
@@ -144,6 +162,12 @@ def _dataset_subdir(name: Any) -> str:
     return "" if str(name) == "sim" else f"/{name}"
 
 
+def _replicate_subdir(enabled: Any, seed: Any) -> str:
+    """A replicate job's own folder (``/replicates/seed<k>``), so the seeds of a sweep
+    neither overwrite each other's tables nor discard each other's checkpoints."""
+    return f"/replicates/seed{int(seed)}" if str(enabled).lower() == "true" else ""
+
+
 def register_configs() -> None:
     """Register the schema so ``conf/config.yaml`` can list it first in its defaults, and
     the resolvers its paths use (``${sim_dataset:${sim},${seed}}``: the simulated
@@ -154,3 +178,5 @@ def register_configs() -> None:
         OmegaConf.register_new_resolver("sim_dataset", _sim_dataset)
     if not OmegaConf.has_resolver("dataset_subdir"):
         OmegaConf.register_new_resolver("dataset_subdir", _dataset_subdir)
+    if not OmegaConf.has_resolver("replicate_subdir"):
+        OmegaConf.register_new_resolver("replicate_subdir", _replicate_subdir)

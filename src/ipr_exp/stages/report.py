@@ -189,6 +189,9 @@ def build_report(results_dir: Path, profile: str) -> str:
         lines += [f"- data `{key}`: {', '.join(f'`{t}`' for t in stems)}"
                   for key, stems in mixed.items()] + [""]
     lines += _status_section(results_dir)
+    from ipr_exp.replicates.aggregate import claims_section
+
+    lines += claims_section(results_dir)
     shown: set[Path] = set()
     missing = []
     degenerate = recorded_degenerate(results_dir)
