@@ -47,6 +47,9 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
     f, m0 = (acc[(acc["method"] == n) & (acc["split"] == "id_test")].iloc[0]
              for n in ("GA-Net-like", "Ensemble member 0"))
     assert f["epe"] == pytest.approx(m0["epe"], rel=1e-6)
+    # the table says where F came from (issue 30: a seed that trains its own F is weaker)
+    assert f["weights"] == "trained in this run" == m0["weights"]
+    assert acc.loc[acc["method"].isin(["KG", "SGBM"]), "weights"].isna().all()
     for col in ("ause_m", "aurg_m", "auroc"):
         assert col in pd.read_csv(results / "failure_prediction_id.csv")
     assert (results / "failure_sparsification.png").stat().st_size > 1000

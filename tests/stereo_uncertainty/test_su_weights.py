@@ -93,3 +93,18 @@ def test_learning_curve_of_committed_weights_names_their_own_validation_sessions
     assert titles == [prov["val_sessions"]]
     assert sm._sessions({"name": ["city/s004/000001", "city/s005/000002"]}) == [
         "city/s004", "city/s005"]
+
+
+def test_the_accuracy_table_says_whether_f_was_committed_or_trained(tmp_path) -> None:
+    import json
+
+    from ipr_exp.experiments.stereo_uncertainty import _members_source
+
+    assert _members_source(tmp_path) == "unknown"
+    (tmp_path / "perceive").mkdir()
+    path = tmp_path / "perceive" / "stereo_members.json"
+    path.write_text(json.dumps([f"weights/stereo_net/default/member{m}.pt" for m in range(3)]))
+    assert _members_source(tmp_path) == "committed (weights/stereo_net/default)"
+    path.write_text(json.dumps([f"x/stereo_uncertainty/stereo_net/member{m}/last.ckpt"
+                                for m in range(3)]))
+    assert _members_source(tmp_path) == "trained in this run"

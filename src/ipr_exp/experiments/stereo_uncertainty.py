@@ -59,6 +59,7 @@ from ipr_exp.evaluation.sparsification import (
 )
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.methods.base import (
+    MEMBERS_FILE,
     MethodStage,
     UncertaintyMethod,
     batches,
@@ -297,11 +298,29 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
             ctx.tracker.log_artifact(p, "tables")
 
 
+def _members_source(work: Path) -> str:
+    """Where F and its Ensemble members came from, as the table says it: committed weights
+    (trained by ``make stereo-weights`` at a longer schedule, seed 0 at ``profile=default``)
+    or trained in this run at the profile's schedule. A seed that trains its own F gets a
+    weaker net: the column keeps that beside every number it explains (issue 30)."""
+    path = work / "perceive" / MEMBERS_FILE
+    if not path.is_file():
+        return "unknown"
+    files = [Path(f) for f in json.loads(path.read_text())]
+    if files and all("checkpoints" not in f.parts and "stereo_net" in f.parts
+                     and f.suffix == ".pt" for f in files):
+        return f"committed ({files[0].parent.as_posix()})"
+    return "trained in this run"
+
+
 def _accuracy_table(ctx: StageContext, work: Path) -> pd.DataFrame:
     """perception_accuracy.csv: F, every Ensemble member and SGBM on ID / OOD."""
     rows = json.loads(ctx.require(work / "perceive" / "perception_accuracy.json",
                                   "perceive").read_text())
     df = pd.DataFrame(rows)[ACCURACY_COLUMNS]
+    source = _members_source(work)
+    is_member = (df["method"] == F_NAME) | df["method"].str.startswith("Ensemble member")
+    df["weights"] = np.where(is_member, source, "")
     ctx.tracker.log_artifact(write_table(df, ctx.results_dir, "perception_accuracy"), "tables")
     return df
 

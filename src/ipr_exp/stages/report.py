@@ -73,7 +73,11 @@ SECTION_NOTES: dict[str, str] = {
     "perception_accuracy": "Pooled over the evaluated pixels (ground truth within the "
     "failure-prediction range). bad-k: share of pixels whose estimate is missing or off by "
     "more than k px (missing counted as bad, as Middlebury does); failure_rate: |depth "
-    "error| > 1 m, the failures the tables below predict.",
+    "error| > 1 m, the failures the tables below predict. weights: where F and its Ensemble "
+    "members came from: committed weights trained by `make stereo-weights` at a longer "
+    "schedule (seed 0 at profile=default only), or trained in this run at the profile's "
+    "shorter schedule (every other seed or setting: a weaker F, and different "
+    "introspection numbers).",
     "failure_prediction_id": "precision / recall / F1: macro over {failure, no failure} at "
     "p(failure) > 0.5; nll: mean negative log density of the depth error; ause_m / aurg_m: "
     "area between the sparsification curve and the oracle's / random removal's (m, lower / "
