@@ -155,22 +155,35 @@ def git_info(root: Path) -> tuple[str, str]:
     return commit, str(bool(status)).lower()
 
 
-def data_hash(root: Path) -> str:
-    """A cheap fingerprint of a dataset folder.
+#: bytes read from the start of every image or array file by :func:`data_hash`
+HEAD_BYTES = 4096
+#: every SAMPLE_EVERY-th such file (in sorted order) is hashed whole
+SAMPLE_EVERY = 50
 
-    Hashes every file's relative path and size plus the full content of the small
-    text files (meta, calib, poses, times), which change whenever anything that
-    generated the images changes. Hashing every PNG would cost minutes on paper-scale
-    data for little extra safety.
+
+def data_hash(root: Path) -> str:
+    """A content fingerprint of a dataset folder, cheap enough for paper-scale data.
+
+    Hashes every file's relative path and size, the full content of the text files (meta,
+    calib, poses, times), the first HEAD_BYTES of every other file (a PNG's header and
+    first compressed rows), and the whole of every SAMPLE_EVERY-th other file in sorted
+    order. So a re-render, a replaced frame, or edited poses change it; an edit deep inside
+    one frame that keeps its size may not, unless that frame is in the sample. Reading
+    every byte would cost minutes on paper-scale data.
     """
     h = hashlib.sha256()
     if not root.exists():
         return "missing"
+    k = 0
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         rel = path.relative_to(root).as_posix()
         h.update(f"{rel}\0{path.stat().st_size}\0".encode())
         if path.suffix in {".json", ".txt"}:
             h.update(path.read_bytes())
+            continue
+        with path.open("rb") as fh:
+            h.update(fh.read() if k % SAMPLE_EVERY == 0 else fh.read(HEAD_BYTES))
+        k += 1
     return h.hexdigest()[:16]
 
 

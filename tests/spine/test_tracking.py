@@ -31,6 +31,28 @@ def test_data_hash_changes_with_content(tmp_path: Path) -> None:
     assert data_hash(tmp_path / "absent") == "missing"
 
 
+def test_data_hash_reads_image_content_not_only_sizes(tmp_path: Path) -> None:
+    """Issue 30, item 6: a frame rewritten with other bytes of the same size is seen
+    (its head, or all of it for the sampled files)."""
+    from ipr_exp.tracking import HEAD_BYTES, SAMPLE_EVERY
+
+    img = tmp_path / "s" / "image_2"
+    img.mkdir(parents=True)
+    for i in range(SAMPLE_EVERY + 1):
+        (img / f"{i:06d}.png").write_bytes(bytes(2 * HEAD_BYTES))
+    first = data_hash(tmp_path)
+    head = bytearray(2 * HEAD_BYTES)
+    head[10] = 1
+    (img / "000003.png").write_bytes(bytes(head))  # same size, other head
+    assert data_hash(tmp_path) != first
+    (img / "000003.png").write_bytes(bytes(2 * HEAD_BYTES))
+    assert data_hash(tmp_path) == first
+    tail = bytearray(2 * HEAD_BYTES)
+    tail[-1] = 1
+    (img / "000000.png").write_bytes(bytes(tail))  # the sampled file is hashed whole
+    assert data_hash(tmp_path) != first
+
+
 def test_job_and_stage_runs(tmp_path: Path) -> None:
     cfg = _cfg(tmp_path)
     tracker = Tracker(cfg)
