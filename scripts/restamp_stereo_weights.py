@@ -7,7 +7,10 @@ were (another session's weather, say) still changes it. This checks that every f
 every fit session (``meta.json`` aside, whose ``config_hash`` is what changed) is byte
 for byte the same in the dataset the weights were trained on and in the new one, that the
 old folder gives the id in ``provenance.json``, and only then records the new id there,
-with the old one and the reason under ``data_hash_history``. Usage:
+with the old one and the reason under ``data_hash_history``. F's accuracy recorded beside
+the weights (``metrics``) was measured on the old dataset's test sessions: it moves into
+that history entry, and the next perceive stage records it anew. Provenance is written
+only by code (this script, ``make stereo-weights`` and the perceive stage). Usage:
 
     .venv/bin/python scripts/restamp_stereo_weights.py OLD_DATASET NEW_DATASET \
         [--weights weights/stereo_net/default] --why "..."
@@ -64,10 +67,13 @@ def main() -> int:
                   file=sys.stderr)
             return 2
     new_id = fit_id(args.new, fit, per)
-    prov.setdefault("data_hash_history", []).append(
-        {"data_hash": old_id, "replaced_by": new_id, "why": args.why,
-         "date": datetime.date.today().isoformat(),
-         "check": "every file of the fit sessions but meta.json byte-identical"})
+    entry = {"data_hash": old_id, "replaced_by": new_id, "why": args.why,
+             "date": datetime.date.today().isoformat(),
+             "check": "every file of the fit sessions but meta.json byte-identical"}
+    if "metrics" in prov:
+        entry["metrics"] = prov.pop("metrics")
+        entry["metrics_note"] = "F's accuracy as measured on the old dataset"
+    prov.setdefault("data_hash_history", []).append(entry)
     prov["data_hash"] = new_id
     prov_path.write_text(json.dumps(prov, indent=2, sort_keys=True))
     print(f"{prov_path}: data hash {old_id} -> {new_id} ({', '.join(fit)} byte-identical)")

@@ -62,6 +62,24 @@ def test_same_frames_under_a_new_config_hash_are_restamped(datasets, capsys,
     prov = json.loads((weights / "provenance.json").read_text())
     assert prov["data_hash"] == _fit_id(new)
     assert prov["data_hash_history"][0]["data_hash"] == _fit_id(old)
+    assert "metrics" not in prov["data_hash_history"][0]
+
+
+def test_accuracy_measured_on_the_old_data_moves_into_the_history(datasets, capsys,
+                                                                  monkeypatch) -> None:
+    """Issue 30, item 6: what was once edited by hand is the script's job."""
+    old, new, weights = datasets
+    path = weights / "provenance.json"
+    prov = json.loads(path.read_text())
+    prov["metrics"] = {"perception_accuracy": [{"method": "GA-Net-like", "epe_px": 0.8}]}
+    path.write_text(json.dumps(prov))
+    status, err = _run(capsys, monkeypatch, old, new, "--weights", weights)
+    assert status == 0, err
+    prov = json.loads(path.read_text())
+    assert "metrics" not in prov
+    (entry,) = prov["data_hash_history"]
+    assert entry["metrics"]["perception_accuracy"][0]["epe_px"] == 0.8
+    assert entry["metrics_note"] == "F's accuracy as measured on the old dataset"
 
 
 def test_a_changed_fit_frame_is_refused(datasets, capsys, monkeypatch) -> None:
