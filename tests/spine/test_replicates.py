@@ -147,3 +147,22 @@ def test_replicate_sweep_writes_seed_folders_the_aggregate_and_mlflow(tmp_path: 
     run_cli(["stages=[report]", "profile=fast", f"paths.root={tmp_path}"], cwd=tmp_path)
     report = (tmp_path / "results" / "fast" / "REPORT.md").read_text()
     assert "## The paper's claims across seeds" in report and "seeds 0, 1" in report
+
+
+def test_a_plain_runs_folder_joins_as_a_seed_from_the_command_line(tmp_path: Path,
+                                                                   capsys) -> None:
+    from ipr_exp.replicates.__main__ import main
+
+    rep = tmp_path / "results" / "default" / "replicates"
+    for s in (1, 2):
+        _write_seed(rep / f"seed{s}", s)
+    _write_seed(tmp_path / "plain", 0)
+    assert main([str(rep), "--also", f"0={tmp_path / 'plain'}"]) == 0
+    assert "holds" in capsys.readouterr().out
+    assert json.loads((rep / "seeds.json").read_text()) == {
+        "0": "../../../plain", "1": "seed1", "2": "seed2"}
+    claims = _claims(pd.read_csv(rep / "claims.csv"))
+    assert claims["IPr's NLL is lower than the Ensemble's (ID)"]["seeds"] == 3
+    assert main([str(rep), "--also", "x"]) == 2
+    assert "expected SEED=FOLDER" in capsys.readouterr().err
+    assert main([str(rep), "--also", f"1={tmp_path / 'plain'}"]) == 2  # seed 1 twice

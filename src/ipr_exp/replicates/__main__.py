@@ -1,5 +1,6 @@
-"""``python -m ipr_exp.replicates results/<profile>/replicates [--seeds 0,1,2]``:
-aggregate (again) the seed folders a replicate sweep wrote, without running anything."""
+"""``python -m ipr_exp.replicates results/<profile>/replicates [--seeds 0,1,2]
+[--also 0=results/<profile>]``: aggregate (again) the seed folders a replicate sweep wrote,
+and any plain run's results folder given as a seed, without running anything."""
 
 from __future__ import annotations
 
@@ -15,10 +16,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("replicates_dir", type=Path)
     ap.add_argument("--seeds", default=None, help="comma-separated (default: every seed<k>)")
     ap.add_argument("--level", type=float, default=0.95)
+    ap.add_argument("--also", action="append", default=[], metavar="SEED=FOLDER",
+                    help="a results folder of another run, as that seed (repeatable)")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")] if args.seeds else None
     try:
-        tables = aggregate(args.replicates_dir, seeds, args.level)
+        also = {}
+        for item in args.also:
+            seed, sep, folder = item.partition("=")
+            if not sep or not seed.strip().lstrip("-").isdigit():
+                raise ValueError(f"--also {item!r}: expected SEED=FOLDER")
+            also[int(seed)] = Path(folder)
+        tables = aggregate(args.replicates_dir, seeds, args.level, also)
     except (FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -89,11 +89,21 @@ def _row(name: str, by_seed: dict[int, float], level: float) -> dict[str, object
             "values": "; ".join(f"seed{s}: {v:.4g}" for s, v in by_seed.items())}
 
 
-def aggregate(replicates_dir: Path, seeds: list[int] | None = None, level: float = 0.95
-              ) -> dict[str, pd.DataFrame]:
-    """Read every seed folder, write the across-seed tables and REPORT.md; return them."""
+def aggregate(replicates_dir: Path, seeds: list[int] | None = None, level: float = 0.95,
+              also: dict[int, Path] | None = None) -> dict[str, pd.DataFrame]:
+    """Read every seed folder (and ``also``: seed -> a results folder elsewhere, such as a
+    plain run's ``results/<profile>/`` for its seed), write the across-seed tables and
+    REPORT.md; return them."""
     replicates_dir = Path(replicates_dir)
     folders = seed_folders(replicates_dir, seeds)
+    for seed, folder in (also or {}).items():
+        if seed in folders:
+            raise ValueError(f"replicates: seed {seed} given twice ({folders[seed]} and "
+                             f"{folder})")
+        if not Path(folder).is_dir():
+            raise FileNotFoundError(f"replicates: no results folder {folder} (seed {seed})")
+        folders[int(seed)] = Path(folder)
+    folders = dict(sorted(folders.items()))
     if not folders:
         raise FileNotFoundError(f"replicates: no seed<k> results folders in {replicates_dir}")
     per_seed = {s: read_seed_metrics(p) for s, p in folders.items()}
@@ -110,12 +120,20 @@ def aggregate(replicates_dir: Path, seeds: list[int] | None = None, level: float
     out = {"metrics": metrics, "paired": paired, "claims": claims}
     for stem, df in out.items():
         write_table(df, replicates_dir, stem, floatfmt=".4g")
-    atomic_write_text(replicates_dir / "REPORT.md", report_text(out, folders, level))
+    shown = {s: _shown(p, replicates_dir) for s, p in folders.items()}
+    atomic_write_text(replicates_dir / "REPORT.md", report_text(out, shown, level))
     atomic_write_text(replicates_dir / "seeds.json",
-                      json.dumps({str(s): str(p.name) for s, p in folders.items()}, indent=2))
+                      json.dumps({str(s): p for s, p in shown.items()}, indent=2))
     log.info("replicates: %d seeds, %d metrics, %d paired differences, %d claims -> %s",
              len(folders), len(metrics), len(paired), len(claims), replicates_dir)
     return out
+
+
+def _shown(folder: Path, replicates_dir: Path) -> str:
+    """A seed's folder as REPORT.md names it: relative to the replicates folder."""
+    import os
+
+    return Path(os.path.relpath(Path(folder).resolve(), replicates_dir.resolve())).as_posix()
 
 
 def _claim_row(claim: Claim, per_seed: dict[int, dict[str, float]], level: float
@@ -136,12 +154,12 @@ def _claim_row(claim: Claim, per_seed: dict[int, dict[str, float]], level: float
             "verdict": verdict(claim, lo, hi, sc)}
 
 
-def report_text(tables: dict[str, pd.DataFrame], folders: dict[int, Path], level: float) -> str:
-    """REPORT.md of the replicates folder."""
+def report_text(tables: dict[str, pd.DataFrame], folders: dict[int, str], level: float) -> str:
+    """REPORT.md of the replicates folder (``folders``: seed -> folder as shown)."""
     pct = f"{100 * level:g} %"
     lines = ["# Replicates across seeds", "",
              f"Seeds {', '.join(str(s) for s in folders)} (folders "
-             f"{', '.join(p.name for p in folders.values())}). Intervals: two-sided {pct} "
+             f"{', '.join(folders.values())}). Intervals: two-sided {pct} "
              "Student-t across seeds (each seed has its own sessions, F and introspection "
              "function); a verdict needs the whole interval on one side of 0, so one or two "
              "seeds rarely decide anything.", "",
