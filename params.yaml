@@ -2,8 +2,9 @@ paths:
   root: .
   data_dir: ${paths.root}/data
   sim_dir: ${paths.root}/simdata
-  results_dir: ${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}${replicate_subdir:${replicates.enabled},${seed}}
-  work_dir: ${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}${replicate_subdir:${replicates.enabled},${seed}}
+  results_dir: ${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}${replicate_subdir:${replicates.enabled},${seed}}${applied_subdir:${paths.trained_dir},${seed}}
+  work_dir: ${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}${replicate_subdir:${replicates.enabled},${seed}}${applied_subdir:${paths.trained_dir},${seed}}
+  trained_dir: null
   replicates_dir: ${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}/replicates
 mlflow:
   tracking_uri: ${oc.env:MLFLOW_TRACKING_URI,sqlite:///${paths.root}/mlflow.db}

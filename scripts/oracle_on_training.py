@@ -55,7 +55,7 @@ def main(overrides: list[str]) -> None:
     tests = [("training", s) for s in train_sequences(cfg)]
     jobs = [replace(j, model_path=None, oracle_scale=None if no_map else scale,
                     pose_oracle=pose, keep_logs=False)
-            for j in _jobs(cfg, tests, work)]
+            for j in _jobs(cfg, tests, work / "model")]
     runs = slam_runs.run_jobs(jobs, int(cfg.ivslam.repeats.workers))
     per = pd.DataFrame([{"method": r.method, "dataset": r.dataset, "trajectory": r.trajectory,
                          "repeat": r.repeat, **r.metrics} for r in runs])

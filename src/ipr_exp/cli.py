@@ -82,6 +82,7 @@ def validate(cfg: DictConfig) -> DictConfig:
         problems += part_range_errors(merged[str(part)], str(part))
     if int(merged.seed) < 0:
         problems.append(f"seed: {merged.seed} is negative; give 0 or more")
+    problems += _trained_dir_errors(merged)
     problems += _split_errors(merged)
     if problems:
         raise ConfigError("; ".join(problems))
@@ -101,6 +102,27 @@ def validate(cfg: DictConfig) -> DictConfig:
     for key in keys:
         _check_writable(key, Path(OmegaConf.select(merged, key)))
     return merged
+
+
+def _trained_dir_errors(cfg: DictConfig) -> list[str]:
+    """Evaluate without retraining: the trained run's folder must exist and hold every
+    part this run applies, and nothing may be fitted (no ``train`` stage)."""
+    trained = cfg.paths.trained_dir
+    if not trained:
+        return []
+    folder = Path(str(trained))
+    if "train" in [str(s) for s in cfg.stages]:
+        return [f"paths.trained_dir: set to '{folder}', so this run applies trained parts "
+                "and fits nothing; drop 'train' from stages (e.g. "
+                "stages=[simulate,perceive,label,evaluate,report])"]
+    if not folder.is_dir():
+        return [f"paths.trained_dir: '{folder}' is not a folder (give the work dir of the "
+                "run that trained, e.g. intermediate/default)"]
+    missing = [str(p) for p in cfg.experiment.parts if not (folder / str(p)).is_dir()]
+    if missing:
+        return [f"paths.trained_dir: '{folder}' holds no trained {', '.join(missing)} "
+                f"(no {'/, '.join(missing)}/ folder); train it there first"]
+    return []
 
 
 def _split_errors(cfg: DictConfig) -> list[str]:

@@ -61,9 +61,16 @@ class PathsConfig:
     #: results of the simulated data here, of any other dataset in a subfolder named for it;
     #: a replicate job's (``replicates.enabled``) in ``<replicates_dir>/seed<k>``
     results_dir: str = ("${paths.root}/results/${profile.name}${dataset_subdir:${dataset.name}}"
-                        "${replicate_subdir:${replicates.enabled},${seed}}")
+                        "${replicate_subdir:${replicates.enabled},${seed}}"
+                        "${applied_subdir:${paths.trained_dir},${seed}}")
     work_dir: str = ("${paths.root}/intermediate/${profile.name}${dataset_subdir:${dataset.name}}"
-                     "${replicate_subdir:${replicates.enabled},${seed}}")
+                     "${replicate_subdir:${replicates.enabled},${seed}}"
+                     "${applied_subdir:${paths.trained_dir},${seed}}")
+    #: evaluate without retraining: the work dir (``intermediate/<profile>...``) of the
+    #: run whose trained parts (checkpoints, decision rules, F's members, calibrations)
+    #: this run applies to its own test splits; its results and intermediate files then
+    #: go to ``.../applied/seed<k>``, so neither run's files are overwritten
+    trained_dir: str | None = None
     #: where the replicate jobs' folders and their aggregate (across seeds) go
     replicates_dir: str = ("${paths.root}/results/${profile.name}"
                            "${dataset_subdir:${dataset.name}}/replicates")
@@ -168,6 +175,13 @@ def _replicate_subdir(enabled: Any, seed: Any) -> str:
     return f"/replicates/seed{int(seed)}" if str(enabled).lower() == "true" else ""
 
 
+def _applied_subdir(trained_dir: Any, seed: Any) -> str:
+    """The folder of a run that applies another run's trained parts (``/applied/seed<k>``):
+    same profile and dataset, but its perceive outputs must not overwrite the trained
+    run's."""
+    return "" if trained_dir in (None, "", "None", "null") else f"/applied/seed{int(seed)}"
+
+
 def register_configs() -> None:
     """Register the schema so ``conf/config.yaml`` can list it first in its defaults, and
     the resolvers its paths use (``${sim_dataset:${sim},${seed}}``: the simulated
@@ -178,5 +192,7 @@ def register_configs() -> None:
         OmegaConf.register_new_resolver("sim_dataset", _sim_dataset)
     if not OmegaConf.has_resolver("dataset_subdir"):
         OmegaConf.register_new_resolver("dataset_subdir", _dataset_subdir)
+    if not OmegaConf.has_resolver("applied_subdir"):
+        OmegaConf.register_new_resolver("applied_subdir", _applied_subdir)
     if not OmegaConf.has_resolver("replicate_subdir"):
         OmegaConf.register_new_resolver("replicate_subdir", _replicate_subdir)

@@ -51,17 +51,27 @@ class StageContext:
     work_dir: Path
     data_root: Path
     part: str | None = None
+    #: the work dir of the run whose trained parts this run applies (``paths.trained_dir``)
+    trained_dir: Path | None = None
 
     def part_work_dir(self) -> Path:
         path = self.work_dir / (self.part or "shared")
         path.mkdir(parents=True, exist_ok=True)
         return path
 
+    def trained_part_dir(self) -> Path:
+        """Where the part's trained state is read: this run's part work dir, or, when it
+        applies another run's trained parts (``paths.trained_dir``), that run's."""
+        if self.trained_dir is None:
+            return self.part_work_dir()
+        return self.trained_dir / (self.part or "shared")
+
     def checkpoint_dir(self, kind: str = "checkpoints", member: int | None = None) -> Path:
-        """Where a learned part keeps its checkpoints: ``<part work dir>/<kind>``, one
-        ``member<k>`` folder per member of an ensemble. Not created: a stage that only
-        reads checkpoints must not leave empty folders behind."""
-        path = self.part_work_dir() / kind
+        """Where a learned part keeps its checkpoints: ``<part work dir>/<kind>`` (the
+        trained run's, see :meth:`trained_part_dir`), one ``member<k>`` folder per member
+        of an ensemble. Not created: a stage that only reads checkpoints must not leave
+        empty folders behind."""
+        path = self.trained_part_dir() / kind
         return path if member is None else path / f"member{member}"
 
     def require(self, path: Path, stage: str) -> Path:
@@ -162,6 +172,11 @@ def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]
     parts = [str(p) for p in cfg.experiment.parts]
     summary: dict[str, dict[str, str]] = {}
     provenance = _Provenance(cfg, tracker)
+    trained = cfg.paths.get("trained_dir")
+    trained_dir = Path(str(trained)) if trained else None
+    if trained_dir is not None:
+        tracker.set_tag("trained_dir", str(trained_dir))
+        log.info("applying the trained parts of %s (nothing is fitted)", trained_dir)
     for stage in ordered_stages(list(cfg.stages)):
         jobs = [(None, shared_stage(stage))] if stage in SHARED_STAGES else [
             (part, part_stages(part).get(stage)) for part in parts
@@ -174,7 +189,7 @@ def run_pipeline(cfg: DictConfig, tracker: Tracker) -> dict[str, dict[str, str]]
                 summary.setdefault(stage, {})[key] = "not implemented"
                 continue
             ctx = StageContext(cfg, tracker, results_dir, work_dir,
-                               Path(cfg.dataset.root), part=part)
+                               Path(cfg.dataset.root), part=part, trained_dir=trained_dir)
             if part is not None:
                 _set_torch_threads(cfg)
             run_name = stage if part is None else f"{part}/{stage}"

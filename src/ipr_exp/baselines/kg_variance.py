@@ -154,12 +154,18 @@ class KGVariance(UncertaintyMethod):
         self.max_depth_m, self.threshold_m = 20.0, 1.0
 
     def _ckpt(self, stage: MethodStage) -> Path:
-        return stage.work / "kg" / LAST
+        return stage.ctx.trained_part_dir() / "kg" / LAST
 
     def prepare(self, stage: MethodStage, members: list[nn.Module], train: dict,
                 train_data_id: str) -> None:
         from ipr_exp.tracking import lightning_logger
 
+        ev = stage.cfg.evaluation
+        self.max_depth_m, self.threshold_m = float(ev.max_depth_m), float(ev.threshold_m)
+        if stage.ctx.trained_dir is not None:  # applies the trained run's KG: no fit
+            ckpt = stage.ctx.require(self._ckpt(stage), "perceive")
+            self.net = load_net_checkpoint(ckpt).eval()
+            return
         f = members[0]
         net_kwargs = {"base_kwargs": dict(f.hparams_dict),
                       "base_architecture": dotted_path(type(f)),
@@ -181,8 +187,6 @@ class KGVariance(UncertaintyMethod):
                       self._ckpt(stage).parent, seed,
                       logger=lightning_logger(stage.ctx.tracker), stamp=stamp)
         self.net = module.net.eval()
-        ev = stage.cfg.evaluation
-        self.max_depth_m, self.threshold_m = float(ev.max_depth_m), float(ev.threshold_m)
 
     def depth_and_sigma(self, net: nn.Module, left: torch.Tensor, right: torch.Tensor,
                         fxb: torch.Tensor | float) -> tuple[torch.Tensor, ...]:

@@ -77,7 +77,12 @@ def _detector(cfg: DictConfig, seq: Any) -> ObstacleDetector:
 
 
 def _splits(ctx: StageContext) -> dict[str, list[Any]]:
-    return resolve_splits(ctx.cfg.dataset)
+    """Every split's sessions; the test splits only when this run applies another run's
+    trained classifier (``paths.trained_dir``): training sessions feed only the fit."""
+    splits = resolve_splits(ctx.cfg.dataset)
+    if ctx.trained_dir is not None:
+        splits.pop("train", None)
+    return splits
 
 
 # ------------------------------------------------------------------------------ perceive

@@ -71,6 +71,17 @@ def _dirs(ctx: StageContext) -> tuple[Path, Path]:
     return work, results
 
 
+def _model_dir(ctx: StageContext, work: Path) -> Path:
+    """Where the trained cost-map net (and the oracle's scale) is read: this run's
+    ``<work>/model``, or the trained run's when this run applies it
+    (``paths.trained_dir``; a leave-one-out fold reads the same fold's)."""
+    if ctx.trained_dir is None:
+        return work / "model"
+    holdout = ctx.cfg.ivslam.get("holdout")
+    sub = Path("loo") / str(holdout).replace("/", "_") if holdout else Path()
+    return ctx.trained_part_dir() / sub / "model"
+
+
 def _settings(cfg: DictConfig) -> SlamSettings:
     return instantiate(cfg.ivslam.perception, _convert_="all")
 
@@ -143,7 +154,19 @@ def run_slam(seq: Sequence, settings: SlamSettings, cost_fn: object = None) -> t
 # ------------------------------------------------------------------------------ perceive
 
 
+def _applied(ctx: StageContext, stage: str) -> bool:
+    """True (and says so) when this run applies another run's cost-map net: the training
+    sessions' SLAM logs and labels feed only the fit, which this run does not do."""
+    if ctx.trained_dir is None:
+        return False
+    log.info("ivslam %s: skipped (the trained net of %s is applied; %s feeds only its fit)",
+             stage, ctx.trained_dir, stage)
+    return True
+
+
 def perceive(ctx: StageContext) -> None:
+    if _applied(ctx, "perceive"):
+        return
     work, _ = _dirs(ctx)
     settings = _settings(ctx.cfg)
     out = work / "perceive"
@@ -169,6 +192,8 @@ def perceive(ctx: StageContext) -> None:
 
 
 def label(ctx: StageContext) -> None:
+    if _applied(ctx, "label"):
+        return
     work, _ = _dirs(ctx)
     labeler = instantiate(ctx.cfg.ivslam.labeler, _convert_="all")
     out = work / "labels"
@@ -328,14 +353,14 @@ def _fit_oracle_scale(ctx: StageContext, model_dir: Path) -> None:
 # ------------------------------------------------------------------------------ evaluate
 
 
-def _jobs(cfg: DictConfig, tests: list[tuple[str, Sequence]], work: Path) -> list[
+def _jobs(cfg: DictConfig, tests: list[tuple[str, Sequence]], model_dir: Path) -> list[
         slam_runs.SessionJob]:
     """One job per (test session, repeat); repeat 0 keeps its frame logs for the ranking,
     the hard-case tables and the figures."""
     from ipr_exp.introspection.oracle_cost import OracleScale
 
     rep = cfg.ivslam.repeats
-    scale_path = work / "model" / "oracle_cost.json"
+    scale_path = model_dir / "oracle_cost.json"
     ocfg = cfg.ivslam.get("oracle")
     scale = (OracleScale.load(scale_path) if ocfg is not None and ocfg.enabled
              and scale_path.exists() else None)
@@ -349,7 +374,7 @@ def _jobs(cfg: DictConfig, tests: list[tuple[str, Sequence]], work: Path) -> lis
                 perturbation=slam_runs.Perturbation.of_repeat(
                     r, int(rep.start_step_frames), float(rep.noise_std), int(cfg.seed)),
                 settings=settings, delta_m=float(cfg.ivslam.delta_m),
-                model_path=work / "model" / "costmap_net.pt", oracle_scale=scale,
+                model_path=model_dir / "costmap_net.pt", oracle_scale=scale,
                 pose_oracle=pose_oracle and seq.poses is not None, keep_logs=r == 0))
     return jobs
 
@@ -367,7 +392,9 @@ def evaluate(ctx: StageContext) -> None:
     t0 = time.perf_counter()
     # finished jobs are kept in evaluate_jobs/ (a killed evaluate resumes; a job whose
     # session, settings, net or oracle changed runs again)
-    done = slam_runs.run_jobs(_jobs(cfg, tests, work), int(cfg.ivslam.repeats.workers),
+    model_dir = _model_dir(ctx, work)
+    ctx.require(model_dir / "costmap_net.pt", "train")
+    done = slam_runs.run_jobs(_jobs(cfg, tests, model_dir), int(cfg.ivslam.repeats.workers),
                               work / "evaluate_jobs")
     wall = time.perf_counter() - t0
     traj_root = results / "trajectories"
@@ -405,7 +432,7 @@ def evaluate(ctx: StageContext) -> None:
     write_table(agg, results, "slam_aggregate")
     _timing(ctx, done, per, wall)
     # the paper ranks ORB-SLAM's features (repeat 0) by the introspection function's cost
-    predictor = CostmapPredictor(work / "model" / "costmap_net.pt")
+    predictor = CostmapPredictor(model_dir / "costmap_net.pt")
     errs, costs, frames, chi2, tags = [], [], [], [], []
     effects: list[tuple[str, Sequence, slam_runs.SlamRun]] = []
     for (dataset, traj, method), run in runs.items():
@@ -442,7 +469,7 @@ def evaluate(ctx: StageContext) -> None:
            if f"{o}_gap_closed" in rank},
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c),
-        **_high_error_recognition(work, e, c)})
+        **_high_error_recognition(model_dir, e, c)})
     _record_cost_signal(results, c, ctx.tracker, never_tracked_notes(agg))
     recog = _cost_recognition(runs, by_key, predictor)
     if len(recog):
@@ -542,7 +569,7 @@ def _cost_recognition(runs: dict, by_key: dict, predictor: object) -> pd.DataFra
     return cost_recognition.recognition_table(pairs)
 
 
-def _high_error_recognition(work: Path, errors: np.ndarray, costs: np.ndarray) -> dict[
+def _high_error_recognition(model_dir: Path, errors: np.ndarray, costs: np.ndarray) -> dict[
         str, float]:
     """How well the learned cost finds the features the oracle distrusts most (true error
     at or over its high knot): AUROC and AP of the cost, and that class's prevalence (the
@@ -551,7 +578,7 @@ def _high_error_recognition(work: Path, errors: np.ndarray, costs: np.ndarray) -
 
     from ipr_exp.introspection.oracle_cost import OracleScale
 
-    path = work / "model" / "oracle_cost.json"
+    path = model_dir / "oracle_cost.json"
     ok = np.isfinite(errors) & np.isfinite(costs)
     if not path.exists() or not ok.any():
         return {}

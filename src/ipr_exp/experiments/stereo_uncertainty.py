@@ -163,11 +163,15 @@ def perceive(ctx: StageContext) -> None:
     sched = cfg.schedule
     out_dir = ctx.part_work_dir() / "perceive"
     out_dir.mkdir(parents=True, exist_ok=True)
-    train_seqs = resolve_split(ctx.cfg.dataset, "train")
-    train = load_frames(train_seqs, int(sched.train_frames_per_session), need_supervisory=True)
+    # a run that applies another run's trained parts (paths.trained_dir) reads no training
+    # frames: F, its members and KG come from that run, and nothing is fitted
+    applied = ctx.trained_dir is not None
+    train_seqs = [] if applied else resolve_split(ctx.cfg.dataset, "train")
+    train = {} if applied else load_frames(train_seqs, int(sched.train_frames_per_session),
+                                           need_supervisory=True)
     nets = train_stereo_members(stage, train, train_seqs)
     methods = build_methods(cfg)
-    train_id = training_data_id(train, train_seqs)
+    train_id = "" if applied else training_data_id(train, train_seqs)
     for method in methods:
         method.prepare(stage, nets, train, train_id)
     sgbm = instantiate(cfg.sgbm)  # F's accuracy beside the classical matcher's
@@ -175,6 +179,8 @@ def perceive(ctx: StageContext) -> None:
     metrics: dict[str, float] = {}
     accuracy: list[dict] = []
     for split in SPLITS:
+        if applied and split == "train":
+            continue
         frames = train if split == "train" else load_frames(
             resolve_split(ctx.cfg.dataset, split), int(sched.eval_frames_per_session),
             need_supervisory=False)
@@ -225,6 +231,10 @@ def perceive(ctx: StageContext) -> None:
 
 
 def label(ctx: StageContext) -> None:
+    if ctx.trained_dir is not None:
+        log.info("stereo_uncertainty label: skipped (the trained parts of %s are applied; "
+                 "labels feed only their fit)", ctx.trained_dir)
+        return
     cfg = _part_cfg(ctx)
     data = ctx.load_npz("perceive/train.npz", "perceive")
     labeler: Labeler = instantiate(cfg.labeler)
@@ -298,7 +308,7 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
             ctx.tracker.log_artifact(p, "tables")
 
 
-def _members_source(work: Path) -> str:
+def _members_source(work: Path, applied_from: Path | None = None) -> str:
     """Where F and its Ensemble members came from, as the table says it: committed weights
     (trained by ``make stereo-weights`` at a longer schedule, seed 0 at ``profile=default``)
     or trained in this run at the profile's schedule. A seed that trains its own F gets a
@@ -306,6 +316,8 @@ def _members_source(work: Path) -> str:
     path = work / "perceive" / MEMBERS_FILE
     if not path.is_file():
         return "unknown"
+    if applied_from is not None:
+        return f"applied from {applied_from}"
     files = [Path(f) for f in json.loads(path.read_text())]
     if files and all("checkpoints" not in f.parts and "stereo_net" in f.parts
                      and f.suffix == ".pt" for f in files):
@@ -318,7 +330,7 @@ def _accuracy_table(ctx: StageContext, work: Path) -> pd.DataFrame:
     rows = json.loads(ctx.require(work / "perceive" / "perception_accuracy.json",
                                   "perceive").read_text())
     df = pd.DataFrame(rows)[ACCURACY_COLUMNS]
-    source = _members_source(work)
+    source = _members_source(work, ctx.trained_dir)
     is_member = (df["method"] == F_NAME) | df["method"].str.startswith("Ensemble member")
     df["weights"] = np.where(is_member, source, "")
     ctx.tracker.log_artifact(write_table(df, ctx.results_dir, "perception_accuracy"), "tables")
@@ -356,11 +368,12 @@ def evaluate(ctx: StageContext) -> None:
     ev: FailurePrediction = instantiate(cfg.evaluation)
     work = ctx.part_work_dir()
     accuracy = _accuracy_table(ctx, work)
-    states = json.loads(ctx.require(work / "train" / STATES_FILE, "train").read_text())
+    states_path = ctx.trained_part_dir() / "train" / STATES_FILE  # the trained run's
+    states = json.loads(ctx.require(states_path, "train").read_text())
     methods = build_methods(cfg)
     missing = [m.name for m in methods if m.name not in states]
     if missing:
-        raise FileNotFoundError(f"{work / 'train' / STATES_FILE}: no state of {missing}; "
+        raise FileNotFoundError(f"{states_path}: no state of {missing}; "
                                 "run the train stage with these methods first")
     curves: dict[str, dict] = {}
     sparse: dict[str, dict] = {}

@@ -21,6 +21,7 @@ from torch import nn
 
 from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.components import component_kwargs
+from ipr_exp.data.errors import DataError
 from ipr_exp.data.frame_stack import subset_frames
 from ipr_exp.data.sequence import Sequence
 from ipr_exp.evaluation.learning_curve import learning_curve_figure
@@ -83,8 +84,11 @@ def train_stereo_members(stage: MethodStage, frames: dict,
                          seqs: list[Sequence] | None = None) -> list[nn.Module]:
     """Train the N GA-Net-like nets (Ensemble members; member 0 is F) on the training
     sessions, validating on held-out training sessions each epoch, or take the committed
-    members when they are what this run would train."""
+    members when they are what this run would train; a run that applies another run's
+    trained parts (``paths.trained_dir``) takes that run's members as they are."""
     ctx, cfg = stage.ctx, stage.cfg
+    if ctx.trained_dir is not None:
+        return applied_members(stage)
     sched = cfg.schedule
     members = int(cfg.ensemble.members)
     net_kwargs = component_kwargs(cfg.perception)
@@ -145,6 +149,25 @@ def train_stereo_members(stage: MethodStage, frames: dict,
     _learning_curve(ctx, curves, _sessions(val) if val is not None else None)
     _record_members(ctx, [stage.ctx.checkpoint_dir("stereo_net", m) / LAST
                           for m in range(members)])
+    return nets
+
+
+def applied_members(stage: MethodStage) -> list[nn.Module]:
+    """The trained run's F and Ensemble members (the files its perceive stage recorded),
+    loaded as they are: nothing is fitted, whatever data this run reads."""
+    from ipr_exp.perception.stereo_net_loading import load_stereo_net
+
+    ctx = stage.ctx
+    record = ctx.require(ctx.trained_part_dir() / "perceive" / MEMBERS_FILE, "perceive")
+    files = [Path(p) for p in json.loads(record.read_text())]
+    want = int(stage.cfg.ensemble.members)
+    if len(files) != want:
+        raise DataError(f"stereo_uncertainty.ensemble.members: {want}, but {record} lists "
+                        f"{len(files)} trained members")
+    nets = [load_stereo_net(f).eval() for f in files]
+    log.info("stereo_uncertainty: F's %d members from the trained run (%s)", want, record)
+    ctx.tracker.set_tag("stereo_weights", f"applied: {record}"[:500])
+    _record_members(ctx, files)
     return nets
 
 
