@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import re
 from pathlib import Path
 
@@ -131,8 +132,6 @@ def aggregate(replicates_dir: Path, seeds: list[int] | None = None, level: float
 
 def _shown(folder: Path, replicates_dir: Path) -> str:
     """A seed's folder as REPORT.md names it: relative to the replicates folder."""
-    import os
-
     return Path(os.path.relpath(Path(folder).resolve(), replicates_dir.resolve())).as_posix()
 
 
