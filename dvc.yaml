@@ -4,7 +4,7 @@
 # The part and report stages depend on the whole package: each runs the pipeline, config,
 # tracking and report code besides its own modules, and a hand-kept list went stale.
 # simdata/<profile>/ holds every dataset the profile renders, one folder per simulator
-# config and seed (seed<seed>-<hash>, and the easy preset's easy-seed<seed>-<hash>).
+# config and seed (seed<seed>-<hash>, and the presets' easy-, testbed- and calib-seed<seed>-<hash>).
 stages:
   simulate:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params stages=[simulate]
@@ -31,6 +31,7 @@ stages:
       - dataset
       - ivslam.easy
       - ivslam.testbed
+      - stereo_uncertainty.conformal
     outs:
       - simdata/${profile.name}
       - results/${profile.name}/dataset_summary.md:

@@ -305,6 +305,17 @@ stereo_uncertainty:
   weights:
     init: weights/stereo_net/default
     export: null
+  conformal:
+    enabled: true
+    levels:
+    - 0.8
+    - 0.9
+    - 0.95
+    sessions: 6
+    frames_per_session: 15
+    patterns: []
+    aci_gamma: 0.05
+    min_tag_pixels: 2000
   schedule:
     train_frames_per_session: 40
     eval_frames_per_session: 20

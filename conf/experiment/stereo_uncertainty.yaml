@@ -29,6 +29,13 @@ stereo_uncertainty:
   # used only when architecture, training data and seeds match, else trained from scratch);
   # export = write the trained members and their provenance to a folder
   weights: {init: null, export: null}
+  # Conformal error bounds (evaluation/conformal.py): intervals estimate +- q sigma at these
+  # nominal coverages, q from calibration frames held out of every fit, frames as the
+  # exchangeable unit; ACI (step aci_gamma) along each test sequence. The simulator renders
+  # `sessions` City sessions for it (sim/presets.py); on your own data name held-out
+  # sessions in `patterns` (under dataset.root, in no other split), or none to skip.
+  conformal: {enabled: true, levels: [0.8, 0.9, 0.95], sessions: 6, frames_per_session: 15,
+              patterns: [], aci_gamma: 0.05, min_tag_pixels: 2000}
   # Training and evaluation schedule; the profiles override only what differs (image and
   # crop sizes, lengths). F = the GA-Net-like net (and each Ensemble member), I_F = the
   # pixel introspection net.

@@ -42,3 +42,4 @@ stereo_uncertainty:
              crop_width: 96, stereo_crop: [48, 96], stereo_epochs: 2,
              stereo_steps_per_epoch: 0, stereo_lr: 0.002, introspection_epochs: 3,
              introspection_batch_size: 4, calibration_frames: 0}
+  conformal: {sessions: 1, frames_per_session: 12}

@@ -27,6 +27,10 @@ RULES: tuple[tuple[str, float, float, bool], ...] = (
     ("*.repeats.workers", 1, INF, True), ("*.repeats.bootstrap", 1, INF, True),
     ("*.repeats.start_step_frames", 0, INF, True), ("*.oracle.*_quantile", 0, 1, False),
     ("*.testbed.frames_per_session", 2, INF, True),
+    # conformal bounds: nominal coverages strictly inside (0, 1), ACI's step in (0, 1]
+    ("*.conformal.levels", 1e-6, 1 - 1e-6, False), ("*.conformal.aci_gamma", 1e-6, 1, False),
+    ("*.conformal.sessions", 1, INF, True), ("*.conformal.frames_per_session", 0, INF, True),
+    ("*.conformal.min_tag_pixels", 1, INF, True),
     # IVOA's operating point: a missed obstacle costs at least a false one
     ("*.missed_obstacle_cost", 1, INF, False),
     # fractions and probabilities

@@ -51,8 +51,35 @@ def check_results(results: Path) -> None:
     assert (cost["total_time_ms"] > cost["time_ms"]).all(), cost
     assert (cost["total_memory_mb"] >= cost["memory_mb"]).all(), cost
     assert np.isfinite(cost["total_memory_rss_mb"]).all()  # CPU: the resident-set figure too
-    for png in ("failure_reliability.png", "failure_qualitative.png", "compute_cost.png"):
+    check_conformal(results)
+    for png in ("failure_reliability.png", "failure_qualitative.png", "compute_cost.png",
+                "conformal_coverage.png", "conformal_aci.png"):
         assert (results / png).stat().st_size > 1000, png
     report = (results / "REPORT.md").read_text()
-    for text in ("failure_prediction_id.csv", "compute_cost.csv", "failure_qualitative.png"):
+    for text in ("failure_prediction_id.csv", "compute_cost.csv", "failure_qualitative.png",
+                 "conformal_coverage.csv", "error bounds with a coverage guarantee"):
         assert text in report
+
+
+def check_conformal(results: Path) -> None:
+    """The coverage table of the fast run: every row of both splits at every level, by
+    split-conformal and ACI, calibrated on the 12 frames of the fast profile's one
+    calibration session (too few for 95 %: those intervals are infinite)."""
+    df = pd.read_csv(results / "conformal_coverage.csv")
+    for split, rows in (("ID", ID_ROWS), ("OOD", OOD_ROWS)):
+        got = df[df["split"] == split]
+        assert list(dict.fromkeys(got["method"])) == [*rows, "Constant width"], got
+        assert len(got) == (len(rows) + 1) * 3 * 2
+    assert (df["calibration_frames"] == 12).all()
+    finite = df[df["level"] < 0.95]
+    assert np.isfinite(finite["width_m"]).all() and (finite["width_m"] > 0).all()
+    assert finite["coverage"].between(0, 1).all() and (finite["infinite_frames"] == 0).all()
+    split95 = df[(df["level"] == 0.95) & (df["procedure"] == "split")]
+    assert (split95["coverage"] == 1.0).all() and (split95["width_m"] == np.inf).all()
+    assert (split95["infinite_frames"] == split95["frames"]).all()
+    # a wider nominal level never gives a narrower split-conformal interval
+    for _, g in df[df["procedure"] == "split"].groupby(["method", "split"]):
+        assert g.sort_values("level")["width_m"].is_monotonic_increasing, g
+    aci = df[df["procedure"] == "ACI"]
+    assert (aci["aci_bound"] > 0).all() and df.loc[df["procedure"] == "split",
+                                                   "aci_bound"].isna().all()

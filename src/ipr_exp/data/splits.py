@@ -116,3 +116,26 @@ def shared_sessions(by_split: dict[str, list[str]]) -> list[str]:
     return [f"'{name}' is in dataset.{' and dataset.'.join(splits)}: a session belongs to "
             "one split only (a test session must never be trained on)"
             for name, splits in owners.items() if len(splits) > 1]
+
+
+def resolve_held_out(dataset: DictConfig, patterns: list[str], name: str,
+                     root: Path | None = None) -> list[Sequence]:
+    """The sequences of a set held out of every fit and every test (``name``: what it is
+    for, e.g. conformal calibration), read with the dataset's loader under ``root``
+    (default: the dataset's); refused when a session is also in one of the dataset's
+    splits, since then it is not held out."""
+    node = dataset.get("loader") or {
+        "_target_": f"ipr_exp.data.splits.load_{dataset.get('format', 'sim')}_split",
+        "_partial_": True}
+    seqs = list(instantiate(node)(Path(root or dataset.root), [str(p) for p in patterns],
+                                  name))
+    paths = {str(Path(q.path).resolve()) for q in seqs if hasattr(q, "path")}
+    for split in SPLITS:
+        if not dataset.get(split):
+            continue
+        taken = [q for q in resolve_split(dataset, split)
+                 if hasattr(q, "path") and str(Path(q.path).resolve()) in paths]
+        if taken:
+            raise DataError(f"{name}: session '{taken[0].path}' is also in dataset.{split}; "
+                            "a held-out set must be in no split")
+    return seqs

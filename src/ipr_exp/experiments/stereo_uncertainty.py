@@ -18,7 +18,8 @@ Stages (each reads only what earlier stages wrote under ``ctx.part_work_dir()``)
   MC-Dropout and Ensemble on the training frames (against ground truth, as the paper
   calibrates on its training data).
 - ``evaluate``: failure prediction on ID (held-out City) and OOD (Neighborhood) frames,
-  figures, and the compute cost of each method.
+  figures, the compute cost of each method, and conformal error bounds calibrated on
+  frames held out of every fit (``perceive/conformal.npz``; docs/STEREO_NET.md).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from ipr_exp.atomic_io import atomic_open, atomic_write_text
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.frame_stack import load_frames, subset_frames
 from ipr_exp.data.sampling import frame_indices
-from ipr_exp.data.splits import resolve_split
+from ipr_exp.data.splits import resolve_held_out, resolve_split
 from ipr_exp.evaluation.compute_cost import (
     COLUMNS,
     ComputeCost,
@@ -59,6 +60,7 @@ from ipr_exp.evaluation.sparsification import (
 )
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.methods.base import (
+    CONFORMAL_SPLIT,
     MEMBERS_FILE,
     MethodStage,
     UncertaintyMethod,
@@ -154,6 +156,25 @@ def _f_and_sgbm_accuracy(frames: dict, f_disp: np.ndarray, sgbm: Any, max_depth:
     return accs
 
 
+def _conformal_sequences(ctx: StageContext) -> list:
+    """The sessions the conformal bounds are calibrated on: the simulator's calibration
+    sessions (sim/presets.py), or the held-out sessions a user's dataset names in
+    ``conformal.patterns``; none when switched off."""
+    from ipr_exp.sim.presets import calibration_root
+
+    node = _part_cfg(ctx).get("conformal")
+    if not node or not node.enabled:
+        return []
+    root = calibration_root(ctx.cfg)
+    if root is not None:
+        return resolve_held_out(ctx.cfg.dataset, ["city/*"], "conformal calibration", root)
+    if not node.get("patterns"):
+        log.info("stereo_uncertainty: no conformal calibration sessions "
+                 "(stereo_uncertainty.conformal.patterns is empty): no conformal bounds")
+        return []
+    return resolve_held_out(ctx.cfg.dataset, list(node.patterns), "conformal calibration")
+
+
 def perceive(ctx: StageContext) -> None:
     """Train F's members; run F on every split and every method's perceive hook on the
     test splits and on ``schedule.calibration_frames`` evenly spaced training frames (0:
@@ -214,6 +235,17 @@ def perceive(ctx: StageContext) -> None:
         metrics[f"{split}/f_failure_rate"] = float(
             (err > float(cfg.evaluation.threshold_m)).mean())
         metrics[f"{split}/frames"] = float(len(gt))
+    conformal = _conformal_sequences(ctx)
+    if conformal:  # every method's arrays on the frames its bounds are calibrated on
+        frames = load_frames(conformal, int(cfg.conformal.frames_per_session),
+                             need_supervisory=False)
+        res = run_perception(nets[0], frames, desc="F conformal")
+        for method in methods:
+            res.update(method.perceive(frames, CONFORMAL_SPLIT).arrays)
+        kept = {k: v for k, v in frames.items() if k != "right"}
+        with atomic_open(out_dir / f"{CONFORMAL_SPLIT}.npz") as fh:
+            np.savez(fh, **kept, **res)
+        metrics[f"{CONFORMAL_SPLIT}/frames"] = float(len(frames["left"]))
     for row in accuracy:
         key = f"{row['split']}/{row['method']}".replace(" ", "_")
         metrics.update({f"accuracy/{key}/{k}": float(row[k])
@@ -306,6 +338,59 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
     if by_split:
         for p in write_effects(ctx.results_dir, effects_table(by_split, F_NAME), [F_NAME]):
             ctx.tracker.log_artifact(p, "tables")
+
+
+def _conformal_rows(stage: MethodStage, methods: list[UncertaintyMethod], states: dict,
+                    split: str, data: dict[str, np.ndarray]) -> list:
+    """Every method's rows as (estimate, sigma), and the constant-width reference."""
+    from ipr_exp.evaluation.conformal_study import CONSTANT_ROW, Row
+
+    rows = [Row(o.row, o.estimate, np.asarray(o.distribution.spread()))
+            for m in methods for o in m.outputs(stage, split, data, states[m.name])]
+    return rows + [Row(CONSTANT_ROW, data["f_depth"], np.ones_like(data["f_depth"]))]
+
+
+def _conformal_bounds(ctx: StageContext, stage: MethodStage,
+                      methods: list[UncertaintyMethod], states: dict,
+                      ev: FailurePrediction) -> dict[str, float]:
+    """conformal_coverage.csv and its figures: each method's intervals calibrated on the
+    held-out frames (perceive/conformal.npz), scored on ID and OOD split-conformally and
+    with ACI along the sequence; nothing when no calibration frames were perceived."""
+    from ipr_exp.evaluation.conformal_study import COLUMNS as CONFORMAL_COLUMNS
+    from ipr_exp.evaluation.conformal_study import ConformalStudy
+    from ipr_exp.evaluation.hard_case_effects import tag_names
+    from ipr_exp.report.conformal_figures import aci_figure, coverage_figure
+
+    node = stage.cfg.get("conformal")
+    path = stage.work / "perceive" / f"{CONFORMAL_SPLIT}.npz"
+    if not node or not node.enabled or not path.is_file():
+        log.info("stereo_uncertainty evaluate: no conformal calibration frames; "
+                 "conformal_coverage.csv not written")
+        return {}
+    study = ConformalStudy(levels=[float(v) for v in node.levels],
+                           aci_gamma=float(node.aci_gamma),
+                           min_tag_pixels=int(node.min_tag_pixels), in_range=ev.in_range)
+    cal = stage.ctx.load_npz(f"perceive/{CONFORMAL_SPLIT}.npz", "perceive")
+    study.calibrate(_conformal_rows(stage, methods, states, CONFORMAL_SPLIT, cal),
+                    cal["depth"])
+    table, series = [], {}
+    for split, tag in (("id_test", "ID"), ("ood_test", "OOD")):
+        data = stage.ctx.load_npz(f"perceive/{split}.npz", "perceive")
+        seqs = resolve_split(ctx.cfg.dataset, split)
+        names = tag_names(seqs[0].meta) if seqs and seqs[0].has_tags else []
+        rows, got = study.score(tag, _conformal_rows(stage, methods, states, split, data),
+                                data["depth"], data["tags"], names, adaptive=True)
+        table += rows
+        series.update({(tag, *k): v for k, v in got.items()})
+    df = pd.DataFrame(table)[CONFORMAL_COLUMNS]
+    ctx.tracker.log_artifact(write_table(df, ctx.results_dir, "conformal_coverage"), "tables")
+    for png, draw in (("conformal_coverage.png", lambda p: coverage_figure(df, p)),
+                      ("conformal_aci.png", lambda p: aci_figure(series, p))):
+        draw(ctx.results_dir / png)
+        ctx.tracker.log_artifact(ctx.results_dir / png, "figures")
+    return {f"conformal/{r.split}/{r.method}/{r.procedure}/{r.level:g}/{k}": float(getattr(r, k))
+            for r in df.itertuples() for k in ("coverage", "width_m")
+            if np.isfinite(float(getattr(r, k)))}
 
 
 def _members_source(work: Path, applied_from: Path | None = None) -> str:
@@ -412,6 +497,7 @@ def evaluate(ctx: StageContext) -> None:
         path = write_table(df, ctx.results_dir, stem)
         ctx.tracker.log_artifact(path, "tables")
     _hard_case_effects(ctx, cfg, work)
+    metrics.update(_conformal_bounds(ctx, stage, methods, states, ev))
     sparsification_figure(sparse, str(ctx.results_dir / "failure_sparsification.png"))
     ctx.tracker.log_artifact(ctx.results_dir / "failure_sparsification.png", "figures")
     # qualitative figure: the rows of every split (a method may report on one split only)

@@ -41,6 +41,9 @@ from ipr_exp.training.trainer import LAST
 
 #: perceive/<this>: the files holding the stereo-net members perceive used
 MEMBERS_FILE = "stereo_members.json"
+#: the split of frames held out of every fit on which the conformal bounds are calibrated:
+#: a method gives it every row it gives any test split
+CONFORMAL_SPLIT = "conformal"
 #: seeds of nets trained from one run seed are this far apart (members, introspection nets)
 MEMBER_SEED_STRIDE = 1000
 

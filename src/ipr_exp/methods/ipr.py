@@ -23,6 +23,7 @@ from ipr_exp.data.errors import DataError
 from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.introspection.pixel_net import PixelNetModule, ensemble_gaussian
 from ipr_exp.methods.base import (
+    CONFORMAL_SPLIT,
     MEMBER_SEED_STRIDE,
     MethodOutput,
     MethodStage,
@@ -111,7 +112,7 @@ class IPr(UncertaintyMethod):
                 state: dict[str, Any]) -> list[MethodOutput]:
         sig = self.sigmas(self._load_nets(stage), data)
         rows = [MethodOutput(self.name, data["f_depth"], Gaussian(sig[0]))]
-        if split in self.ensemble_splits:
+        if split in self.ensemble_splits or split == CONFORMAL_SPLIT:
             mixed = ensemble_gaussian(torch.from_numpy(sig)).numpy()
             rows.append(MethodOutput(f"{self.name}-Ensemble", data["f_depth"],
                                      Gaussian(mixed)))

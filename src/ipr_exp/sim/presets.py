@@ -100,3 +100,44 @@ def render_testbed(cfg: DictConfig) -> Path | None:
                                     int(tb.frames_per_session)), root,
                      seed=int(cfg.seed) + TESTBED_SEED_OFFSET)
     return root
+
+
+#: the conformal calibration sessions draw from theirs
+CALIBRATION_SEED_OFFSET = 3000
+
+
+def calibration_root(cfg: DictConfig) -> Path | None:
+    """Where the conformal calibration sessions live, or None when no part asks for them.
+
+    Their rule, fixed before any conformal result was read: the main simulator config
+    (hard cases, weather and lighting cycle) with ``stereo_uncertainty.conformal.sessions``
+    City sessions from their own seed stream (seed + 3000), so they are held out of every
+    fit and exchangeable with a City session drawn at random (the ID test's environment);
+    the default profile's 6 are one per entry of its weather cycle."""
+    parts = {str(p) for p in cfg.experiment.parts}
+    node = cfg.stereo_uncertainty.get("conformal") if "stereo_uncertainty" in parts else None
+    if not cfg.dataset.generate or not node or not node.enabled:
+        return None
+    from ipr_exp.sim.generator import dataset_folder
+
+    seed = int(cfg.seed) + CALIBRATION_SEED_OFFSET
+    sim = calibration_preset(OmegaConf.to_object(cfg.sim), int(node.sessions))
+    return Path(cfg.paths.sim_dir) / str(cfg.profile.name) / dataset_folder(sim, seed, "calib-")
+
+
+def calibration_preset(sim: SimConfig, sessions: int) -> SimConfig:
+    """The main simulator config with City sessions only."""
+    return dataclasses.replace(sim, sessions={"city": int(sessions), "neighborhood": 0})
+
+
+def render_calibration(cfg: DictConfig) -> Path | None:
+    """Render (or resume) the conformal calibration sessions when asked; return the root."""
+    root = calibration_root(cfg)
+    if root is None:
+        return None
+    from ipr_exp.sim.generator import generate_dataset  # MuJoCo only when rendering
+
+    sessions = int(cfg.stereo_uncertainty.conformal.sessions)
+    generate_dataset(calibration_preset(OmegaConf.to_object(cfg.sim), sessions), root,
+                     seed=int(cfg.seed) + CALIBRATION_SEED_OFFSET)
+    return root

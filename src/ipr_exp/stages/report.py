@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from ipr_exp.atomic_io import atomic_write_text
+from ipr_exp.evaluation.conformal_study import informative_verdicts
 from ipr_exp.pipeline import STATUS_FILE, StageContext
 from ipr_exp.report.degenerate import degenerate_notes, recorded_degenerate
 from ipr_exp.report.obstacle_verdicts import obstacle_verdicts
@@ -31,6 +32,7 @@ SECTIONS: list[tuple[str, str]] = [
     ("failure_prediction_id", "Learned stereo: failure prediction, in distribution (City)"),
     ("failure_prediction_ood", "Learned stereo: failure prediction, out of distribution"),
     ("compute_cost", "Learned stereo: compute cost of uncertainty estimation"),
+    ("conformal_coverage", "Learned stereo: error bounds with a coverage guarantee"),
     ("slam_aggregate", "IV-SLAM vs ORB-SLAM: aggregate"),
     ("slam_per_trajectory", "IV-SLAM vs ORB-SLAM: per trajectory"),
     ("slam_failures", "IV-SLAM vs ORB-SLAM: each tracking failure and the hard case before it"),
@@ -114,6 +116,18 @@ SECTION_NOTES: dict[str, str] = {
     "the most an image-only net can know of a feature's source); no predictor knows any of "
     "them: where their gap_closed is low, no cost map learnt from those labels can close "
     "much more.",
+    "conformal_coverage": "Each method's interval estimate +- q sigma, q calibrated on "
+    "frames held out of every fit (City sessions of their own, the training mix of "
+    "weather and light) by conformal risk control with frames as the exchangeable unit: "
+    "where test frames are exchangeable with those, the expected share of a frame's pixels "
+    "inside the interval is at least `level` (`coverage`: mean over frames; "
+    "`pixel_coverage`: pooled). Nothing is promised for one pixel or one frame, or out of "
+    "distribution: `ACI` updates the level after each frame along the test sequence "
+    "(Gibbs and Candes 2021), and its long-run coverage is within `aci_bound` of the level "
+    "for any sequence. width_m: mean full width (m); worst_tag: the hard-case tag with the "
+    "lowest coverage (where the guarantee breaks); `Constant width`: the same interval at "
+    "every pixel, no introspection. infinite_frames: a level the calibration set is too "
+    "small for gives infinite intervals.",
     "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
     "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
     "the sampling baselines; KG's variance head and sigma propagation alone, on F's "
@@ -155,6 +169,16 @@ def _hard_case_verdicts(df: pd.DataFrame) -> list[str]:
 
 #: figures shown under a table whose stem does not share their prefix
 EXTRA_FIGURES: dict[str, list[str]] = {"perception_accuracy": ["stereo_learning_curve.png"]}
+
+
+def _report_view(stem: str, df: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    """The part of a long table REPORT.md shows, and a caption saying what was left out."""
+    if stem == "conformal_coverage" and "level" in df and (df["level"] == 0.9).any():
+        cols = ["method", "split", "procedure", "coverage", "width_m", "median_width_m",
+                "worst_tag", "worst_tag_coverage", "calibration_frames", "aci_bound"]
+        return (df[df["level"] == 0.9][[c for c in cols if c in df]],
+                ", the 90 % rows; every level in the csv")
+    return df, ""
 
 
 def _figures_for(stem: str, results_dir: Path) -> list[Path]:
@@ -211,7 +235,8 @@ def build_report(results_dir: Path, profile: str) -> str:
         if stem in SECTION_NOTES:
             lines += [SECTION_NOTES[stem], ""]
         stamp = provenance.get(csv.name)
-        lines += [f"Ours (`{csv.name}`):", "", to_markdown(pd.read_csv(csv)), "",
+        shown_df, caption = _report_view(stem, pd.read_csv(csv))
+        lines += [f"Ours (`{csv.name}`{caption}):", "", to_markdown(shown_df), "",
                   describe(stamp), ""]
         if stem == "hard_case_effects":
             lines += _hard_case_verdicts(pd.read_csv(csv))
@@ -219,6 +244,8 @@ def build_report(results_dir: Path, profile: str) -> str:
             lines += slam_verdicts(pd.read_csv(csv))
         if stem == "ivoa_obstacle_errors":
             lines += obstacle_verdicts(pd.read_csv(csv))
+        if stem == "conformal_coverage":
+            lines += [f"- {v}" for v in informative_verdicts(pd.read_csv(csv), 0.9)] + [""]
         if stem in PAPER_TABLES:
             lines += ["Paper:", "", to_markdown(PAPER_TABLES[stem]), "",
                       f"_{PAPER_NOTES[stem]}_", ""]

@@ -24,11 +24,16 @@ def run(ctx: StageContext) -> None:
     root = Path(cfg.dataset.root)
     if cfg.dataset.generate:
         from ipr_exp.sim.generator import generate_dataset  # MuJoCo only when rendering
-        from ipr_exp.sim.presets import render_easy_preset, render_testbed
+        from ipr_exp.sim.presets import (
+            render_calibration,
+            render_easy_preset,
+            render_testbed,
+        )
 
         generate_dataset(OmegaConf.to_object(cfg.sim), root, seed=int(cfg.seed))
         render_easy_preset(cfg)
         render_testbed(cfg)
+        render_calibration(cfg)
         if int(cfg.sim.num_shards) > 1:
             log.info("shard %d/%d written; summary left to a full run",
                      cfg.sim.shard, cfg.sim.num_shards)
