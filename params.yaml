@@ -203,6 +203,15 @@ ivoa:
   max_frames_per_session: 150
   val_fraction: 0.1
   missed_obstacle_cost: 5.0
+  conformal:
+    enabled: true
+    levels:
+    - 0.8
+    - 0.9
+    - 0.95
+    sessions: 6
+    frames_per_session: 30
+    patterns: []
   clustering:
     k: 0
     k_min: 2

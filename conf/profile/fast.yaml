@@ -15,6 +15,7 @@ sim:
   sessions: {city: 3, neighborhood: 1}
 ivoa:
   max_frames_per_session: 12
+  conformal: {sessions: 1, frames_per_session: 12}
   introspection: {epochs: 5, samples_per_epoch: 6000}
   clustering: {max_points: 300}
 # IV-SLAM at 160x120, 12-frame sessions (~5 m): small pyramid and windows, gate 3-8 frames

@@ -52,3 +52,27 @@ def test_a_session_in_two_splits_is_refused(tmp_path: Path) -> None:
     assert "site/s001' is in dataset.train and dataset.id_test" in text
     assert "site/s000' is in dataset.train and dataset.ood_test" in text
     assert "other/s000" not in text
+
+
+def test_conformal_calibration_sessions_must_be_held_out_of_every_split(tmp_path: Path
+                                                                         ) -> None:
+    """Issue 29: a user's calibration sessions (``<part>.conformal.patterns``) are read
+    with the dataset's loader; one that is also in a split is no held-out set."""
+    from ipr_exp.data.conformal_sessions import conformal_sessions
+    from ipr_exp.data.street_scene import write_street_session
+
+    for name in ("s000", "s001", "s002"):
+        write_street_session(tmp_path / "site" / name, 3, 64, 48, seed=1)
+    base = ["experiment=stereo_uncertainty", "dataset=custom", f"dataset.root={tmp_path}",
+            "dataset.train=[site/s000]", "dataset.id_test=[site/s001]", "dataset.ood_test=[]"]
+    ok = compose_cfg([*base, "stereo_uncertainty.conformal.patterns=[site/s002]"])
+    got = conformal_sessions(ok, "stereo_uncertainty")
+    assert [Path(s.path).relative_to(tmp_path).as_posix() for s in got] == ["site/s002"]
+    bad = compose_cfg([*base, "stereo_uncertainty.conformal.patterns=[site/s001]"])
+    with pytest.raises(DataError, match=r"s001' is also in dataset.id_test"):
+        conformal_sessions(bad, "stereo_uncertainty")
+    # none named, or switched off: no calibration sessions, no conformal table
+    assert conformal_sessions(compose_cfg(base), "stereo_uncertainty") == []
+    off = compose_cfg([*base, "stereo_uncertainty.conformal.patterns=[site/s002]",
+                       "stereo_uncertainty.conformal.enabled=false"])
+    assert conformal_sessions(off, "stereo_uncertainty") == []

@@ -83,3 +83,26 @@ def test_ivoa_in_the_fast_paper_run(fast_run: Path) -> None:
     results = fast_run / "results" / "fast"
     _check_results(results)
     assert (results / "error_clusters.csv").exists()
+    _check_conformal_sets(results)
+
+
+def _check_conformal_sets(results: Path) -> None:
+    """Class-conditional sets calibrated on the fast profile's held-out session: every
+    level and test split, a row per true class present and an `all` row."""
+    df = pd.read_csv(results / "ivoa_conformal_sets.csv")
+    assert set(df["split"]) == {"ID", "OOD"} and set(df["level"]) == {0.8, 0.9, 0.95}
+    assert (df["calibration_patches"] > 100).all()
+    assert df[["coverage", "singleton_share", "empty_share"]].apply(
+        lambda c: c.between(0, 1)).all().all()
+    assert df["mean_set_size"].between(0, 4).all()
+    for (split, level), g in df.groupby(["split", "level"]):
+        cls = g[g["class"] != "all"]
+        total = g.loc[g["class"] == "all", "support"].iloc[0]
+        assert cls["support"].sum() == total, (split, level)
+        # the pooled coverage is the support-weighted mean of the classes'
+        pooled = g.loc[g["class"] == "all", "coverage"].iloc[0]
+        assert abs((cls["coverage"] * cls["support"]).sum() / total - pooled) < 1e-9
+    # a higher level never gives smaller sets
+    sizes = df[df["class"] == "all"].sort_values("level").groupby("split")["mean_set_size"]
+    assert all(s.is_monotonic_increasing for _, s in sizes)
+    assert "conformal sets over the patch classes" in (results / "REPORT.md").read_text()

@@ -15,7 +15,10 @@ COST_COLS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ra
              "memory_ratio_vs_ipr"]
 
 
-def check_results(results: Path) -> None:
+def check_results(results: Path, conformal: bool = True) -> None:
+    """``conformal``: the run had calibration sessions (the simulator renders them; a
+    user's dataset that names none gets no conformal table, and REPORT lists it as not
+    produced)."""
     for stem, rows in (("failure_prediction_id", ID_ROWS), ("failure_prediction_ood", OOD_ROWS)):
         df = pd.read_csv(results / f"{stem}.csv")
         assert list(df.columns[:5]) == FP_COLS
@@ -51,13 +54,18 @@ def check_results(results: Path) -> None:
     assert (cost["total_time_ms"] > cost["time_ms"]).all(), cost
     assert (cost["total_memory_mb"] >= cost["memory_mb"]).all(), cost
     assert np.isfinite(cost["total_memory_rss_mb"]).all()  # CPU: the resident-set figure too
-    check_conformal(results)
+    if conformal:
+        check_conformal(results)
+    else:
+        assert not (results / "conformal_coverage.csv").exists()
+        assert "`conformal_coverage`" in (results / "REPORT.md").read_text()  # not produced
     for png in ("failure_reliability.png", "failure_qualitative.png", "compute_cost.png",
-                "conformal_coverage.png", "conformal_aci.png"):
+                *(("conformal_coverage.png", "conformal_aci.png") if conformal else ())):
         assert (results / png).stat().st_size > 1000, png
     report = (results / "REPORT.md").read_text()
     for text in ("failure_prediction_id.csv", "compute_cost.csv", "failure_qualitative.png",
-                 "conformal_coverage.csv", "error bounds with a coverage guarantee"):
+                 *(("conformal_coverage.csv", "error bounds with a coverage guarantee")
+                   if conformal else ())):
         assert text in report
 
 

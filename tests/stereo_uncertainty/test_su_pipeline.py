@@ -32,8 +32,11 @@ def test_pipeline_on_handmade_data_writes_tables_figures_and_mlflow(
             "dataset.train=[city/s000,city/s001]", "dataset.id_test=[city/s002]",
             "dataset.ood_test=[neighborhood/*]",
             "stages=[perceive,label,train,evaluate,report]", *TINY]
-    run_cli(args, cwd=tmp_path)
-    check_results(tmp_path / "results" / "fast")
+    proc = run_cli(args, cwd=tmp_path)
+    # a user's dataset that names no held-out calibration sessions: no conformal table,
+    # and the log says why
+    check_results(tmp_path / "results" / "fast", conformal=False)
+    assert "no conformal calibration sessions" in proc.stdout + proc.stderr
     work = tmp_path / "intermediate" / "fast" / "stereo_uncertainty"
     assert (work / "stereo_net" / "member2" / "last.ckpt").exists()
     assert (work / "pixel_net" / "member2" / "last.ckpt").exists()

@@ -31,6 +31,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
+from ipr_exp.data.conformal_sessions import conformal_sessions
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_splits
@@ -48,6 +49,8 @@ from ipr_exp.training.trainer import fingerprint
 log = logging.getLogger(__name__)
 
 EVAL_SPLITS = {"id_test": "ID", "ood_test": "OOD"}
+#: sessions held out of every fit, on which the conformal class sets are calibrated
+CONFORMAL = "conformal"
 #: Where the train stage leaves the decision rule chosen on held-out training frames.
 DECISION_RULE = "decision_rule.json"
 
@@ -82,6 +85,9 @@ def _splits(ctx: StageContext) -> dict[str, list[Any]]:
     splits = resolve_splits(ctx.cfg.dataset)
     if ctx.trained_dir is not None:
         splits.pop("train", None)
+    calibration = conformal_sessions(ctx.cfg, "ivoa")
+    if calibration:
+        splits[CONFORMAL] = calibration
     return splits
 
 
@@ -91,9 +97,11 @@ def _splits(ctx: StageContext) -> dict[str, list[Any]]:
 def perceive(ctx: StageContext) -> None:
     """Run F (SGBM) over the kept frames of every split and store the depth maps."""
     sgbm = instantiate(ctx.cfg.ivoa.perception)
-    max_frames = int(_settings(ctx.cfg).get("max_frames_per_session", 0))
+    settings = _settings(ctx.cfg)
     times: list[float] = []
     for split, seqs in _splits(ctx).items():
+        max_frames = int(settings["conformal"]["frames_per_session"] if split == CONFORMAL
+                         else settings.get("max_frames_per_session", 0))
         for seq in seqs:
             idx = frame_indices(len(seq), max_frames)
             depths = []
@@ -173,8 +181,9 @@ def label(ctx: StageContext) -> None:
                                                       else float("nan"))
         for name, c in zip(CLASSES, counts, strict=True):
             metrics[f"labels_{split}_{name}"] = float(c)
-    metrics["label_noise_rate"] = pooled_noise_rate(
-        [(s["compared_patches"], s["label_noise_rate"]) for s in summary.values()])
+    metrics["label_noise_rate"] = pooled_noise_rate(  # of the experiment's own splits
+        [(s["compared_patches"], s["label_noise_rate"]) for k, s in summary.items()
+         if k != CONFORMAL])
     path = ctx.part_work_dir() / "label" / "summary.json"
     atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
     ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
@@ -497,10 +506,51 @@ def evaluate(ctx: StageContext) -> None:
                 np.average(result.table["purity"], weights=result.table["size"]))
     else:
         log.warning("ivoa evaluate: no patch predicted FP or FN; no error clusters")
-    paths += _hard_case_effects(ctx, splits, metrics)
+    paths += _hard_case_effects(ctx, {k: v for k, v in splits.items() if k != CONFORMAL},
+                                metrics)
+    paths += _conformal_sets(ctx, model, splits.get(CONFORMAL, []), curves, metrics)
     ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
     for p in paths:
         ctx.tracker.log_artifact(p, "ivoa")
+
+
+def _conformal_sets(ctx: StageContext, model: PatchClassifier, seqs: list[Any],
+                    curves: dict[str, tuple[np.ndarray, np.ndarray]],
+                    metrics: dict[str, float]) -> list[Path]:
+    """ivoa_conformal_sets.csv: class-conditional conformal sets over the patch classes,
+    calibrated on the held-out sessions' labelled patches (against ground truth where the
+    data has it, as the test rows), scored on each test split's (``curves``: its truth
+    and class probabilities)."""
+    from ipr_exp.evaluation.ivoa_conformal import set_rows
+
+    node = ctx.cfg.ivoa.get("conformal")
+    if not seqs or not node or not node.enabled:
+        log.info("ivoa evaluate: no conformal calibration sessions; no conformal sets")
+        return []
+    probs, truth = [], []
+    for seq in seqs:
+        lab = _read(ctx, "label", CONFORMAL, seq)
+        depths = _f_depths(ctx, CONFORMAL, seq, lab["frames"])
+        w, h, size, stride = (int(v) for v in lab["grid"])
+        grid, det = PatchGrid(w, h, size, stride), _detector(ctx.cfg, seq)
+        labels = lab["labels_gt"] if "labels_gt" in lab else lab["labels"]
+        for j, i in enumerate(lab["frames"]):
+            known = labels[j] != UNKNOWN
+            crops, centres = model.frame_inputs(seq[int(i)].left, grid, depths[j],
+                                                seq.calib.K, det)
+            probs.append(model.predict_proba(crops[known], centres[known]))
+            truth.append(labels[j][known])
+    cal_p, cal_y = np.concatenate(probs), np.concatenate(truth).astype(np.int64)
+    rows = [r for name, (y, p) in curves.items()
+            for r in set_rows(name, cal_p, cal_y, p, y, [float(v) for v in node.levels],
+                              CLASSES)]
+    from ipr_exp.evaluation.ivoa_conformal import COLUMNS
+
+    df = pd.DataFrame(rows)[COLUMNS]
+    metrics.update({f"conformal_{r['split'].lower()}_{r['level']:g}_{r['class']}_{k}":
+                    float(r[k]) for r in rows for k in ("coverage", "mean_set_size")})
+    table = write_table(df, ctx.results_dir, "ivoa_conformal_sets")
+    return [table, table.with_suffix(".md")]
 
 
 def _hard_case_effects(ctx: StageContext, splits: dict[str, list[Any]],

@@ -37,10 +37,11 @@ from omegaconf import DictConfig
 from torch import nn
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
+from ipr_exp.data.conformal_sessions import conformal_sessions
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.frame_stack import load_frames, subset_frames
 from ipr_exp.data.sampling import frame_indices
-from ipr_exp.data.splits import resolve_held_out, resolve_split
+from ipr_exp.data.splits import resolve_split
 from ipr_exp.evaluation.compute_cost import (
     COLUMNS,
     ComputeCost,
@@ -160,19 +161,7 @@ def _conformal_sequences(ctx: StageContext) -> list:
     """The sessions the conformal bounds are calibrated on: the simulator's calibration
     sessions (sim/presets.py), or the held-out sessions a user's dataset names in
     ``conformal.patterns``; none when switched off."""
-    from ipr_exp.sim.presets import calibration_root
-
-    node = _part_cfg(ctx).get("conformal")
-    if not node or not node.enabled:
-        return []
-    root = calibration_root(ctx.cfg)
-    if root is not None:
-        return resolve_held_out(ctx.cfg.dataset, ["city/*"], "conformal calibration", root)
-    if not node.get("patterns"):
-        log.info("stereo_uncertainty: no conformal calibration sessions "
-                 "(stereo_uncertainty.conformal.patterns is empty): no conformal bounds")
-        return []
-    return resolve_held_out(ctx.cfg.dataset, list(node.patterns), "conformal calibration")
+    return conformal_sessions(ctx.cfg, ctx.part or "stereo_uncertainty")
 
 
 def perceive(ctx: StageContext) -> None:

@@ -106,16 +106,21 @@ def render_testbed(cfg: DictConfig) -> Path | None:
 CALIBRATION_SEED_OFFSET = 3000
 
 
-def calibration_root(cfg: DictConfig) -> Path | None:
-    """Where the conformal calibration sessions live, or None when no part asks for them.
+#: the parts whose conformal bounds are calibrated on these sessions
+CALIBRATION_PARTS = ("stereo_uncertainty", "ivoa")
+
+
+def calibration_root(cfg: DictConfig, part: str) -> Path | None:
+    """Where ``part``'s conformal calibration sessions live, or None when it does not ask.
 
     Their rule, fixed before any conformal result was read: the main simulator config
-    (hard cases, weather and lighting cycle) with ``stereo_uncertainty.conformal.sessions``
-    City sessions from their own seed stream (seed + 3000), so they are held out of every
-    fit and exchangeable with a City session drawn at random (the ID test's environment);
-    the default profile's 6 are one per entry of its weather cycle."""
+    (hard cases, weather and lighting cycle) with ``<part>.conformal.sessions`` City
+    sessions from their own seed stream (seed + 3000), so they are held out of every fit
+    and exchangeable with a City session drawn at random (the ID test's environment); the
+    default profile's 6 are one per entry of its weather cycle. Parts asking for the same
+    number share one folder."""
     parts = {str(p) for p in cfg.experiment.parts}
-    node = cfg.stereo_uncertainty.get("conformal") if "stereo_uncertainty" in parts else None
+    node = cfg[part].get("conformal") if part in parts and cfg.get(part) else None
     if not cfg.dataset.generate or not node or not node.enabled:
         return None
     from ipr_exp.sim.generator import dataset_folder
@@ -130,14 +135,18 @@ def calibration_preset(sim: SimConfig, sessions: int) -> SimConfig:
     return dataclasses.replace(sim, sessions={"city": int(sessions), "neighborhood": 0})
 
 
-def render_calibration(cfg: DictConfig) -> Path | None:
-    """Render (or resume) the conformal calibration sessions when asked; return the root."""
-    root = calibration_root(cfg)
-    if root is None:
-        return None
-    from ipr_exp.sim.generator import generate_dataset  # MuJoCo only when rendering
+def render_calibration(cfg: DictConfig) -> list[Path]:
+    """Render (or resume) every part's conformal calibration sessions; return the roots."""
+    roots: list[Path] = []
+    for part in CALIBRATION_PARTS:
+        root = calibration_root(cfg, part)
+        if root is None or root in roots:
+            continue
+        from ipr_exp.sim.generator import generate_dataset  # MuJoCo only when rendering
 
-    sessions = int(cfg.stereo_uncertainty.conformal.sessions)
-    generate_dataset(calibration_preset(OmegaConf.to_object(cfg.sim), sessions), root,
-                     seed=int(cfg.seed) + CALIBRATION_SEED_OFFSET)
-    return root
+        generate_dataset(calibration_preset(OmegaConf.to_object(cfg.sim),
+                                            int(cfg[part].conformal.sessions)), root,
+                         seed=int(cfg.seed) + CALIBRATION_SEED_OFFSET)
+        roots.append(root)
+    return roots
+

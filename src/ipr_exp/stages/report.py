@@ -24,6 +24,8 @@ SECTIONS: list[tuple[str, str]] = [
     ("ivoa_classification", "Introspective stereo depth (IVOA): patch classification"),
     ("ivoa_obstacle_errors", "Introspective stereo depth: obstacle errors before and after "
      "acting on introspection"),
+    ("ivoa_conformal_sets", "Introspective stereo depth: conformal sets over the patch "
+     "classes"),
     ("ivoa_label_persistence", "Introspective stereo depth: how predictable the labels are "
      "from where they occur"),
     ("error_clusters", "Introspective stereo depth: clusters of predicted failures"),
@@ -54,6 +56,14 @@ SECTION_NOTES: dict[str, str] = {
     "label's tolerance max(0.5 m, 0.1 x distance), over every labelled patch with the "
     "density floored at 1e-4 per m (a patch whose piece got probability 0 scores 9.21); "
     "nll_infinite / nll_infinite_share: the patches that hit the floor.",
+    "ivoa_conformal_sets": "Class-conditional conformal prediction sets over TP / TN / FP / "
+    "FN from the classifier's probabilities (nonconformity 1 - p(class)), calibrated on "
+    "labelled patches of City sessions held out of every fit: where test patches are "
+    "exchangeable with those, each true class is in its set at least `level` of the "
+    "time, class by class (patches of a frame are correlated: approximate). "
+    "mean_set_size / singleton_share: how decisive the sets are for patches of that "
+    "class; most_confused_with / confused_share: the other class most often in the same "
+    "sets (what the classifier cannot tell it from); `all`: every class pooled.",
     "ivoa_label_persistence": "Per failure class on the test sessions: its share of the "
     "labelled patches; persistence = P(the same grid cell has it in the next frame | it has "
     "it now); cell_oracle_f1 = F1 of predicting it wherever its rate on that very session "
