@@ -32,6 +32,7 @@ stages:
       - ivslam.easy
       - ivslam.testbed
       - stereo_uncertainty.conformal
+      - ivoa.conformal
     outs:
       - simdata/${profile.name}
       - results/${profile.name}/dataset_summary.md:
@@ -70,6 +71,10 @@ stages:
       - results/${profile.name}/ivoa_label_persistence.csv:
           cache: false
       - results/${profile.name}/ivoa_label_persistence.md:
+          cache: false
+      - results/${profile.name}/ivoa_conformal_sets.csv:
+          cache: false
+      - results/${profile.name}/ivoa_conformal_sets.md:
           cache: false
     metrics:
       - results/${profile.name}/ivoa_metrics.json:
@@ -111,6 +116,10 @@ stages:
           cache: false
       - results/${profile.name}/perception_accuracy.md:
           cache: false
+      - results/${profile.name}/conformal_coverage.csv:
+          cache: false
+      - results/${profile.name}/conformal_coverage.md:
+          cache: false
     metrics:
       - results/${profile.name}/stereo_uncertainty_metrics.json:
           cache: false
@@ -124,6 +133,10 @@ stages:
       - results/${profile.name}/failure_sparsification.png:
           cache: false
       - results/${profile.name}/stereo_learning_curve.png:
+          cache: false
+      - results/${profile.name}/conformal_coverage.png:
+          cache: false
+      - results/${profile.name}/conformal_aci.png:
           cache: false
   ivslam:
     cmd: .venv/bin/ipr-exp --config-dir . --config-name params experiment.parts=[ivslam]

@@ -58,7 +58,8 @@ def seed_folders(replicates_dir: Path, seeds: list[int] | None = None) -> dict[i
 def _pairs(metrics: set[str]) -> list[tuple[str, str]]:
     """(a, b) metric pairs compared per seed: every claim's, then IPr against each
     baseline in every stereo metric, IPr-Ensemble against IPr on OOD, IVOA after against
-    before, and every IV-SLAM row against ORB-SLAM."""
+    before, every IV-SLAM row against ORB-SLAM, and IPr's 90 % conformal interval width
+    against each baseline's (split-conformal)."""
     pairs = [(c.a, c.b) for c in CLAIMS if c.b is not None]
     for m in sorted(metrics):
         parts = m.split("/")
@@ -68,6 +69,12 @@ def _pairs(metrics: set[str]) -> list[tuple[str, str]]:
                 if other in metrics:
                     pair = (other, m) if base == "IPr-Ensemble" else (m, other)
                     pairs.append(pair)
+        elif (parts[0] == "conformal" and len(parts) == 5 and parts[3] == "IPr"
+              and parts[4] == "width_m"):
+            for base in (*BASELINES, "IPr-Ensemble"):
+                other = "/".join([*parts[:3], base, parts[4]])
+                if other in metrics:
+                    pairs.append((m, other))
         elif parts[0] == "ivoa_errors" and len(parts) == 4 and parts[2].endswith(
                 " + introspection"):
             before = "/".join([parts[0], parts[1], parts[2].removesuffix(" + introspection"),

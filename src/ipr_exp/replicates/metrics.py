@@ -36,6 +36,8 @@ SPECS: tuple[TableSpec, ...] = (
               ("epe", "bad_2", "failure_rate")),
     TableSpec("cost", "compute_cost", ("method",),
               ("time_ms", "memory_mb", "time_ratio_vs_ipr", "memory_ratio_vs_ipr")),
+    TableSpec("conformal", "conformal_coverage", ("split", "procedure", "method"),
+              ("coverage", "width_m"), where=(("level", "0.9"),)),
     TableSpec("ivoa", "ivoa_classification", ("split", "class"), ("f1", "auroc", "nll"),
               where=(("reference", "ground_truth"),)),
     TableSpec("ivoa_errors", "ivoa_obstacle_errors", ("split", "method"),
