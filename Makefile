@@ -16,12 +16,15 @@ lint: setup
 params: setup
 	.venv/bin/python scripts/compose_params.py
 
-# F's committed Ensemble weights for profile=default (weights/stereo_net/default), trained
-# at a longer schedule than the default run can afford; see docs/STEREO_NET.md.
+# F's committed Ensemble weights for profile=default (weights/stereo_net/default; with
+# SEED=k > 0, a replicate seed's own: weights/stereo_net/default-seed<k>), trained at a
+# longer schedule than the default run can afford; see docs/STEREO_NET.md.
+SEED ?= 0
+WEIGHTS = weights/stereo_net/default$(if $(filter 0,$(SEED)),,-seed$(SEED))
 stereo-weights: setup
 	MUJOCO_GL=egl .venv/bin/ipr-exp experiment=stereo_uncertainty profile=default \
-	  stages=[simulate,perceive] stereo_uncertainty.weights.init=null \
-	  stereo_uncertainty.weights.export=weights/stereo_net/default \
+	  seed=$(SEED) stages=[simulate,perceive] stereo_uncertainty.weights.init=null \
+	  stereo_uncertainty.weights.export=$(WEIGHTS) \
 	  stereo_uncertainty.schedule.stereo_epochs=12
 
 # data/: the example of your own data that data.dvc tracks (same bytes on every machine),

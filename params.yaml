@@ -312,7 +312,7 @@ stereo_uncertainty:
     max_failure_rate: 0.9
     max_perception_epe_px: 3.0
   weights:
-    init: weights/stereo_net/default
+    init: weights/stereo_net/default${seed_suffix:${seed}}
     export: null
   conformal:
     enabled: true

@@ -65,6 +65,9 @@ ivslam:
 stereo_uncertainty:
   perception: {max_disp: 64, channels: 16, cost_channels: 8}
   schedule: {stereo_val_sessions: 2}
-  weights: {init: weights/stereo_net/default}
+  # seed k > 0 reads its own committed members (weights/stereo_net/default-seed<k>, made by
+  # `make stereo-weights SEED=k`), so a replicate seed gets as good an F as seed 0 when
+  # they exist; without them it trains F from scratch, and perception_accuracy says so
+  weights: {init: "weights/stereo_net/default${seed_suffix:${seed}}"}
 # torch's threads for every part's stages (training and inference)
 trainer: {num_threads: 2}

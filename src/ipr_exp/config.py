@@ -182,6 +182,12 @@ def _applied_subdir(trained_dir: Any, seed: Any) -> str:
     return "" if trained_dir in (None, "", "None", "null") else f"/applied/seed{int(seed)}"
 
 
+def _seed_suffix(seed: Any) -> str:
+    """``-seed<k>`` for every seed but 0: per-seed folders beside seed 0's (F's committed
+    weights: ``weights/stereo_net/default`` for seed 0, ``default-seed1`` for seed 1)."""
+    return "" if int(seed) == 0 else f"-seed{int(seed)}"
+
+
 def register_configs() -> None:
     """Register the schema so ``conf/config.yaml`` can list it first in its defaults, and
     the resolvers its paths use (``${sim_dataset:${sim},${seed}}``: the simulated
@@ -194,5 +200,7 @@ def register_configs() -> None:
         OmegaConf.register_new_resolver("dataset_subdir", _dataset_subdir)
     if not OmegaConf.has_resolver("applied_subdir"):
         OmegaConf.register_new_resolver("applied_subdir", _applied_subdir)
+    if not OmegaConf.has_resolver("seed_suffix"):
+        OmegaConf.register_new_resolver("seed_suffix", _seed_suffix)
     if not OmegaConf.has_resolver("replicate_subdir"):
         OmegaConf.register_new_resolver("replicate_subdir", _replicate_subdir)

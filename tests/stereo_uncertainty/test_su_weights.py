@@ -108,3 +108,15 @@ def test_the_accuracy_table_says_whether_f_was_committed_or_trained(tmp_path) ->
     path.write_text(json.dumps([f"x/stereo_uncertainty/stereo_net/member{m}/last.ckpt"
                                 for m in range(3)]))
     assert _members_source(tmp_path) == "trained in this run"
+
+
+def test_each_replicate_seed_reads_its_own_committed_members() -> None:
+    """Issue 30, item 2: seed 0 keeps weights/stereo_net/default, seed k its own folder
+    (``make stereo-weights SEED=k``), never seed 0's (whose members' seeds would not match
+    anyway, so the run would silently train from scratch)."""
+    from helpers import compose_cfg
+
+    got = {s: compose_cfg(["experiment=stereo_uncertainty", "profile=default", f"seed={s}"]
+                          ).stereo_uncertainty.weights.init for s in (0, 1, 2)}
+    assert got == {0: "weights/stereo_net/default", 1: "weights/stereo_net/default-seed1",
+                   2: "weights/stereo_net/default-seed2"}

@@ -142,7 +142,8 @@ def train_stereo_members(stage: MethodStage, frames: dict,
             "seed": int(ctx.cfg.seed),
             "git_commit": commit,
             "config": OmegaConf.to_container(cfg, resolve=True),
-            "command": "make stereo-weights",
+            "command": "make stereo-weights" + (f" SEED={int(ctx.cfg.seed)}"
+                                                if int(ctx.cfg.seed) else ""),
             "fit_sessions": sorted({n.rsplit("/", 1)[0] for n in fit["name"]}),
             "val_sessions": _sessions(val) if val is not None else []})
         log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
