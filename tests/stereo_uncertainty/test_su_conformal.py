@@ -157,3 +157,14 @@ def test_the_study_calibrates_each_row_and_scores_the_splits() -> None:
     assert ("good", "ACI", 0.9) in series and len(series[("good", "ACI", 0.9)]) == n
     lines = informative_verdicts(df, 0.9, tolerance=0.05)
     assert len(lines) == 1 and "Informative" in lines[0] and "good" in lines[0]
+
+
+def test_widths_are_compared_at_matched_coverage() -> None:
+    from ipr_exp.evaluation.conformal_study import width_at_coverage
+
+    rows = pd.DataFrame({"coverage": [0.8, 0.95, 0.9], "width_m": [1.0, 4.0, 2.0]})
+    assert width_at_coverage(rows, 0.9) == pytest.approx(2.0)
+    assert width_at_coverage(rows, 0.85) == pytest.approx(np.sqrt(2.0))  # log-linear
+    assert np.isnan(width_at_coverage(rows, 0.97))  # beyond what was measured
+    rows.loc[1, "width_m"] = np.inf  # an infinite level is left out
+    assert np.isnan(width_at_coverage(rows, 0.93))

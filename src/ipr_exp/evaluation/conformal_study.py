@@ -103,23 +103,36 @@ class ConformalStudy:
         return out, series
 
 
+def width_at_coverage(rows, target: float) -> float:
+    """A method's mean width where its measured coverage reaches ``target``, interpolated
+    (in log width) between the levels' split-conformal rows: widths compared at matched
+    coverage, which is what "narrow at the rate" means; NaN outside the measured range."""
+    g = rows[np.isfinite(rows["width_m"])].sort_values("coverage")
+    cov, width = g["coverage"].to_numpy(float), g["width_m"].to_numpy(float)
+    if len(g) < 2 or not cov[0] <= target <= cov[-1]:
+        return float("nan")
+    return float(np.exp(np.interp(target, cov, np.log(width))))
+
+
 def informative_verdicts(df, level: float, tolerance: float = 0.01) -> list[str]:
     """Which methods' split-conformal intervals are informative at ``level``: reaching the
     coverage (within ``tolerance``) narrower than the constant-width interval, against
-    those that reach it only by being wider (one line per split)."""
+    those that reach it only by being as wide, and those that miss it; then what ACI does
+    for the ones that miss (one line per split)."""
     lines = []
-    for split, g in df[(df["procedure"] == "split") & (np.isclose(df["level"], level))
-                       ].groupby("split", sort=False):
+    at = df[np.isclose(df["level"], level)]
+    for split, g in at[at["procedure"] == "split"].groupby("split", sort=False):
         const = g[g["method"] == CONSTANT_ROW]
         if const.empty:
             continue
-        c_width = float(const["width_m"].iloc[0])
-        reach = g[(g["coverage"] >= level - tolerance) & (g["method"] != CONSTANT_ROW)]
-        miss = g[(g["coverage"] < level - tolerance) & (g["method"] != CONSTANT_ROW)]
+        c_width, c_cov = float(const["width_m"].iloc[0]), float(const["coverage"].iloc[0])
+        rest = g[g["method"] != CONSTANT_ROW]
+        reach = rest[rest["coverage"] >= level - tolerance]
+        miss = rest[rest["coverage"] < level - tolerance].sort_values("width_m")
         narrow = reach[reach["width_m"] < c_width].sort_values("width_m")
         wide = reach[reach["width_m"] >= c_width]
         parts = [f"**{split}, {level:.0%} nominal**: the constant-width interval is "
-                 f"{c_width:.2f} m wide at {float(const['coverage'].iloc[0]):.1%}."]
+                 f"{c_width:.2f} m wide at {c_cov:.1%}."]
         if len(narrow):
             parts.append("Informative (the coverage, narrower): " + ", ".join(
                 f"{r.method} {r.width_m:.2f} m at {r.coverage:.1%}"
@@ -128,8 +141,30 @@ def informative_verdicts(df, level: float, tolerance: float = 0.01) -> list[str]
             parts.append("Reach the coverage only by being as wide or wider: " + ", ".join(
                 f"{r.method} {r.width_m:.2f} m" for r in wide.itertuples()) + ".")
         if len(miss):
-            parts.append("Miss the coverage (calibration and test frames not exchangeable "
-                         "here): " + ", ".join(f"{r.method} {r.coverage:.1%}"
-                                               for r in miss.itertuples()) + ".")
+            why = (" The constant-width interval misses it too: these test frames are "
+                   "harder than the calibration mix (not exchangeable with it), which no "
+                   "sigma can undo; compare widths, not coverage, among these rows."
+                   if c_cov < level - tolerance else "")
+            parts.append(f"Miss it by more than {tolerance:.0%}: " + ", ".join(
+                f"{r.method} {r.coverage:.1%} at {r.width_m:.2f} m"
+                for r in miss.itertuples()) + "." + why)
+        split_rows = df[(df["procedure"] == "split") & (df["split"] == split)]
+        matched = {m: width_at_coverage(r, level)
+                   for m, r in split_rows.groupby("method", sort=False)}
+        matched = {m: w for m, w in matched.items() if np.isfinite(w)}
+        if matched:
+            parts.append(f"Width where the measured coverage is {level:.0%} (interpolated "
+                         "between levels): " + ", ".join(
+                             f"{m} {w:.2f} m" for m, w in sorted(matched.items(),
+                                                                 key=lambda kv: kv[1]))
+                         + ".")
+        aci = at[(at["procedure"] == "ACI") & (at["split"] == split)
+                 & at["method"].isin(miss["method"])]
+        if len(aci):
+            close = aci[(aci["coverage"] - level).abs() <= tolerance]
+            parts.append(f"With ACI along the sequence: {len(close)} of {len(aci)} of those "
+                         f"within {tolerance:.0%} of the level (" + ", ".join(
+                             f"{r.method} {r.coverage:.1%}" for r in aci.itertuples())
+                         + ").")
         lines.append(" ".join(parts))
     return lines

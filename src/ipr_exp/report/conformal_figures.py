@@ -37,7 +37,12 @@ def coverage_figure(df: pd.DataFrame, path: Path) -> Path:
                     label=f"{method}" + ("" if filled else " (ACI)"))
         widths = df.loc[(df["split"] == split) & np.isfinite(df["width_m"]), "width_m"]
         if len(widths) and widths.max() > 5 * widths.min():
+            from matplotlib.ticker import ScalarFormatter
+
             ax.set_xscale("log")
+            for axis in (ax.xaxis,):
+                axis.set_major_formatter(ScalarFormatter())
+                axis.set_minor_formatter(ScalarFormatter())
         ax.set_xlabel("mean interval width (m)")
         ax.set_ylabel("coverage (mean over frames)")
         ax.set_title(f"{split}: conformal intervals")
