@@ -323,7 +323,7 @@ stereo_uncertainty:
     sessions: 6
     frames_per_session: 15
     patterns: []
-    aci_gamma: 0.05
+    aci_gamma: 0.2
     min_tag_pixels: 2000
   schedule:
     train_frames_per_session: 40

@@ -34,8 +34,11 @@ stereo_uncertainty:
   # exchangeable unit; ACI (step aci_gamma) along each test sequence. The simulator renders
   # `sessions` City sessions for it (sim/presets.py); on your own data name held-out
   # sessions in `patterns` (under dataset.root, in no other split), or none to skip.
+  # aci_gamma 0.2: chosen on the calibration sessions alone (day -> night and back, 45-frame
+  # streams, scripts/aci_gamma_on_calibration.py): the smallest step within 0.3 points of
+  # every level (0.05: 1.2 points off); no test session was read for it.
   conformal: {enabled: true, levels: [0.8, 0.9, 0.95], sessions: 6, frames_per_session: 15,
-              patterns: [], aci_gamma: 0.05, min_tag_pixels: 2000}
+              patterns: [], aci_gamma: 0.2, min_tag_pixels: 2000}
   # Training and evaluation schedule; the profiles override only what differs (image and
   # crop sizes, lengths). F = the GA-Net-like net (and each Ensemble member), I_F = the
   # pixel introspection net.
