@@ -157,13 +157,6 @@ def _f_and_sgbm_accuracy(frames: dict, f_disp: np.ndarray, sgbm: Any, max_depth:
     return accs
 
 
-def _conformal_sequences(ctx: StageContext) -> list:
-    """The sessions the conformal bounds are calibrated on: the simulator's calibration
-    sessions (sim/presets.py), or the held-out sessions a user's dataset names in
-    ``conformal.patterns``; none when switched off."""
-    return conformal_sessions(ctx.cfg, ctx.part or "stereo_uncertainty")
-
-
 def perceive(ctx: StageContext) -> None:
     """Train F's members; run F on every split and every method's perceive hook on the
     test splits and on ``schedule.calibration_frames`` evenly spaced training frames (0:
@@ -224,7 +217,7 @@ def perceive(ctx: StageContext) -> None:
         metrics[f"{split}/f_failure_rate"] = float(
             (err > float(cfg.evaluation.threshold_m)).mean())
         metrics[f"{split}/frames"] = float(len(gt))
-    conformal = _conformal_sequences(ctx)
+    conformal = conformal_sessions(ctx.cfg, ctx.part or "stereo_uncertainty")
     if conformal:  # every method's arrays on the frames its bounds are calibrated on
         frames = load_frames(conformal, int(cfg.conformal.frames_per_session),
                              need_supervisory=False)
@@ -329,48 +322,60 @@ def _hard_case_effects(ctx: StageContext, cfg: DictConfig, work: Path) -> None:
             ctx.tracker.log_artifact(p, "tables")
 
 
-def _conformal_rows(stage: MethodStage, methods: list[UncertaintyMethod], states: dict,
-                    split: str, data: dict[str, np.ndarray]) -> list:
+def _conformal_rows(stage: MethodStage, outputs: list, data: dict[str, np.ndarray]) -> list:
     """Every method's rows as (estimate, sigma), and the constant-width reference."""
     from ipr_exp.evaluation.conformal_study import CONSTANT_ROW, Row
 
-    rows = [Row(o.row, o.estimate, np.asarray(o.distribution.spread()))
-            for m in methods for o in m.outputs(stage, split, data, states[m.name])]
+    rows = [Row(o.row, o.estimate, np.asarray(o.distribution.spread())) for o in outputs]
     return rows + [Row(CONSTANT_ROW, data["f_depth"], np.ones_like(data["f_depth"]))]
 
 
-def _conformal_bounds(ctx: StageContext, stage: MethodStage,
-                      methods: list[UncertaintyMethod], states: dict,
-                      ev: FailurePrediction) -> dict[str, float]:
-    """conformal_coverage.csv and its figures: each method's intervals calibrated on the
-    held-out frames (perceive/conformal.npz), scored on ID and OOD split-conformally and
-    with ACI along the sequence; nothing when no calibration frames were perceived."""
-    from ipr_exp.evaluation.conformal_study import COLUMNS as CONFORMAL_COLUMNS
+def _split_outputs(stage: MethodStage, methods: list[UncertaintyMethod], states: dict,
+                   split: str, data: dict[str, np.ndarray]) -> list:
+    return [o for m in methods for o in m.outputs(stage, split, data, states[m.name])]
+
+
+def _conformal_study(stage: MethodStage, methods: list[UncertaintyMethod], states: dict,
+                     ev: FailurePrediction) -> Any:
+    """The conformal study calibrated on the held-out frames (perceive/conformal.npz), or
+    None when there are none (switched off, or no calibration sessions: logged)."""
     from ipr_exp.evaluation.conformal_study import ConformalStudy
-    from ipr_exp.evaluation.hard_case_effects import tag_names
-    from ipr_exp.report.conformal_figures import aci_figure, coverage_figure
 
     node = stage.cfg.get("conformal")
-    path = stage.work / "perceive" / f"{CONFORMAL_SPLIT}.npz"
-    if not node or not node.enabled or not path.is_file():
+    if not node or not node.enabled or not (
+            stage.work / "perceive" / f"{CONFORMAL_SPLIT}.npz").is_file():
         log.info("stereo_uncertainty evaluate: no conformal calibration frames; "
                  "conformal_coverage.csv not written")
-        return {}
+        return None
     study = ConformalStudy(levels=[float(v) for v in node.levels],
                            aci_gamma=float(node.aci_gamma),
                            min_tag_pixels=int(node.min_tag_pixels), in_range=ev.in_range)
     cal = stage.ctx.load_npz(f"perceive/{CONFORMAL_SPLIT}.npz", "perceive")
-    study.calibrate(_conformal_rows(stage, methods, states, CONFORMAL_SPLIT, cal),
-                    cal["depth"])
-    table, series = [], {}
-    for split, tag in (("id_test", "ID"), ("ood_test", "OOD")):
-        data = stage.ctx.load_npz(f"perceive/{split}.npz", "perceive")
-        seqs = resolve_split(ctx.cfg.dataset, split)
-        names = tag_names(seqs[0].meta) if seqs and seqs[0].has_tags else []
-        rows, got = study.score(tag, _conformal_rows(stage, methods, states, split, data),
-                                data["depth"], data["tags"], names, adaptive=True)
-        table += rows
-        series.update({(tag, *k): v for k, v in got.items()})
+    study.calibrate(_conformal_rows(
+        stage, _split_outputs(stage, methods, states, CONFORMAL_SPLIT, cal), cal),
+        cal["depth"])
+    return study
+
+
+def _conformal_split(ctx: StageContext, stage: MethodStage, study: Any, split: str,
+                     tag: str, outputs: list, data: dict[str, np.ndarray]
+                     ) -> tuple[list[dict], dict]:
+    """One test split's conformal rows (split-conformal and ACI), from the outputs the
+    failure tables scored."""
+    from ipr_exp.evaluation.hard_case_effects import tag_names
+
+    seqs = resolve_split(ctx.cfg.dataset, split)
+    names = tag_names(seqs[0].meta) if seqs and seqs[0].has_tags else []
+    rows, got = study.score(tag, _conformal_rows(stage, outputs, data), data["depth"],
+                            data["tags"], names, adaptive=True)
+    return rows, {(tag, *k): v for k, v in got.items()}
+
+
+def _write_conformal(ctx: StageContext, table: list[dict], series: dict) -> dict[str, float]:
+    """conformal_coverage.csv, its figures and its MLflow metrics."""
+    from ipr_exp.evaluation.conformal_study import COLUMNS as CONFORMAL_COLUMNS
+    from ipr_exp.report.conformal_figures import aci_figure, coverage_figure
+
     df = pd.DataFrame(table)[CONFORMAL_COLUMNS]
     ctx.tracker.log_artifact(write_table(df, ctx.results_dir, "conformal_coverage"), "tables")
     for png, draw in (("conformal_coverage.png", lambda p: coverage_figure(df, p)),
@@ -453,13 +458,20 @@ def evaluate(ctx: StageContext) -> None:
     sparse: dict[str, dict] = {}
     panels, orders = [], []
     metrics: dict[str, float] = {}
+    study = _conformal_study(stage, methods, states, ev)
+    conformal_table: list[dict] = []
+    conformal_series: dict = {}
     for split, stem in (("id_test", "failure_prediction_id"),
                         ("ood_test", "failure_prediction_ood")):
         data = stage.ctx.load_npz(f"perceive/{split}.npz", "perceive")
-        outputs = [o for m in methods for o in m.outputs(stage, split, data, states[m.name])]
+        outputs = _split_outputs(stage, methods, states, split, data)
         orders.append([o.row for o in outputs])
         table = []
         tag = "ID" if split == "id_test" else "OOD"
+        if study is not None:  # the same outputs the failure table scores
+            rows, got = _conformal_split(ctx, stage, study, split, tag, outputs, data)
+            conformal_table += rows
+            conformal_series.update(got)
         frame = len(data["left"]) // 2
         gt = data["depth"]
         panel_rows = {}
@@ -486,7 +498,8 @@ def evaluate(ctx: StageContext) -> None:
         path = write_table(df, ctx.results_dir, stem)
         ctx.tracker.log_artifact(path, "tables")
     _hard_case_effects(ctx, cfg, work)
-    metrics.update(_conformal_bounds(ctx, stage, methods, states, ev))
+    if study is not None:
+        metrics.update(_write_conformal(ctx, conformal_table, conformal_series))
     sparsification_figure(sparse, str(ctx.results_dir / "failure_sparsification.png"))
     ctx.tracker.log_artifact(ctx.results_dir / "failure_sparsification.png", "figures")
     # qualitative figure: the rows of every split (a method may report on one split only)
