@@ -24,7 +24,8 @@ ivslam:
   delta_m: 2.0
   easy: {sessions: 1}
   # one tiny test-bed session and two repeats, so CI runs every path of the evaluation
-  testbed: {enabled: true, sessions: {city: 1}, frames_per_session: 12}
+  # (neighborhood: 0 named: a dict override merges, and the default's two would stay)
+  testbed: {enabled: true, sessions: {city: 1, neighborhood: 0}, frames_per_session: 12}
   repeats: {count: 2, start_step_frames: 1, bootstrap: 200}
   # tiny, low-texture images: fewer pyramid levels, a lower FAST threshold (chosen on
   # the training sessions city/s000-s001); pixel settings scale with the image width
@@ -44,3 +45,6 @@ stereo_uncertainty:
              stereo_steps_per_epoch: 0, stereo_lr: 0.002, introspection_epochs: 3,
              introspection_batch_size: 4, calibration_frames: 0}
   conformal: {sessions: 1, frames_per_session: 12}
+  # the table's wiring, not its figures (which need >= 30 runs at a real size): a third of
+  # the stereo evaluate stage's time went into timing F's pass
+  compute_cost: {runs: 10, warmup: 1}

@@ -63,6 +63,14 @@ def check_targets(node: Any, where: str) -> None:
             check_targets(item, f"{where}[{i}]")
 
 
+def builds_components(cfg: DictConfig) -> bool:
+    """Whether a stage of this job builds a part's components (torch, Lightning): the
+    shared stages (simulate, report) build none, so a job of only those imports neither."""
+    from ipr_exp.pipeline import SHARED_STAGES
+
+    return any(str(s) not in SHARED_STAGES for s in cfg.stages)
+
+
 def validate(cfg: DictConfig) -> DictConfig:
     """Re-check ``cfg`` against the schema and the checks a schema cannot express.
 
@@ -86,10 +94,13 @@ def validate(cfg: DictConfig) -> DictConfig:
     problems += _split_errors(merged)
     if problems:
         raise ConfigError("; ".join(problems))
-    # after the value checks: importing the targets (torch, Lightning) takes seconds
-    for part in merged.experiment.parts:
-        check_targets(merged[str(part)], str(part))
-    check_targets(merged.trainer, "trainer")
+    # after the value checks: importing the targets (torch, Lightning) takes seconds, so
+    # only when a stage builds them (simulate and report build no part's component; a
+    # job that runs a part's stage imports them all here, before anything renders)
+    if builds_components(merged):
+        for part in merged.experiment.parts:
+            check_targets(merged[str(part)], str(part))
+        check_targets(merged.trainer, "trainer")
     check_targets(merged.dataset.loader, "dataset.loader")
     root = Path(merged.dataset.root)
     if not merged.dataset.generate and not root.is_dir():
@@ -195,7 +206,7 @@ def run(cfg: DictConfig) -> dict[str, dict[str, str]]:
     from ipr_exp.tracking import Tracker
 
     cfg = validate(cfg)
-    quiet_libraries()  # imports Lightning (seconds): after the checks
+    quiet_libraries(lightning=builds_components(cfg))  # Lightning: seconds, after the checks
     tracker = Tracker(cfg)
     with _folder_lock(cfg), tracker.job(parent_run_id=_parent_run_id()):
         return run_pipeline(cfg, tracker)
@@ -245,12 +256,13 @@ class _DropTips(logging.Filter):
         return not str(record.getMessage()).startswith("💡 Tip")
 
 
-def quiet_libraries() -> None:
+def quiet_libraries(lightning: bool = True) -> None:
     """Readable logs: Lightning's lines once (its own console handlers dropped, records go
     to Hydra's), without its tips or its deprecation warning, and evo's per-file "Trajectory
-    saved" and PyOpenGL's start-up note at warning level."""
-    import lightning  # noqa: F401  (it adds its console handlers when first imported)
-
+    saved" and PyOpenGL's start-up note at warning level. ``lightning=False``: a job that
+    trains nothing, which need not import it."""
+    if lightning:
+        import lightning  # noqa: F401  (it adds its console handlers when first imported)
     for name in ("lightning.pytorch", "lightning.fabric", "lightning"):
         lg = logging.getLogger(name)
         for h in list(lg.handlers):

@@ -38,9 +38,10 @@ def at_fast(args: list[str]) -> list[str]:
     return [a for a in args if not a.startswith("profile=")] + ["profile=fast"]
 
 
-#: sessions of 3 frames instead of the profile's 12: a README command rots in its keys,
-#: options and folder rules, which 3 frames exercise as well as 12 (4x less rendering)
-SHORT = ["sim.frames_per_session=3"]
+#: sessions of 3 frames instead of the profile's 12 (the SLAM test bed's too): a README
+#: command rots in its keys, options and folder rules, which 3 frames exercise as well as
+#: 12 (4x less rendering)
+SHORT = ["sim.frames_per_session=3", "ivslam.testbed.frames_per_session=3"]
 
 
 COMMANDS = readme_commands((REPO / "README.md").read_text())

@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ipr_exp.evaluation.compute_cost import MIN_RUNS
+
 ID_ROWS = ["IPr", "Ensemble", "Ensemble-Uncalib", "MCDropout", "MCDropout-Uncalib", "KG"]
 OOD_ROWS = ["IPr", "IPr-Ensemble", "Ensemble", "Ensemble-Uncalib", "MCDropout",
             "MCDropout-Uncalib", "KG"]
@@ -35,7 +37,9 @@ def check_results(results: Path, conformal: bool = True) -> None:
                                cost["time_ms"] / cost.loc[0, "time_ms"], rtol=1e-9)
     np.testing.assert_allclose(cost["memory_ratio_vs_ipr"],
                                cost["memory_mb"] / cost.loc[0, "memory_mb"], rtol=1e-9)
-    assert (cost["runs"] >= 30).all() and (cost["total_time_ms"] > 0).all()
+    # one run count for the whole table, at least the floor (profile=fast times 10)
+    assert cost["runs"].nunique() == 1 and cost["runs"].iloc[0] >= MIN_RUNS
+    assert (cost["total_time_ms"] > 0).all()
     # IPr's I_F and KG's head are timed on their own; the sampling baselines' extra is
     # their total minus F's pass, clipped at 0: at a tiny net the batched passes cost
     # about one pass, and the difference of two medians can read 0 on a busy machine

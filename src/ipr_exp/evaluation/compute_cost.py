@@ -41,6 +41,7 @@ members in one batched / vectorised pass, so their memory grows linearly with S 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import resource
 import statistics
@@ -56,6 +57,7 @@ import torch
 
 from ipr_exp.report.figure_io import save_figure
 
+log = logging.getLogger(__name__)
 
 @dataclass
 class CostSpec:
@@ -345,14 +347,23 @@ def measure_memory(spec: CostSpec, timeout_s: float = 600.0,
     return {k: float(v) for k, v in payload.items()}
 
 
+#: the fewest timed runs a table may come from, and the fewest a reported figure should
+#: (below it the medians move by more than the methods differ at profile=fast's size)
+MIN_RUNS, STABLE_RUNS = 5, 30
+
+
 class ComputeCost:
     """Times and measures every method of the experiment side by side (one process;
     memory in a fresh one per method and mode), through the methods' recipes."""
 
     def __init__(self, runs: int = 30, warmup: int = 3, threads: int = 1,
                  device: str = "auto") -> None:
-        if runs < 30:
-            raise ValueError(f"compute_cost.runs must be >= 30 for a stable median, got {runs}")
+        if runs < MIN_RUNS:
+            raise ValueError(f"compute_cost.runs must be >= {MIN_RUNS}, got {runs}")
+        if runs < STABLE_RUNS:
+            log.warning("compute_cost.runs=%d: medians over fewer than %d runs are not "
+                        "stable; fine for checking the table (profile=fast), not for "
+                        "reporting a cost", runs, STABLE_RUNS)
         self.runs, self.warmup, self.threads, self.device = int(runs), int(warmup), \
             int(threads), device
 
