@@ -103,3 +103,20 @@ def test_fewer_missed_but_more_false_obstacles_is_read_as_a_trade_with_its_price
     (line,) = [ln for ln in obstacle_verdicts(df) if ln.startswith("- ")]
     assert "at the price of more false ones" in line
     assert "= 5 false ones): 350 -> 340 (-3 %)" in line
+
+
+def test_pipeline_status_reads_in_the_chains_order_and_not_as_a_running_report(
+        tmp_path: Path) -> None:
+    import json
+
+    status = {"evaluate": {"ivoa": {"state": "done", "seconds": 3.0}},
+              "report": {"shared": {"state": "running", "seconds": 0.0}},
+              "simulate": {"shared": {"state": "done", "seconds": 9.0}},
+              "train": {"ivoa": {"state": "failed", "seconds": 1.0}}}
+    (tmp_path / "pipeline_status.json").write_text(json.dumps(status))
+    section = build_report(tmp_path, "fast").split("## Pipeline status")[1].split("##")[0]
+    rows = [line.split("|")[1].strip() for line in section.splitlines()
+            if line.startswith("| ") and "stage" not in line]
+    assert rows == ["simulate", "train", "evaluate", "report"]
+    assert "writing this report" in section and "running" not in section
+    assert "failed" in section

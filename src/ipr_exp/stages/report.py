@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from ipr_exp.atomic_io import atomic_write_text
+from ipr_exp.config import STAGE_ORDER
 from ipr_exp.evaluation.conformal_study import informative_verdicts
 from ipr_exp.pipeline import STATUS_FILE, StageContext
 from ipr_exp.report.degenerate import degenerate_notes, recorded_degenerate
@@ -151,9 +152,17 @@ def _status_section(results_dir: Path) -> list[str]:
     if not path.exists():
         return []
     status = json.loads(path.read_text())
-    rows = [{"stage": stage, "part": part, "state": info["state"], "seconds": info["seconds"]}
-            for stage, parts in status.items() for part, info in sorted(parts.items())]
-    return ["## Pipeline status", "", to_markdown(pd.DataFrame(rows), ".1f"), ""]
+    order = {s: i for i, s in enumerate(STAGE_ORDER)}
+    rows = []
+    for stage in sorted(status, key=lambda s: order.get(s, len(order))):  # the chain's order
+        for part, info in sorted(status[stage].items()):
+            # this stage is the one writing the file: its own state is not known yet
+            mine = stage == "report" and info["state"] == "running"
+            rows.append({"stage": stage, "part": part,
+                         "state": "writing this report" if mine else info["state"],
+                         "seconds": "" if mine else f"{float(info['seconds']):.1f}"})
+    return ["## Pipeline status", "", pd.DataFrame(rows).to_markdown(
+        index=False, disable_numparse=True, colalign=("left", "left", "left", "right")), ""]
 
 
 def _hard_case_verdicts(df: pd.DataFrame) -> list[str]:
