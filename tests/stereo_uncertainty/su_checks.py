@@ -40,15 +40,14 @@ def check_results(results: Path, conformal: bool = True) -> None:
     # one run count for the whole table, at least the floor (profile=fast times 10)
     assert cost["runs"].nunique() == 1 and cost["runs"].iloc[0] >= MIN_RUNS
     assert (cost["total_time_ms"] > 0).all()
-    # IPr's I_F and KG's head are timed on their own; the sampling baselines' extra is
-    # their total minus F's pass, clipped at 0: at a tiny net the batched passes cost
-    # about one pass, and the difference of two medians can read 0 on a busy machine
-    timed_alone = cost["method"].isin(["IPr", "KG"])
-    assert (cost.loc[timed_alone, "time_ms"] > 0).all(), cost
+    # every extra is timed on its own, the same way (no difference of two medians)
+    assert (cost["time_ms"] > 0).all(), cost
     sampling = cost["method"].isin(["Ensemble", "MCDropout"])
-    extra = (cost["total_time_ms"] - cost["perception_time_ms"]).clip(lower=0)
-    np.testing.assert_allclose(cost.loc[sampling, "time_ms"], extra[sampling], rtol=1e-9,
-                               atol=1e-9)
+    # a sampling baseline is measured in the faster of its two forms, and says which
+    assert set(cost.loc[sampling, "form"]) <= {"batched", "sequential"}
+    assert (cost.loc[~sampling, "form"] == "-").all()
+    assert (cost.loc[sampling, "other_form_total_time_ms"]
+            >= cost.loc[sampling, "total_time_ms"]).all(), cost
     assert (cost["perception_time_ms"] > 0).all() and cost["perception_time_ms"].nunique() == 1
     # tensor peaks are exact and deterministic: 2 more batched passes of the stereo net
     # allocate more than one pass of the small introspection net

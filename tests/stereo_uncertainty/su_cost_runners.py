@@ -12,7 +12,7 @@ import torch
 def allocating_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
                       device: str) -> Callable[[], Any]:
     """4 MB of "weights" kept, a 4 MB temporary per run: 8 MB live at the peak."""
-    weights = torch.ones(1_000_000)
+    weights = torch.ones(1_000_000, device=device)
 
     def run() -> Any:
         return (weights * 2).sum()
@@ -31,3 +31,17 @@ def dying_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
 
     os.write(2, b"ERROR: last words on stderr\n")
     os._exit(3)
+
+
+def two_form_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, Any],
+                    device: str) -> Callable[[], Any]:
+    """A baseline whose batched form is slower than its sequential one (as on a CPU):
+    F's pass 2 ms; total 8 ms batched, 4 ms one after another; the extra alone 1 ms."""
+    import time
+
+    ms = {"perception": 2.0, "uncertainty": 1.0,
+          "total": 8.0 if recipe.get("parallel") else 4.0}[mode]
+
+    def run() -> Any:
+        time.sleep(ms / 1e3)
+    return run

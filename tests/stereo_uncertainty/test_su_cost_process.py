@@ -61,3 +61,37 @@ def test_the_fork_server_imports_the_preloaded_method_modules(tmp_path, monkeypa
     imported_by, measured_in = out.read_text().split()
     assert (imported_by != measured_in) is preload
     forkserver._forkserver._stop()
+
+
+def test_a_baseline_is_costed_in_its_faster_form_and_its_extra_timed_alone() -> None:
+    """Like for like: the sampling baseline runs in whichever form measures faster here
+    (sequential, in this runner), the other form's time is kept, and its extra is its own
+    measurement (1 ms), not a difference of two medians (4 - 2 ms)."""
+    from ipr_exp.evaluation.compute_cost import ComputeCost
+
+    runner = {"runner": "su_cost_runners.two_form_runner"}
+    rows = ComputeCost(runs=5, warmup=1, device="cpu").measure(
+        [("B", {**runner, "parallel": True}), ("I", dict(runner))], dict(runner), 16, 16,
+        50.0)
+    b, i = rows
+    assert b["form"] == "sequential" and i["form"] == "-"
+    assert b["total_time_ms"] == pytest.approx(4.0, abs=1.5)
+    assert b["other_form_total_time_ms"] == pytest.approx(8.0, abs=2.0)
+    assert b["time_ms"] == pytest.approx(1.0, abs=0.8)
+    assert b["perception_time_ms"] == pytest.approx(2.0, abs=1.0)
+
+
+@pytest.mark.skipif(not __import__("torch").cuda.is_available(), reason="no CUDA device")
+def test_on_a_gpu_time_and_memory_come_from_the_device() -> None:
+    """The CUDA branch: the timer synchronises the device, memory is
+    max_memory_allocated in a fresh process (runs only where a GPU exists)."""
+    import torch
+
+    from ipr_exp.evaluation.compute_cost import time_runner
+
+    x = torch.ones(4096, 4096, device="cuda")
+    times = time_runner(lambda: x @ x, "cuda", runs=5, warmup=1)
+    assert (times > 0).all()
+    mem = measure_memory(CostSpec("M", "total", 16, 16, "cuda", 1,
+                                  {"runner": "su_cost_runners.allocating_runner"}))
+    assert mem["memory_mb"] == pytest.approx(8e6 / 2 ** 20, rel=0.05)  # on the device

@@ -320,3 +320,23 @@ def test_checkpoint_from_another_architecture_is_a_clear_error(tmp_path: Path) -
     torch.save(state, tmp_path / "bad.ckpt")
     with pytest.raises(CheckpointMismatchError, match="weights do not fit"):
         load_net_checkpoint(tmp_path / "bad.ckpt", GANetLike)
+
+
+@pytest.mark.parametrize("parallel", [True, False])
+def test_the_ensembles_extra_on_fs_disparity_is_the_whole_ensemble(parallel: bool) -> None:
+    """The compute-cost extra of a sampling baseline (members 1..N-1 combined with F's
+    disparity, given) is the same estimate as the N members run together."""
+    nets = []
+    for seed in (0, 1000, 2000):
+        torch.manual_seed(seed)
+        nets.append(GANetLike(**TINY).eval())
+    left, right = _pair()
+    whole = Ensemble(nets, members=3, parallel=parallel).moments(left, right, 20.0)
+    with torch.no_grad():
+        f_disp = nets[0](left, right)
+    rest = Ensemble(nets[1:], members=2, parallel=parallel)
+    extra = rest.moments_with(f_disp, left, right, 20.0)
+    for a, b in zip(whole, extra, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
+    one = Ensemble(nets[2:], members=1, parallel=parallel)  # N = 2: one more member
+    assert one.disparity_samples(left, right).shape[0] == 1

@@ -32,8 +32,8 @@ class Ensemble(SamplingBaseline):
 
     def __init__(self, models: Sequence[nn.Module] | None = None, members: int = 3,
                  parallel: bool = True) -> None:
-        if members < 2:
-            raise ValueError(f"ensemble.members must be >= 2, got {members}")
+        if members < 1:  # one member is a sampler too (the cost's extra members); the
+            raise ValueError(f"Ensemble: members must be >= 1, got {members}")  # method: 2
         self.members, self.parallel = int(members), bool(parallel)
         self.models: list[nn.Module] = []
         self._vectorised: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None
@@ -114,12 +114,17 @@ class EnsembleMethod(SamplingMethod):
     @staticmethod
     def cost_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, torch.Tensor],
                     device: str) -> Runner | None:
-        """The N members' pass and the combination; not separable from F's pass."""
+        """``total``: the N members' pass and the combination. ``uncertainty``: what it
+        costs beyond F's one pass (F is member 0): members 1..N-1, combined with F's
+        disparity (given)."""
         from ipr_exp.perception.stereo_net_loading import load_stereo_net
 
-        if mode != "total":
+        if mode not in ("total", "uncertainty"):
             return None
-        nets = [load_stereo_net(Path(p)).to(device) for p in recipe["stereo"]]
+        files = recipe["stereo"] if mode == "total" else recipe["stereo"][1:]
+        nets = [load_stereo_net(Path(p)).to(device) for p in files]
         ens = Ensemble(nets, members=len(nets), parallel=bool(recipe["parallel"]))
         left, right, fxb = inputs["left"], inputs["right"], float(inputs["fx_baseline"])
-        return lambda: ens.moments(left, right, fxb)
+        if mode == "total":
+            return lambda: ens.moments(left, right, fxb)
+        return lambda: ens.moments_with(inputs["disp"], left, right, fxb)

@@ -28,9 +28,8 @@ class MCDropout(SamplingBaseline):
 
     def __init__(self, model: nn.Module | None = None, samples: int = 3,
                  seed: int | None = None, parallel: bool = True) -> None:
-        if samples < 2:
-            raise ValueError(f"mc_dropout.samples must be >= 2 (a variance needs two), got "
-                             f"{samples}")
+        if samples < 1:  # one pass is a sampler too (the cost's extra passes); the method
+            raise ValueError(f"MCDropout: samples must be >= 1, got {samples}")  # needs 2
         self.samples, self.seed, self.parallel = int(samples), seed, bool(parallel)
         self.model = model
         if model is not None:
@@ -93,12 +92,18 @@ class MCDropoutMethod(SamplingMethod):
     @staticmethod
     def cost_runner(recipe: dict[str, Any], mode: str, inputs: dict[str, torch.Tensor],
                     device: str) -> Runner | None:
-        """The S dropout samples and the combination; not separable from F's pass."""
+        """``total``: the S dropout samples and the combination. ``uncertainty``: what it
+        costs beyond F's one pass: S-1 more dropout samples, combined with F's disparity
+        (given) as the first, as the Ensemble's extra counts F as member 0."""
         from ipr_exp.perception.stereo_net_loading import load_stereo_net
 
-        if mode != "total":
+        if mode not in ("total", "uncertainty"):
             return None
-        mc = MCDropout(load_stereo_net(Path(recipe["stereo"])).to(device),
-                       samples=int(recipe["samples"]), parallel=bool(recipe["parallel"]))
+        s = int(recipe["samples"])
         left, right, fxb = inputs["left"], inputs["right"], float(inputs["fx_baseline"])
-        return lambda: mc.moments(left, right, fxb)
+        mc = MCDropout(load_stereo_net(Path(recipe["stereo"])).to(device),
+                       samples=s if mode == "total" else s - 1,
+                       parallel=bool(recipe["parallel"]))
+        if mode == "total":
+            return lambda: mc.moments(left, right, fxb)
+        return lambda: mc.moments_with(inputs["disp"], left, right, fxb)

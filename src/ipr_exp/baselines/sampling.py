@@ -58,6 +58,14 @@ class SamplingBaseline(ABC):
         depth = disparity_to_depth(disp, fx_baseline, self.min_disparity())
         return (disp, *mixture_moments(depth))
 
+    @torch.no_grad()
+    def moments_with(self, first: torch.Tensor, left: torch.Tensor, right: torch.Tensor,
+                     fx_baseline: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`moments` of ``first`` (B, H, W: a disparity already computed, F's) and
+        this sampler's samples: what the baseline adds on top of F's pass."""
+        disp = torch.cat([first[None].to(left.dtype), self.disparity_samples(left, right)])
+        return mixture_moments(disparity_to_depth(disp, fx_baseline, self.min_disparity()))
+
     def moments(self, left: torch.Tensor, right: torch.Tensor,
                 fx_baseline: float) -> tuple[torch.Tensor, torch.Tensor]:
         """Depth mean of the samples and the variance of the sample means (B, H, W)."""

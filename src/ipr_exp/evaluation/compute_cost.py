@@ -4,21 +4,27 @@ Two definitions, both reported (REPORT.md compares the *extra* one with the pape
 table, which gives "the extra cost of uncertainty estimation on top of perception"):
 
 - ``time_ms``, ``memory_mb`` and their ratios (the *extra* cost): what a method costs
-  beyond one pass of the perception function F. IPr:
-  I_F on F's inputs and F's disparity (already computed). Ensemble: N-1 more members and
-  the combination; MC-Dropout: S-1 more dropout samples and the combination; KG: its
-  variance head. A method whose runner has no separate ``uncertainty`` mode (the sampling
-  baselines, KG) gets the total minus F's one pass (measured as ``perception``).
+  beyond one pass of the perception function F, each timed on its own, the same way, from
+  F's inputs and F's disparity (given, already computed). IPr: I_F. Ensemble: members
+  1..N-1 and the combination with F (member 0); MC-Dropout: S-1 more dropout samples and
+  the combination with F's pass; KG: its variance head. A method whose runner has no
+  separate ``uncertainty`` mode gets its total minus F's one pass (measured as
+  ``perception``), clipped at 0.
 - ``total_*``: perception and uncertainty together: F then I_F for IPr; the N members /
   S samples for the baselines (their estimate *is* their mean, so that is one run).
 
 Each method says how to rebuild it in a fresh process (``cost_recipe``: the dotted path
 of a runner function and the files it loads), so nothing here knows a method by name.
 
-Time: ``warmup`` untimed runs, then at least ``runs`` timed ones; median and standard
-deviation (and the 10-90 % spread) in ms. On a GPU each run is timed with CUDA events;
-on the CPU with ``time.perf_counter`` (monotonic) and torch's intra-op threads fixed to
-``threads``.
+Time: ``warmup`` untimed runs, then at least ``runs`` timed ones, each by
+``torch.utils.benchmark.Timer`` (which synchronises a GPU before reading the clock);
+median and standard deviation (and the 10-90 % spread) in ms, torch's intra-op threads
+fixed to ``threads`` on the CPU.
+
+Form: a baseline whose recipe has ``parallel`` (its S samples / N members as one batched
+or vectorised pass, or one after another) is timed in both forms and measured in the
+faster one on the device at hand (``form``; ``other_form_total_time_ms`` keeps the
+other's time), so no ratio rests on a baseline run slower than it need be.
 
 Memory: measured in a fresh process per method and mode (forked from a server that has
 imported torch, Lightning and the methods' modules and done nothing else) so that
@@ -34,8 +40,8 @@ through ``/proc/self/clear_refs``; ``ru_maxrss`` where unavailable): it adds wha
 runtime and allocator keep around (oneDNN kernels, glibc heap), so it is larger and
 noisier.
 
-Sampling baselines run ``parallel`` (their ``conf/baseline`` setting): S samples / N
-members in one batched / vectorised pass, so their memory grows linearly with S / N.
+In the batched form a sampling baseline's memory grows linearly with S / N; one after
+another it stays that of one pass.
 """
 
 from __future__ import annotations
@@ -46,7 +52,6 @@ import os
 import resource
 import statistics
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -134,27 +139,18 @@ def build_runner(spec: CostSpec, inputs: dict[str, Any] | None = None
 
 
 def time_runner(run: Callable[[], Any], device: str, runs: int, warmup: int) -> np.ndarray:
-    """Per-run times in ms: CUDA events on a GPU, the monotonic clock on the CPU."""
-    times = []
+    """Per-run times in ms, by ``torch.utils.benchmark.Timer`` (one timer for every method
+    and device: it synchronises CUDA before reading the clock, and keeps torch's thread
+    count), one run per measurement so the spread is the runs' own."""
+    from torch.utils.benchmark import Timer
+
+    timer = Timer(stmt="run()", globals={"run": run}, num_threads=torch.get_num_threads())
     with torch.no_grad():
         for _ in range(warmup):
             run()
         if device.startswith("cuda"):
             torch.cuda.synchronize()
-            for _ in range(runs):
-                start = torch.cuda.Event(enable_timing=True)
-                end = torch.cuda.Event(enable_timing=True)
-                start.record()
-                run()
-                end.record()
-                torch.cuda.synchronize()
-                times.append(start.elapsed_time(end))
-        else:
-            for _ in range(runs):
-                t0 = time.perf_counter()
-                run()
-                times.append((time.perf_counter() - t0) * 1e3)
-    return np.asarray(times)
+        return np.asarray([timer.timeit(1).median * 1e3 for _ in range(runs)])
 
 
 def _reset_peak_rss() -> bool:
@@ -384,18 +380,40 @@ class ComputeCost:
         preload = tuple(sorted({import_object(r["runner"]).__module__
                                 for r in [perception, *(rc for _, rc in methods)]}))
 
-        def one(method: str, mode: str, recipe: dict[str, Any]) -> dict[str, float] | None:
-            spec = CostSpec(method, mode, height, width, device, self.threads, recipe,
+        def spec_of(method: str, mode: str, recipe: dict[str, Any]) -> CostSpec:
+            return CostSpec(method, mode, height, width, device, self.threads, recipe,
                             fx_baseline)
+
+        def timed(spec: CostSpec) -> np.ndarray | None:
             run = build_runner(spec)
-            if run is None:
+            return None if run is None else time_runner(run, device, self.runs, self.warmup)
+
+        def one(method: str, mode: str, recipe: dict[str, Any],
+                times: np.ndarray | None = None) -> dict[str, float] | None:
+            spec = spec_of(method, mode, recipe)
+            times = timed(spec) if times is None else times
+            if times is None:
                 return None
-            times = time_runner(run, device, self.runs, self.warmup)
             mem = measure_memory(spec, preload=preload)
             p10, p90 = np.percentile(times, [10, 90])
             return {"time_ms": float(np.median(times)),
                     "time_ms_std": float(statistics.pstdev(times)),
                     "time_ms_p10": float(p10), "time_ms_p90": float(p90), **mem}
+
+        def fastest_form(method: str, recipe: dict[str, Any]
+                         ) -> tuple[str, dict[str, Any], np.ndarray | None, float]:
+            """The recipe in its faster form (batched or sequential) with its total times."""
+            if "parallel" not in recipe:
+                return "-", recipe, None, float("nan")
+            tried = {}
+            for form, parallel in FORMS.items():
+                r = {**recipe, "parallel": parallel}
+                tried[form] = (r, timed(spec_of(method, "total", r)))
+            if any(t is None for _, t in tried.values()):
+                raise ValueError(f"compute_cost: {method} gives no runner for its total cost")
+            best = min(tried, key=lambda f: float(np.median(tried[f][1])))
+            other = next(f for f in tried if f != best)
+            return best, tried[best][0], tried[best][1], float(np.median(tried[other][1]))
 
         warm = build_runner(CostSpec("F", "perception", height, width, device, self.threads,
                                      perception, fx_baseline))
@@ -411,11 +429,12 @@ class ComputeCost:
         assert f is not None
         rows = []
         for method, recipe in methods:
-            total = one(method, "total", recipe)
+            form, recipe, total_times, other_form_ms = fastest_form(method, recipe)
+            total = one(method, "total", recipe, total_times)
             if total is None:
                 raise ValueError(f"compute_cost: {method} gives no runner for its total cost")
             extra = one(method, "uncertainty", recipe)
-            if extra is None:  # beyond F's one pass: other members / samples, combination
+            if extra is None:  # a runner with no uncertainty mode: its total minus F
                 extra = {k: max(total[k] - f[k], 0.0) for k in ("time_ms", "memory_mb",
                                                                 "memory_rss_mb")}
                 extra.update(time_ms_std=total["time_ms_std"], time_ms_p10=float("nan"),
@@ -424,7 +443,8 @@ class ComputeCost:
                          **extra,
                          **{f"total_{k}": v for k, v in total.items()},
                          "perception_time_ms": f["time_ms"],
-                         "perception_memory_mb": f["memory_mb"], "runs": self.runs})
+                         "perception_memory_mb": f["memory_mb"], "runs": self.runs,
+                         "form": form, "other_form_total_time_ms": other_form_ms})
         ref = rows[0]
         for row in rows:
             for kind in ("", "total_"):
@@ -439,7 +459,12 @@ class ComputeCost:
 COLUMNS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_ratio_vs_ipr",
            "memory_ratio_vs_ipr", "total_time_ms", "total_time_ms_std", "total_memory_mb",
            "total_time_ratio_vs_ipr", "total_memory_ratio_vs_ipr", "perception_time_ms",
-           "perception_memory_mb", "memory_rss_mb", "total_memory_rss_mb", "runs"]
+           "perception_memory_mb", "memory_rss_mb", "total_memory_rss_mb", "runs", "form",
+           "other_form_total_time_ms"]
+
+#: a sampling baseline's two forms (its recipe's ``parallel``): S samples / N members as
+#: one batched pass, or one after another
+FORMS = {"batched": True, "sequential": False}
 
 
 def cost_figure(rows: list[dict[str, Any]], path: str) -> None:

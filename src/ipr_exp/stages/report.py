@@ -140,10 +140,13 @@ SECTION_NOTES: dict[str, str] = {
     "every pixel, no introspection. infinite_frames: a level the calibration set is too "
     "small for gives infinite intervals.",
     "compute_cost": "time_ms / memory_mb (and their ratios): the extra cost beyond F's one "
-    "pass (I_F for IPr; N-1 more members / S-1 more dropout samples and the combination for "
-    "the sampling baselines; KG's variance head and sigma propagation alone, on F's "
-    "disparity), which is what the paper's table gives and what it is compared with; "
-    "total_*: perception and uncertainty together. Memory excludes the input tensors.",
+    "pass, each method's timed on its own by one timer (torch.utils.benchmark) from F's "
+    "inputs and disparity: I_F for IPr; members 1..N-1 / S-1 more dropout samples and the "
+    "combination with F's pass for the sampling baselines; KG's variance head and sigma "
+    "propagation. That is what the paper's table gives and what it is compared with; "
+    "total_*: perception and uncertainty together. A sampling baseline runs in the faster "
+    "of its two forms on this device (`form`: batched or one after another; "
+    "other_form_total_time_ms: the other's time). Memory excludes the input tensors.",
 }
 
 
