@@ -12,6 +12,7 @@ cost recipe, as the evaluate stage does. Writes compute_cost.csv/.md/.png.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -75,13 +76,11 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--device", default="auto")
-    ap.add_argument("--sequential", dest="parallel", action="store_false",
-                    help="run the baselines' samples / members one after another")
     ap.add_argument("--out", type=Path, default=Path("bench_results/stereo_uncertainty"))
     args = ap.parse_args()
-    cfg = compose_cfg(["experiment=stereo_uncertainty", f"profile={args.profile}",
-                       f"stereo_uncertainty.ensemble.parallel={args.parallel}",
-                       f"stereo_uncertainty.mc_dropout.parallel={args.parallel}"])
+    # each sampling baseline is timed batched and one after another, and measured in the
+    # faster form (the table's `form` column)
+    cfg = compose_cfg(["experiment=stereo_uncertainty", f"profile={args.profile}"])
     part = cfg.stereo_uncertainty
     h, w = SIZES[args.profile]
     fxb = (h / 2) / 0.5773502691896258 * 0.5  # fy = (H/2)/tan(30 deg), baseline 0.5 m
@@ -98,7 +97,7 @@ def main() -> None:
     df = pd.DataFrame(rows)[COLUMNS]
     write_table(df, args.out, "compute_cost")
     cost_figure(rows, str(args.out / "compute_cost.png"))
-    print(f"profile={args.profile} image={w}x{h} parallel={args.parallel}")
+    print(f"profile={args.profile} image={w}x{h} load {os.getloadavg()[0]:.2f}")
     print(to_markdown(df, ".2f"))
 
 
