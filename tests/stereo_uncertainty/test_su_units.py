@@ -340,3 +340,27 @@ def test_the_ensembles_extra_on_fs_disparity_is_the_whole_ensemble(parallel: boo
         torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
     one = Ensemble(nets[2:], members=1, parallel=parallel)  # N = 2: one more member
     assert one.disparity_samples(left, right).shape[0] == 1
+
+
+@pytest.mark.parametrize("size", [(240, 320), (100, 200), (37, 61)])
+def test_i_fs_banded_inference_head_is_the_whole_image_head_in_less_memory(
+        size: tuple[int, int]) -> None:
+    """At inference I_F's head runs in bands of rows (one full-resolution map alive, not
+    three): the head the net is trained with to float rounding (bit-identical at the
+    profiles' sizes), and lighter; sizes the context's stride does not divide take the
+    whole-image head."""
+    from ipr_exp.evaluation.compute_cost import tensor_peak_mb
+    from ipr_exp.introspection.pixel_net import PixelIntrospectionNet
+
+    torch.manual_seed(0)
+    net = PixelIntrospectionNet(channels=8).eval()
+    h, w = size
+    left, disp = torch.rand(1, 3, h, w), torch.rand(1, h, w) * 40 + 1
+    depth = 50.0 / disp
+    trained_path = net(left, disp, depth).detach()  # grad on: the whole-image head
+    with torch.no_grad():
+        torch.testing.assert_close(net(left, disp, depth), trained_path, rtol=1e-6, atol=0)
+        banded = tensor_peak_mb(lambda: net(left, disp, depth))
+    whole = tensor_peak_mb(lambda: net(left, disp, depth).detach())
+    if h % 4 == 0 and w % 4 == 0:
+        assert banded < 0.7 * whole, (banded, whole)

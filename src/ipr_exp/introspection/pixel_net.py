@@ -61,12 +61,46 @@ class PixelIntrospectionNet(nn.Module):
         x = torch.cat([left, (disparity / self.max_disp)[:, None]], dim=1)
         s = self.stem(x)
         del x
-        ctx = F.interpolate(self.head_context(self.down(s)), size=s.shape[-2:],
-                            mode="bilinear", align_corners=False)
-        h = self.head_full(s).add_(ctx)
-        del s, ctx
-        out = self.head(h)[:, 0]
+        coarse = self.head_context(self.down(s))
+        factor = s.shape[-2] // coarse.shape[-2]
+        if (not torch.is_grad_enabled() and factor * coarse.shape[-2] == s.shape[-2]
+                and factor * coarse.shape[-1] == s.shape[-1]):
+            out = self._head_by_rows(s, coarse, factor)
+        else:
+            # at most two full-resolution maps alive at once (s and h, then h and ctx)
+            h = self.head_full(s)
+            size = s.shape[-2:]
+            del s
+            h.add_(F.interpolate(coarse, size=size, mode="bilinear", align_corners=False))
+            del coarse
+            out = self.head(h)[:, 0]
         return out.clamp(-self.max_log_sigma, self.max_log_sigma)
+
+    #: output rows per band of the inference head (a multiple of the context's stride)
+    HEAD_ROWS = 32
+
+    def _head_by_rows(self, s: torch.Tensor, coarse: torch.Tensor, factor: int
+                      ) -> torch.Tensor:
+        """The head in bands of rows, at inference: the whole-image head's values (each
+        band's conv sees its neighbour rows, each band's upsampling the coarse rows around
+        it at the same sampling positions; the conv's summation order may differ with the
+        band's shape, by one float rounding at most), with one full-resolution map (the
+        stem's) alive instead of three: I_F's memory is the lever of its compute-cost
+        ratio."""
+        n, _, height, _ = s.shape
+        out = s.new_empty((n, 1, height, s.shape[-1]))
+        step = max(factor, self.HEAD_ROWS // factor * factor)
+        for r0 in range(0, height, step):
+            r1 = min(r0 + step, height)
+            lo, hi = max(r0 - 1, 0), min(r1 + 1, height)
+            piece = F.pad(s[:, :, lo:hi], (0, 0, int(r0 == 0), int(r1 == height)))
+            h = F.conv2d(piece, self.head_full.weight, self.head_full.bias, padding=(0, 1))
+            c0, c1 = max(r0 // factor - 1, 0), min(-(-r1 // factor) + 1, coarse.shape[-2])
+            ctx = F.interpolate(coarse[:, :, c0:c1], size=((c1 - c0) * factor, s.shape[-1]),
+                                mode="bilinear", align_corners=False)
+            h.add_(ctx[:, :, r0 - c0 * factor:r1 - c0 * factor])
+            out[:, :, r0:r1] = self.head(h)
+        return out[:, 0]
 
     def forward(self, left: torch.Tensor, disparity: torch.Tensor,
                 depth: torch.Tensor) -> torch.Tensor:
@@ -74,8 +108,12 @@ class PixelIntrospectionNet(nn.Module):
         if left.shape[-2:] != disparity.shape[-2:] or disparity.shape != depth.shape:
             raise ValueError(f"pixel_net: image {tuple(left.shape)}, disparity "
                              f"{tuple(disparity.shape)} and depth {tuple(depth.shape)} differ")
+        log_sigma = self.log_sigma_disp(left, disparity)
         scale = depth / disparity.clamp(min=1e-3)  # dz/dd = z / d
-        return self.min_sigma_m + torch.exp(self.log_sigma_disp(left, disparity)) * scale
+        if torch.is_grad_enabled():
+            return self.min_sigma_m + torch.exp(log_sigma) * scale
+        # inference: the same values, in place (no graph to keep the intermediates for)
+        return log_sigma.exp_().mul_(scale).add_(self.min_sigma_m)
 
 
 def ensemble_gaussian(sigmas: torch.Tensor) -> torch.Tensor:
