@@ -137,3 +137,24 @@ def test_every_fit_goes_through_fit_resumable_with_a_stamp() -> None:
             if name == "fit_resumable" and not any(k.arg == "stamp" for k in node.keywords):
                 bad.append(f"{rel}:{node.lineno} fits without a stamp")
     assert not bad, bad
+
+
+def test_a_fit_resumed_in_a_moved_folder_keeps_writing_its_last_checkpoint(
+        tmp_path: Path) -> None:
+    """A project folder moved between a kill and the resume: Lightning saw last.ckpt as
+    another callback's and wrote last-v1.ckpt, so last.ckpt stayed at the epoch before
+    the move (the next resume lost the epochs in between)."""
+    import shutil
+
+    from ipr_exp.training.trainer import DONE
+
+    ref = _fit(tmp_path / "ref", TrainerSettings(), epochs=3)
+    first = tmp_path / "before"
+    _fit(first, TrainerSettings(), epochs=1)
+    (first / DONE).unlink()  # as if killed after its first epoch
+    moved = tmp_path / "after"
+    shutil.move(str(first), str(moved))
+    resumed = _fit(moved, TrainerSettings(), epochs=3)
+    assert not list(moved.glob("last-v*.ckpt"))
+    assert _epoch_of(moved / LAST) == 2
+    assert torch.equal(ref.w.weight, resumed.w.weight)

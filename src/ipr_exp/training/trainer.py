@@ -163,9 +163,13 @@ class TrainerSettings:
                                    save_top_k=1, every_n_epochs=1, save_last=False,
                                    enable_version_counter=False)
         else:
+            # no version counter: a fit resumed in a moved folder (another project root)
+            # found last.ckpt "not its own" and wrote last-v1.ckpt, leaving last.ckpt at
+            # the epoch before the move for the next resume
             ckpt = ModelCheckpoint(dirpath=str(ckpt_dir), filename="epoch{epoch:03d}",
                                    auto_insert_metric_name=False, save_last=True,
-                                   every_n_epochs=1, save_top_k=save_top_k)
+                                   every_n_epochs=1, save_top_k=save_top_k,
+                                   enable_version_counter=False)
         return L.Trainer(plugins=[AtomicCheckpointIO()],
             accelerator=self.accelerator, devices=self.devices, num_nodes=self.num_nodes,
             strategy=self._strategy(), precision=self.precision,
