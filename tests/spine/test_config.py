@@ -343,3 +343,29 @@ def test_one_trainer_config_reaches_every_learned_part() -> None:
     assert compose_cfg(["profile=default"]).trainer.num_threads == 2
     made = [p for p in (REPO / "src").rglob("*.py") if "L.Trainer(" in p.read_text()]
     assert [p.name for p in made] == ["trainer.py"]
+
+
+def test_a_job_of_shared_stages_imports_no_lightning_and_a_part_stage_does(
+        tmp_path: Path) -> None:
+    """Start-up cost: simulate and report build no component, so such a job skips the
+    imports of torch's training stack (6.5 s of a 14 s start); a job with a part's stage
+    imports every component before anything renders (and checks their keys)."""
+    import subprocess
+    import sys
+
+    probe = ("import sys, runpy; sys.argv = ['ipr-exp', *sys.argv[1:]]\n"
+             "try:\n    runpy.run_module('ipr_exp', run_name='__main__')\n"
+             "except SystemExit:\n    pass\n"
+             "print('LIGHTNING', 'lightning' in sys.modules)")
+    report_only = subprocess.run(
+        [sys.executable, "-c", probe, "stages=[report]", "profile=fast",
+         f"paths.root={tmp_path}"], capture_output=True, text=True, cwd=tmp_path,
+        timeout=300)
+    assert "LIGHTNING False" in report_only.stdout, report_only.stdout + report_only.stderr
+    cfg = validate(compose_cfg(["profile=fast", "stages=[report]",
+                                f"paths.root={tmp_path}"]))
+    from ipr_exp.cli import builds_components
+
+    assert not builds_components(cfg)
+    assert builds_components(validate(compose_cfg(["profile=fast", "stages=[evaluate]",
+                                                   f"paths.root={tmp_path}"])))
