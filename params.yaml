@@ -20,7 +20,7 @@ dataset:
   id_test: ${profile.sim_splits.id_test}
   ood_test: ${profile.sim_splits.ood_test}
   loader:
-    _target_: ipr_exp.data.splits.load_${dataset.format}_split
+    _target_: ipr_exp.data.session_scan.load_sim_split
     _partial_: true
 sim:
   width: 320

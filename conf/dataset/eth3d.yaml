@@ -4,6 +4,11 @@
 # set) have no ground truth to measure against.
 name: eth3d
 format: eth3d
+# what reads a split: (root, patterns, split) -> sequences; point it at your own to read
+# another layout without touching the pipeline
+loader:
+  _target_: ipr_exp.data.middlebury.load_eth3d_split
+  _partial_: true
 root: ???
 generate: false
 train: []

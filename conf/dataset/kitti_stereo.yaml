@@ -4,6 +4,11 @@
 # calib/. Splits are pair ids ("000000", "0000*").
 name: kitti_stereo
 format: kitti_stereo
+# what reads a split: (root, patterns, split) -> sequences; point it at your own to read
+# another layout without touching the pipeline
+loader:
+  _target_: ipr_exp.data.kitti_stereo.load_kitti_stereo_split
+  _partial_: true
 root: ???
 generate: false
 train: []

@@ -148,7 +148,7 @@ def _split_errors(cfg: DictConfig) -> list[str]:
     errors = [f"sim.weather: unknown preset '{w}'; expected one of {', '.join(WEATHER_PRESETS)}"
               for w in cfg.sim.weather if str(w) not in WEATHER_PRESETS]
     if not cfg.dataset.generate or (
-            str(cfg.dataset.loader.get("_target_")) != "ipr_exp.data.splits.load_sim_split"):
+            str(cfg.dataset.loader.get("_target_")) != "ipr_exp.data.session_scan.load_sim_split"):
         return errors
     try:
         names = [f"{env}/s{i:03d}" for env, i in session_jobs(cfg.sim)]
@@ -156,7 +156,7 @@ def _split_errors(cfg: DictConfig) -> list[str]:
         return [*errors, f"sim.sessions: {err}"]
     root = Path(cfg.dataset.root)
     if root.is_dir():  # a dataset.root given by hand may hold sessions of its own
-        from ipr_exp.data.splits import session_dirs
+        from ipr_exp.data.session_scan import session_dirs
 
         names += session_dirs(root)
     counts = ", ".join(f"{env}={n}" for env, n in cfg.sim.sessions.items())

@@ -101,11 +101,11 @@ class DatasetConfig:
     train: list[str] = field(default_factory=lambda: ["city/*"])
     id_test: list[str] = field(default_factory=list)
     ood_test: list[str] = field(default_factory=lambda: ["neighborhood/*"])
-    #: what reads a split: a callable (root, patterns, split) -> sequences, by default the
-    #: one for ``format``; point ``dataset.loader._target_`` at your own to read another
-    #: layout without touching the pipeline
+    #: what reads a split: a callable (root, patterns, split) -> sequences; each
+    #: ``conf/dataset/*.yaml`` names its format's (``data.splits.FORMAT_LOADERS``); point
+    #: ``dataset.loader._target_`` at your own to read another layout
     loader: dict[str, Any] = field(default_factory=lambda: {
-        "_target_": "ipr_exp.data.splits.load_${dataset.format}_split", "_partial_": True})
+        "_target_": "ipr_exp.data.session_scan.load_sim_split", "_partial_": True})
 
 
 @dataclass

@@ -21,11 +21,35 @@ def test_the_loader_target_is_what_reads_the_splits(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("dataset,target", [
-    ("sim", "load_sim_split"), ("kitti", "load_kitti_split"),
-    ("euroc", "load_euroc_split"), ("middlebury", "load_middlebury_split")])
-def test_each_format_gets_its_own_loader(tmp_path: Path, dataset: str, target: str) -> None:
+    ("sim", "session_scan.load_sim_split"), ("custom", "session_scan.load_sim_split"),
+    ("kitti", "kitti.load_kitti_split"), ("euroc", "euroc.load_euroc_split"),
+    ("middlebury", "middlebury.load_middlebury_split"),
+    ("eth3d", "middlebury.load_eth3d_split"),
+    ("kitti_stereo", "kitti_stereo.load_kitti_stereo_split")])
+def test_each_dataset_names_its_own_loader(tmp_path: Path, dataset: str, target: str) -> None:
+    """Issue 28: every dataset yaml names its loader, the one FORMAT_LOADERS gives a
+    node built by hand, and the target imports."""
+    from hydra.utils import get_method
+
+    from ipr_exp.data.splits import FORMAT_LOADERS
+
     cfg = compose_cfg([f"dataset={dataset}", f"dataset.root={tmp_path}"])
-    assert cfg.dataset.loader._target_ == f"ipr_exp.data.splits.{target}"
+    assert cfg.dataset.loader._target_ == f"ipr_exp.data.{target}"
+    assert FORMAT_LOADERS[str(cfg.dataset.format)] == cfg.dataset.loader._target_
+    assert callable(get_method(cfg.dataset.loader._target_))
+
+
+def test_a_node_without_loader_reads_with_its_formats_and_refuses_an_unknown_one(
+        tmp_path: Path) -> None:
+    from omegaconf import OmegaConf
+
+    (tmp_path / "city" / "s000").mkdir(parents=True)
+    node = OmegaConf.create({"root": str(tmp_path), "format": "sim", "train": ["x/*"]})
+    with pytest.raises(DataError, match=r"pattern 'x/\*' matches no session"):
+        resolve_split(node, "train")
+    node.format = "lidar"
+    with pytest.raises(DataError, match="dataset.format: unknown format 'lidar'"):
+        resolve_split(node, "train")
 
 
 def test_the_sim_loader_names_a_pattern_that_matches_nothing(tmp_path: Path) -> None:

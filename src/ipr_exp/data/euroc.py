@@ -128,3 +128,8 @@ def load_euroc(path: Path) -> EurocSequence:
                         poses=poses, gray=True)
     seq.maps = maps
     return seq
+
+
+def load_euroc_split(root: Path, patterns: list[str], split: str) -> list[EurocSequence]:
+    """EuRoC MAV: the patterns are sequence folders (MH_01_easy), rectified on load."""
+    return [load_euroc(Path(root) / p) for p in patterns]

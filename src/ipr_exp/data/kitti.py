@@ -62,3 +62,8 @@ def load_kitti_odometry(root: Path, sequence: str) -> Sequence:
         poses=poses,
         gray=gray,
     )
+
+
+def load_kitti_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """KITTI odometry: the patterns are sequence numbers ("00", "05")."""
+    return [load_kitti_odometry(root, p) for p in patterns]

@@ -25,7 +25,7 @@ import numpy as np
 from ipr_exp.data.calib import StereoCalib
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.io import read_text
-from ipr_exp.data.splits import match_patterns
+from ipr_exp.data.patterns import match_patterns
 from ipr_exp.data.stereo_pair import StereoPair
 
 #: the reference frame of each pair (``_11`` is the next frame, for scene flow)

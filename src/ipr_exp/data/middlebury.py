@@ -21,7 +21,7 @@ import numpy as np
 
 from ipr_exp.data.calib import StereoCalib
 from ipr_exp.data.errors import DataError
-from ipr_exp.data.splits import match_patterns
+from ipr_exp.data.patterns import match_patterns
 from ipr_exp.data.stereo_pair import StereoPair
 
 _REQUIRED = ("cam0", "doffs", "baseline", "width", "height")
@@ -130,3 +130,9 @@ def load_middlebury_split(root: Path, patterns: list[str], split: str,
     folders = {p.name: p for p in pair_folders(root)}
     names = match_patterns(list(folders), patterns, split, Path(root), f"{environment} pair")
     return [MiddleburyPair(folders[n], environment) for n in names]
+
+
+def load_eth3d_split(root: Path, patterns: list[str], split: str) -> list[MiddleburyPair]:
+    """ETH3D two-view scene folders: Middlebury's layout (``im0.png``, ``im1.png``,
+    ``calib.txt``, ground truth ``disp0GT.pfm`` unpacked into the same folders)."""
+    return load_middlebury_split(root, patterns, split, environment="eth3d")

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ipr_exp.data.errors import DataError
+from ipr_exp.data.patterns import match_patterns
 from ipr_exp.data.sequence import Sequence
 from ipr_exp.data.sim_format import load_sequence
 
@@ -17,6 +18,23 @@ def session_folders(env_dir: Path) -> list[Path]:
         if p.is_dir() and p.name[0] not in "._"
         and ((p / "meta.json").exists() or (p / "image_2").is_dir())
     )
+
+
+def session_dirs(root: Path) -> list[str]:
+    """Every ``<environment>/<session>`` folder under a sim-format root."""
+    if not root.is_dir():
+        raise DataError(f"{root.name}: dataset root not found ({root})")
+    return [
+        f"{env.name}/{sess.name}"
+        for env in sorted(root.iterdir()) if env.is_dir() and env.name[0] not in "._"
+        for sess in session_folders(env)
+    ]
+
+
+def load_sim_split(root: Path, patterns: list[str], split: str) -> list[Sequence]:
+    """Our on-disk format (docs/FORMAT.md): ``<environment>/<session>`` glob patterns."""
+    chosen = match_patterns(session_dirs(root), patterns, split, root, "session")
+    return [load_sequence(root / rel) for rel in chosen]
 
 
 def load_dataset(root: Path, environments: list[str] | None = None) -> list[Sequence]:

@@ -29,8 +29,9 @@ from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.io import write_gray_png, write_rgb_png
 from ipr_exp.data.sequence import Sequence
+from ipr_exp.data.session_scan import session_dirs
 from ipr_exp.data.sim_format import load_sequence
-from ipr_exp.data.splits import resolve_split, session_dirs
+from ipr_exp.data.splits import resolve_split
 from ipr_exp.evaluation import (
     cost_signal,
     feature_ranking,
