@@ -269,7 +269,6 @@ stereo_uncertainty:
     parallel: true
   ensemble:
     _target_: ipr_exp.baselines.ensemble.EnsembleMethod
-    members: 3
     uncalibrated_sigma_m: 0.1
     parallel: true
   kg:
@@ -311,6 +310,7 @@ stereo_uncertainty:
     min_failure_rate: 0.01
     max_failure_rate: 0.9
     max_perception_epe_px: 3.0
+  stereo_members: 3
   weights:
     init: weights/stereo_net/default${seed_suffix:${seed}}
     export: null

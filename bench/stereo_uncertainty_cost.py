@@ -53,7 +53,7 @@ def _fresh_work_dir(part, work: Path) -> None:  # noqa: ANN001
     """Freshly initialised nets where a pipeline run leaves its checkpoints."""
     net = component_kwargs(part.perception)
     arch = str(part.perception._target_)
-    for m in range(int(part.ensemble.members)):
+    for m in range(int(part.stereo_members)):
         torch.manual_seed(m)
         _save(StereoNetModule(net, architecture=arch),
               work / "stereo_net" / f"member{m}" / "last.ckpt")

@@ -42,7 +42,7 @@ def main(overrides: list[str]) -> None:
     if (scale.low_quantile, scale.high_quantile) != (ocfg.low_quantile, ocfg.high_quantile):
         import numpy as np
 
-        from ipr_exp.evaluation.feature_ranking import gt_reprojection_errors
+        from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors
         from ipr_exp.perception.vslam.logio import load_logs
 
         errs = []

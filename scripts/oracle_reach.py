@@ -2,7 +2,7 @@
 *training* sessions (where the oracle's map is chosen), from the perceive stage's logs.
 
 For every ORB-SLAM feature observation with a ground-truth reprojection error (against its
-map point's true position, ``feature_ranking.gt_reprojection_errors``), binned by that
+map point's true position, ``labelers.gt_reprojection``), binned by that
 error at the oracle's knots (``model/oracle_cost.json``: cost 0 below the low knot, 1 above
 the high one), it prints:
 

@@ -25,7 +25,10 @@ stereo_uncertainty:
   # a failure-prediction table is called degenerate (REPORT.md, log, MLflow tag) when F's
   # failure rate is outside [min, max] or F's end-point error is over the limit
   degenerate: {min_failure_rate: 0.01, max_failure_rate: 0.9, max_perception_epe_px: 3.0}
-  # F's Ensemble members: init = a folder of committed weights (perception/stereo_weights.py;
+  # F's members: the GA-Net-like nets trained from different seeds (seed + 1000 m); member 0
+  # is F, all of them the Ensemble baseline
+  stereo_members: 3
+  # F's members' weights: init = a folder of committed weights (perception/stereo_weights.py;
   # used only when architecture, training data and seeds match, else trained from scratch);
   # export = write the trained members and their provenance to a folder
   weights: {init: null, export: null}

@@ -233,7 +233,7 @@ def _user_errors() -> tuple[type[Exception], ...]:
     imports torch (seconds, after a config error at start-up)."""
     from ipr_exp.data.errors import DataError
 
-    checkpoints = sys.modules.get("ipr_exp.training.checkpoints")
+    checkpoints = sys.modules.get("ipr_exp.contracts.checkpoints")
     errors: tuple[type[Exception], ...] = (ConfigError, DataError, LockHeldError)
     return errors if checkpoints is None else (*errors, checkpoints.CheckpointMismatchError)
 

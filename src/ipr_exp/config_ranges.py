@@ -45,7 +45,8 @@ RULES: tuple[tuple[str, float, float, bool], ...] = (
     ("*.n_levels", 1, 16, True),
     # counts and sizes that cannot be zero
     ("*epochs", 1, INF, True), ("*batch_size", 1, INF, True), ("*.members", 1, INF, True),
-    ("*introspection_members", 1, INF, True), ("*.samples", 1, INF, True),
+    ("*introspection_members", 1, INF, True), ("*stereo_members", 1, INF, True),
+    ("*.samples", 1, INF, True),
     ("*num_threads", 0, INF, True), ("*.threads", 1, INF, True), ("*.devices", 1, INF, True),
     ("*.num_nodes", 1, INF, True), ("*.runs", 1, INF, True), ("*channels", 1, INF, True),
     ("*.hidden", 1, INF, True), ("*.input_size", 8, INF, True), ("*.input_width", 8, INF, True),

@@ -82,8 +82,8 @@ def test_conformal_calibration_sessions_must_be_held_out_of_every_split(tmp_path
                                                                          ) -> None:
     """Issue 29: a user's calibration sessions (``<part>.conformal.patterns``) are read
     with the dataset's loader; one that is also in a split is no held-out set."""
-    from ipr_exp.data.conformal_sessions import conformal_sessions
     from ipr_exp.data.street_scene import write_street_session
+    from ipr_exp.stages.conformal_sessions import conformal_sessions
 
     for name in ("s000", "s001", "s002"):
         write_street_session(tmp_path / "site" / name, 3, 64, 48, seed=1)

@@ -9,7 +9,7 @@ import pytest
 import torch
 from scipy.integrate import quad
 
-from ipr_exp.introspection.distributions import Gaussian, Piecewise
+from ipr_exp.contracts.distributions import Gaussian, Piecewise
 
 
 @pytest.mark.parametrize("sigma", [0.05, 0.4, 2.0])
@@ -98,7 +98,7 @@ def test_piecewise_rejects_unnormalised_parameters() -> None:
 def test_every_family_can_be_masked_and_ranked() -> None:
     """FailurePrediction.score works on any family: masked() keeps the chosen estimates in
     order, spread() ranks them (Piecewise: its standard deviation, checked numerically)."""
-    from ipr_exp.introspection.distributions import Gaussian, HuberReprojection, Piecewise
+    from ipr_exp.contracts.distributions import Gaussian, HuberReprojection, Piecewise
 
     mask = np.array([True, False, True])
     g = Gaussian(np.array([1.0, 2.0, 3.0]))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from ipr_exp.introspection.distributions import Piecewise
+from ipr_exp.contracts.distributions import Piecewise
 from ipr_exp.introspection.patch_classifier import (
     InverseFrequencySampler,
     PatchClassifier,

@@ -8,7 +8,7 @@ import torch
 from scipy.integrate import quad
 from scipy.stats import chi
 
-from ipr_exp.introspection.distributions import (
+from ipr_exp.contracts.distributions import (
     MIN_HUBER_THRESHOLD,
     ErrorDistribution,
     HuberReprojection,

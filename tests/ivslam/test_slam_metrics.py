@@ -11,6 +11,7 @@ from evo.tools import file_interface
 from scipy.spatial.transform import Rotation
 
 from ipr_exp.evaluation import feature_ranking, slam_metrics
+from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors
 
 
 def _traj(n: int, noise: float, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -187,20 +188,20 @@ def test_gt_reprojection_error_is_against_the_map_point() -> None:
     def depth_of(i: int) -> np.ndarray:
         return depth if i == 0 else np.full((100, 100), 10.0 - i)
 
-    fe = feature_ranking.gt_reprojection_errors(logs, poses, depth_of, K, lambda i: tags)
+    fe = gt_reprojection_errors(logs, poses, depth_of, K, lambda i: tags)
     assert fe.frames.tolist() == [1, 1, 2, 2, 3, 3]
     # depth at later frames is not read for anchored points (it would move them)
     assert fe.errors == pytest.approx([0, 1, 0, 2, 0, 3], abs=1e-9)
     assert fe.costs == pytest.approx([0.1, 0.1, 0.2, 0.2, 0.3, 0.3])
     assert fe.tags.tolist() == [0, 4, 0, 4, 0, 4]
     assert len(fe.chi2) == 6
-    none = feature_ranking.gt_reprojection_errors(logs[:1], poses, depth_of, K)
+    none = gt_reprojection_errors(logs[:1], poses, depth_of, K)
     assert len(none.errors) == 0 and none.errors.dtype == float
     # the camera drives past point 0 (it ends 0.02 m ahead, then behind): a gross
     # mismatch scores the image diagonal, neither a 5000 px projection nor nothing
     near = poses.copy()
     near[3, 2, 3], near[2, 2, 3] = 9.98, 10.5
-    fe = feature_ranking.gt_reprojection_errors(logs[:4], near, depth_of, K)
+    fe = gt_reprojection_errors(logs[:4], near, depth_of, K)
     diagonal = np.hypot(100, 100)
     assert fe.errors.tolist()[2] == pytest.approx(diagonal)  # frame 2: behind the camera
     assert fe.errors.tolist()[4] == pytest.approx(diagonal)  # frame 3: 0.02 m ahead

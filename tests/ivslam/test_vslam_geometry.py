@@ -6,7 +6,7 @@ import gtsam
 import numpy as np
 import pytest
 
-from ipr_exp.introspection.distributions import MIN_HUBER_THRESHOLD, HuberReprojection
+from ipr_exp.contracts.distributions import MIN_HUBER_THRESHOLD, HuberReprojection
 from ipr_exp.perception.vslam import backend
 
 FX, FY, CX, CY, B = 400.0, 400.0, 160.0, 120.0, 0.5

@@ -136,7 +136,7 @@ def test_out_of_range_values_name_the_key_at_start_up() -> None:
     ("ivoa.perception.block_size=4", r"ivoa\.perception\.block_size: 4 must be odd"),
     ("ivslam.perception.n_features=nan", r"n_features: nan is not a finite number"),
     ("ivslam.labeler.min_back=40", r"ivslam\.labeler\.min_back: 40 exceeds"),
-    ("stereo_uncertainty.ensemble.members=2.5", r"ensemble\.members: 2.5 must be a whole"),
+    ("stereo_uncertainty.stereo_members=2.5", r"stereo_members: 2.5 must be a whole"),
     ("ivoa.obstacles.max_range_m=-3", r"ivoa\.obstacles\.max_range_m: -3"),
     ("seed=-1", r"seed: -1 is negative"),
 ])

@@ -50,6 +50,7 @@ def _plant_npz(path: Path, marker: Path) -> Path:
 
 def _readers(tmp: Path) -> dict[str, tuple[Path, object]]:
     """Each way the pipeline reads a checkpoint, weights or arrays: (planted file, call)."""
+    from ipr_exp.contracts.checkpoints import load_net_checkpoint
     from ipr_exp.evaluation import slam_run_store
     from ipr_exp.experiments import ivoa
     from ipr_exp.introspection.costmap_net import CostmapNet, CostmapPredictor
@@ -57,7 +58,6 @@ def _readers(tmp: Path) -> dict[str, tuple[Path, object]]:
     from ipr_exp.perception.stereo_net_loading import load_stereo_net
     from ipr_exp.perception.vslam.logio import load_logs
     from ipr_exp.pipeline import StageContext
-    from ipr_exp.training.checkpoints import load_net_checkpoint
 
     costmap = tmp / "model" / "costmap_net.pt"
     costmap.parent.mkdir(parents=True, exist_ok=True)
@@ -130,7 +130,7 @@ def test_truncated_and_garbled_files_are_one_line_naming_the_file(tmp_path: Path
 
 
 def test_a_truncated_member_checkpoint_names_the_file(tmp_path: Path) -> None:
-    from ipr_exp.training.checkpoints import load_net_checkpoint
+    from ipr_exp.contracts.checkpoints import load_net_checkpoint
 
     path = tmp_path / "stereo_net" / "member1" / "last.ckpt"
     path.parent.mkdir(parents=True)

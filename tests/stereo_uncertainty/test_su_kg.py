@@ -14,11 +14,11 @@ from omegaconf import OmegaConf
 from scipy.ndimage import gaussian_filter
 
 from ipr_exp.baselines.kg_variance import KGVariance, VarianceHeadStereoNet
+from ipr_exp.contracts.checkpoints import load_net_checkpoint
 from ipr_exp.methods.base import MethodStage
 from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.perception.stereo_tensors import images_to_tensor
 from ipr_exp.pipeline import StageContext
-from ipr_exp.training.checkpoints import load_net_checkpoint
 
 NET = dict(max_disp=16, channels=8, cost_channels=4, dropout=0.0, downsample=4,
            half_stage=True, refine_channels=8)

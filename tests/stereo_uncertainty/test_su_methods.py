@@ -14,12 +14,12 @@ import torch
 from omegaconf import OmegaConf
 
 from ipr_exp.baselines.ensemble import EnsembleMethod
+from ipr_exp.contracts.checkpoints import CheckpointMismatchError, load_net_checkpoint
+from ipr_exp.contracts.distributions import Gaussian
 from ipr_exp.experiments.stereo_uncertainty import build_methods, merged_order
-from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.methods.base import MethodOutput, MethodStage, UncertaintyMethod
 from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.pipeline import StageContext
-from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
 from ipr_exp.training.stereo_module import StereoNetModule
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "ipr_exp"
@@ -58,7 +58,7 @@ def _stage(tmp_path: Path) -> MethodStage:
 def test_a_method_is_added_by_config_alone() -> None:
     cfg = OmegaConf.create({
         "methods": ["ensemble", "constant"],
-        "ensemble": {"_target_": "ipr_exp.baselines.ensemble.EnsembleMethod", "members": 2},
+        "ensemble": {"_target_": "ipr_exp.baselines.ensemble.EnsembleMethod"},
         "constant": {"_target_": f"{__name__}.ConstantSigma", "sigma_m": 0.5}})
     methods = build_methods(cfg)
     assert [type(m) for m in methods] == [EnsembleMethod, ConstantSigma]
@@ -92,7 +92,7 @@ def test_sampling_method_calibrates_sigma_h_and_gives_two_rows(tmp_path: Path) -
     work.mkdir(parents=True)
     np.savez(work / "calibration.npz", depth=depth,
              ens_mean=mean.astype(np.float32), ens_var=var)
-    method = EnsembleMethod(members=2, uncalibrated_sigma_m=0.1)
+    method = EnsembleMethod(uncalibrated_sigma_m=0.1)
     state = method.fit(_stage(tmp_path))
     assert state["sigma_h"] == pytest.approx(true_sigma_h, rel=0.15)
     rows = method.outputs(_stage(tmp_path), "id_test",
@@ -104,6 +104,17 @@ def test_sampling_method_calibrates_sigma_h_and_gives_two_rows(tmp_path: Path) -
     ok = np.zeros(depth.shape, bool)
     ok[0, :2] = True
     assert rows[0].distribution.masked(ok).spread().shape == (16,)
+
+
+def test_the_ensemble_is_every_one_of_fs_members_and_needs_two() -> None:
+    """Issue 28: F's member count is a setting of F (stereo_uncertainty.stereo_members);
+    the Ensemble takes all of them and has no count of its own."""
+    nets = [GANetLike(**TINY) for _ in range(3)]
+    sampler = EnsembleMethod(parallel=False).build_sampler(nets)
+    left = torch.rand(1, 3, 16, 32)
+    assert sampler.disparity_samples(left, left).shape[0] == 3
+    with pytest.raises(ValueError, match="stereo_members must be >= 2"):
+        EnsembleMethod().build_sampler(nets[:1])
 
 
 def test_rows_of_several_splits_keep_their_neighbours() -> None:

@@ -17,8 +17,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))
 import su_train_script  # noqa: E402
 
+from ipr_exp.contracts.checkpoints import load_net_checkpoint  # noqa: E402
 from ipr_exp.perception.stereo_net import GANetLike  # noqa: E402
-from ipr_exp.training.checkpoints import load_net_checkpoint  # noqa: E402
 from ipr_exp.training.datasets import CropDataset, seeded_loader  # noqa: E402
 from ipr_exp.training.stereo_module import StereoNetModule  # noqa: E402
 from ipr_exp.training.trainer import fingerprint, fit_resumable  # noqa: E402

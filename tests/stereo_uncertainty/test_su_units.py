@@ -14,15 +14,15 @@ from scipy.special import erf
 from ipr_exp.baselines.calibration import fit_sigma_h
 from ipr_exp.baselines.ensemble import Ensemble
 from ipr_exp.baselines.mc_dropout import MCDropout
-from ipr_exp.baselines.mixture import mixture_moments, mixture_sigma
+from ipr_exp.contracts.checkpoints import CheckpointMismatchError, load_net_checkpoint
+from ipr_exp.contracts.distributions import Gaussian
+from ipr_exp.contracts.mixture import mixture_moments, mixture_sigma
 from ipr_exp.evaluation.failure_prediction import FailurePrediction
-from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.introspection.pixel_net import PixelNetModule, ensemble_gaussian
 from ipr_exp.perception.guided_aggregation import _sga_scan, lga, normalise_sga_weights, sga
 from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.perception.stereo_tensors import StereoInputError, disparity_to_depth
 from ipr_exp.perception.trained_stereo import StereoNetDepth
-from ipr_exp.training.checkpoints import CheckpointMismatchError, load_net_checkpoint
 from ipr_exp.training.stereo_module import StereoNetModule
 
 TINY = dict(max_disp=8, channels=4, cost_channels=2, dropout=0.3, downsample=4)

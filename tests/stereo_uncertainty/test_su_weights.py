@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from ipr_exp.contracts.checkpoints import CheckpointMismatchError
 from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.perception.stereo_weights import (
     export_members,
@@ -16,7 +17,6 @@ from ipr_exp.perception.stereo_weights import (
     why_not_usable,
 )
 from ipr_exp.perception.trained_stereo import TrainedStereoNet
-from ipr_exp.training.checkpoints import CheckpointMismatchError
 
 TINY = dict(max_disp=8, channels=4, cost_channels=2, dropout=0.1, downsample=4)
 

@@ -89,15 +89,14 @@ class EnsembleMethod(SamplingMethod):
     name = "Ensemble"
     key = "ens"
 
-    def __init__(self, members: int = 3, uncalibrated_sigma_m: float = 0.1,
-                 parallel: bool = True) -> None:
+    def __init__(self, uncalibrated_sigma_m: float = 0.1, parallel: bool = True) -> None:
         super().__init__(uncalibrated_sigma_m, parallel)
-        if members < 2:
-            raise ValueError(f"ensemble.members must be >= 2, got {members}")
-        self.members = int(members)
 
     def build_sampler(self, members: list[nn.Module]) -> Ensemble:
-        return Ensemble(members, members=self.members, parallel=self.parallel)
+        if len(members) < 2:
+            raise ValueError(f"Ensemble: stereo_uncertainty.stereo_members must be >= 2 for "
+                             f"an ensemble, got {len(members)}")
+        return Ensemble(members, members=len(members), parallel=self.parallel)
 
     def sample_accuracy(self, frames: dict, sl: slice, disp: torch.Tensor,
                         accuracy: dict[str, AccuracyAccumulator]) -> None:

@@ -28,8 +28,10 @@ from hydra.utils import instantiate
 from torch import nn
 
 from ipr_exp.components import dotted_path, import_object
+from ipr_exp.contracts.checkpoints import load_net_checkpoint
+from ipr_exp.contracts.distributions import Gaussian
+from ipr_exp.data.frame_stack import gt_disparity
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
-from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.methods.base import (
     MethodOutput,
     MethodStage,
@@ -38,11 +40,9 @@ from ipr_exp.methods.base import (
     UncertaintyMethod,
     batches,
     frame_tensors,
-    gt_disparity,
 )
 from ipr_exp.perception.stereo_tensors import disparity_to_depth
 from ipr_exp.progress import progress
-from ipr_exp.training.checkpoints import load_net_checkpoint
 from ipr_exp.training.datasets import CropDataset, seeded_loader
 from ipr_exp.training.stereo_module import STAGE_WEIGHTS, StereoNetModule, photometric_jitter
 from ipr_exp.training.trainer import LAST, TrainerSettings, fingerprint, fit_resumable

@@ -2,7 +2,7 @@
 
 A baseline is a wrapper around the unchanged perception model (as in torch-uncertainty):
 it only decides how the samples are drawn. Depth samples are formed first (depth is what
-is evaluated), then combined by :mod:`ipr_exp.baselines.mixture`.
+is evaluated), then combined by :mod:`ipr_exp.contracts.mixture`.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from hydra.utils import instantiate
 from torch import nn
 
 from ipr_exp.baselines.calibration import fit_sigma_h
-from ipr_exp.baselines.mixture import mixture_moments, mixture_sigma
+from ipr_exp.contracts.distributions import Gaussian
+from ipr_exp.contracts.mixture import mixture_moments, mixture_sigma
 from ipr_exp.evaluation.failure_prediction import FailurePrediction
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
-from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.methods.base import (
     MethodOutput,
     MethodStage,

@@ -47,3 +47,11 @@ def load_frames(seqs: list[Sequence], max_frames: int, need_supervisory: bool) -
 
 def subset_frames(frames: dict, idx: list[int]) -> dict:
     return {k: v[idx] for k, v in frames.items()}
+
+
+def gt_disparity(frames: dict) -> np.ndarray:
+    """Ground-truth disparity (px) of every frame; NaN where depth is missing."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([fxb / np.where(d > 0, d, np.nan)
+                         for d, fxb in zip(frames["depth"], frames["fxb"], strict=True)]
+                        ).astype(np.float32)

@@ -22,12 +22,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from sklearn.metrics import precision_recall_fscore_support  # noqa: E402
 
+from ipr_exp.contracts.distributions import ErrorDistribution  # noqa: E402
 from ipr_exp.evaluation.sparsification import (  # noqa: E402
     Sparsification,
     failure_auroc,
     sparsification,
 )
-from ipr_exp.introspection.distributions import ErrorDistribution  # noqa: E402
 from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
 METRIC_COLUMNS = ["method", "precision", "recall", "f1", "nll"]

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ipr_exp.introspection.distributions import Piecewise
+from ipr_exp.contracts.distributions import Piecewise
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP, tolerance
 
 

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ipr_exp.evaluation import feature_ranking
 from ipr_exp.evaluation import hard_case_effects as hce
 from ipr_exp.evaluation.slam_metrics import path_length
+from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors
 
 FAILURE_COLUMNS = ["method", "dataset", "trajectory", "frame", "distance_m", "dominant_tag",
                    "tag_share"]
@@ -54,7 +54,7 @@ def effects_table(runs: list[tuple[str, Any, Any]], method: str, window: int,
         names = hce.tag_names(items[0][0].meta)
         errs, tags, sess, shares = [], [], [], []
         for k, (seq, slam) in enumerate(items):
-            fe = feature_ranking.gt_reprojection_errors(
+            fe = gt_reprojection_errors(
                 slam.logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
                 lambda i, s=seq: s[i].tags)
             e, t = fe.errors, fe.tags

@@ -31,7 +31,6 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
-from ipr_exp.data.conformal_sessions import conformal_sessions
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_splits
@@ -44,6 +43,7 @@ from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
 from ipr_exp.safe_files import load_npz
+from ipr_exp.stages.conformal_sessions import conformal_sessions
 from ipr_exp.training.trainer import fingerprint
 
 log = logging.getLogger(__name__)

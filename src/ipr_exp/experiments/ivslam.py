@@ -40,6 +40,7 @@ from ipr_exp.evaluation import (
     slam_metrics,
     slam_runs,
 )
+from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors
 from ipr_exp.perception.vslam import SlamSettings, StereoSlam
 from ipr_exp.perception.vslam.logio import load_logs, save_logs
 from ipr_exp.perception.vslam.tracker import run_sequence
@@ -337,7 +338,7 @@ def _fit_oracle_scale(ctx: StageContext, model_dir: Path) -> None:
         if not npz.exists():
             continue
         logs, _, _ = load_logs(npz)
-        errors.append(feature_ranking.gt_reprojection_errors(
+        errors.append(gt_reprojection_errors(
             logs, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K).errors)
     e = np.concatenate(errors) if errors else np.zeros(0)
     if not np.isfinite(e).any():
@@ -442,7 +443,7 @@ def evaluate(ctx: StageContext) -> None:
             continue
         with_cost = feature_ranking.predicted_costs(run.logs, lambda i, s=seq: s[i].left,
                                                     predictor)
-        fe = feature_ranking.gt_reprojection_errors(
+        fe = gt_reprojection_errors(
             with_cost, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
             (lambda i, s=seq: s[i].tags) if seq.has_tags else None)
         errs.append(fe.errors)

@@ -37,7 +37,7 @@ from omegaconf import DictConfig
 from torch import nn
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
-from ipr_exp.data.conformal_sessions import conformal_sessions
+from ipr_exp.contracts.members import MEMBERS_FILE
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.frame_stack import load_frames, subset_frames
 from ipr_exp.data.sampling import frame_indices
@@ -62,7 +62,6 @@ from ipr_exp.evaluation.sparsification import (
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.methods.base import (
     CONFORMAL_SPLIT,
-    MEMBERS_FILE,
     MethodStage,
     UncertaintyMethod,
     batches,
@@ -77,6 +76,7 @@ from ipr_exp.pipeline import StageContext
 from ipr_exp.progress import progress
 from ipr_exp.report.degenerate import failure_table_reasons, record_degenerate
 from ipr_exp.report.tables import write_table
+from ipr_exp.stages.conformal_sessions import conformal_sessions
 from ipr_exp.training.stereo_members import (
     train_stereo_members,
     training_data_id,
@@ -172,7 +172,7 @@ def perceive(ctx: StageContext) -> None:
     train_seqs = [] if applied else resolve_split(ctx.cfg.dataset, "train")
     train = {} if applied else load_frames(train_seqs, int(sched.train_frames_per_session),
                                            need_supervisory=True)
-    nets = train_stereo_members(stage, train, train_seqs)
+    nets = train_stereo_members(stage.ctx, stage.cfg, train, train_seqs)
     methods = build_methods(cfg)
     train_id = "" if applied else training_data_id(train, train_seqs)
     for method in methods:

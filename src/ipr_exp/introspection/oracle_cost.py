@@ -3,7 +3,7 @@
 No predictor knows this; it measures the headroom a perfect introspection function could
 take with IV-SLAM's consumer (REFERENCE.md s3: Huber threshold theta_max (1 - c) / (1 + c)).
 The cost of a feature is its ground-truth reprojection error in an ORB-SLAM run of the same
-frames (``feature_ranking.gt_reprojection_errors``: against its map point's true position),
+frames (``labelers.gt_reprojection``: against its map point's true position),
 through a fixed monotone map to [0, 1] whose two knots are quantiles of the training
 sessions' errors (chosen on training sessions only). A map point's first scored observation
 has no error of its own (it anchors the point); it gets the median cost of the point's later
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ipr_exp.evaluation.feature_ranking import gt_reprojection_errors, point_key
+from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors, point_key
 from ipr_exp.perception.vslam.tracker import FrameLog, nearest_pixels
 
 

@@ -2,7 +2,7 @@
 
 The paper implements I_F as a CNN "with the same architecture as AlexNet" over left-image
 patches, outputting <p_TP, p_TN, p_FP, p_FN>, which parameterise the piecewise error
-distribution (:class:`ipr_exp.introspection.distributions.Piecewise`). We keep
+distribution (:class:`ipr_exp.contracts.distributions.Piecewise`). We keep
 torchvision's AlexNet module structure (``features`` of five convolutions and three
 max-pools, ``avgpool``, ``classifier``) with channel widths and the first convolution
 sized for our small patches, trained from scratch (no weights can be downloaded), with
@@ -30,7 +30,7 @@ from torch import nn
 from torch.utils.data import DataLoader, Sampler, TensorDataset
 from torchvision.models import AlexNet
 
-from ipr_exp.introspection.distributions import Piecewise
+from ipr_exp.contracts.distributions import Piecewise
 from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, TN, TP
 from ipr_exp.safe_files import load_torch
 from ipr_exp.training.trainer import TrainerSettings, fit_resumable

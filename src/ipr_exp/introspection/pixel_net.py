@@ -26,9 +26,9 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
-from ipr_exp.baselines.mixture import mixture_moments
 from ipr_exp.components import import_object
-from ipr_exp.introspection.distributions import Gaussian
+from ipr_exp.contracts.distributions import Gaussian
+from ipr_exp.contracts.mixture import mixture_moments
 
 
 class PixelIntrospectionNet(nn.Module):

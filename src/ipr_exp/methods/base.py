@@ -2,7 +2,7 @@
 
 IPr, the Ensemble, MC-Dropout and any added baseline are each an
 :class:`UncertaintyMethod`: per pixel of F's test frames it gives a depth estimate and an
-:class:`~ipr_exp.introspection.distributions.ErrorDistribution`. The part's stages
+:class:`~ipr_exp.contracts.distributions.ErrorDistribution`. The part's stages
 (``experiments/stereo_uncertainty.py``) only loop over the configured methods
 (``stereo_uncertainty.methods``, each node built from its ``_target_``): evaluation,
 compute cost and figures never branch on a method's name, so adding a method is one
@@ -34,18 +34,15 @@ import torch
 from omegaconf import DictConfig
 from torch import nn
 
+from ipr_exp.contracts.distributions import ErrorDistribution
+from ipr_exp.contracts.members import MEMBERS_FILE
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
-from ipr_exp.introspection.distributions import ErrorDistribution
 from ipr_exp.pipeline import StageContext
 from ipr_exp.training.trainer import LAST
 
-#: perceive/<this>: the files holding the stereo-net members perceive used
-MEMBERS_FILE = "stereo_members.json"
 #: the split of frames held out of every fit on which the conformal bounds are calibrated:
 #: a method gives it every row it gives any test split
 CONFORMAL_SPLIT = "conformal"
-#: seeds of nets trained from one run seed are this far apart (members, introspection nets)
-MEMBER_SEED_STRIDE = 1000
 
 
 @dataclass
@@ -104,7 +101,7 @@ class MethodStage:
                 raise FileNotFoundError(f"stereo_uncertainty: stereo-net members {missing} "
                                         f"(listed in {record}) are gone; run perceive again")
             return files
-        return self.member_ckpts("stereo_net", int(self.cfg.ensemble.members), "perceive")
+        return self.member_ckpts("stereo_net", int(self.cfg.stereo_members), "perceive")
 
 
 #: a zero-argument function that runs a method once on fixed inputs (compute cost)
@@ -156,12 +153,3 @@ def frame_tensors(frames: dict, sl: slice | list[int]
     right = images_to_tensor(frames["right"][sl])
     fxb = torch.as_tensor(frames["fxb"][sl], dtype=torch.float32)[:, None, None]
     return left, right, fxb
-
-
-
-def gt_disparity(frames: dict) -> np.ndarray:
-    """Ground-truth disparity (px) of every frame; NaN where depth is missing."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.stack([fxb / np.where(d > 0, d, np.nan)
-                         for d, fxb in zip(frames["depth"], frames["fxb"], strict=True)]
-                        ).astype(np.float32)

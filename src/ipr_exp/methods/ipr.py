@@ -19,19 +19,19 @@ from omegaconf import OmegaConf
 from torch import nn
 
 from ipr_exp.components import component_kwargs
+from ipr_exp.contracts.checkpoints import load_net_checkpoint
+from ipr_exp.contracts.distributions import Gaussian
+from ipr_exp.contracts.members import member_seeds
 from ipr_exp.data.errors import DataError
-from ipr_exp.introspection.distributions import Gaussian
 from ipr_exp.introspection.pixel_net import PixelNetModule, ensemble_gaussian
 from ipr_exp.methods.base import (
     CONFORMAL_SPLIT,
-    MEMBER_SEED_STRIDE,
     MethodOutput,
     MethodStage,
     Runner,
     UncertaintyMethod,
     batches,
 )
-from ipr_exp.training.checkpoints import load_net_checkpoint
 from ipr_exp.training.datasets import CropDataset, seeded_loader
 from ipr_exp.training.trainer import TrainerSettings, fingerprint, fit_resumable
 
@@ -70,8 +70,7 @@ class IPr(UncertaintyMethod):
                        if k.startswith(("introspection_", "crop_"))}
         from ipr_exp.tracking import lightning_logger
 
-        for k in range(self._members(stage)):
-            seed = stage.seed + SEED_OFFSET + MEMBER_SEED_STRIDE * k
+        for k, seed in enumerate(member_seeds(stage.seed, self._members(stage), SEED_OFFSET)):
             torch.manual_seed(seed)
             module = PixelNetModule(net_kwargs, lr=float(sched.introspection_lr),
                                     architecture=architecture, log_prefix=f"pixel_net{k}")

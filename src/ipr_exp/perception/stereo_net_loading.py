@@ -11,13 +11,13 @@ from pathlib import Path
 
 from torch import nn
 
-from ipr_exp.perception.stereo_net import GANetLike
-from ipr_exp.safe_files import load_torch
-from ipr_exp.training.checkpoints import (
+from ipr_exp.contracts.checkpoints import (
     CheckpointMismatchError,
     checkpoint_class,
     load_net_checkpoint,
 )
+from ipr_exp.perception.stereo_net import GANetLike
+from ipr_exp.safe_files import load_torch
 
 
 def load_stereo_net(path: Path) -> nn.Module:

@@ -24,9 +24,9 @@ import torch
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
 from ipr_exp.components import dotted_path
+from ipr_exp.contracts.checkpoints import CheckpointMismatchError
 from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.perception.stereo_net_loading import load_stereo_net
-from ipr_exp.training.checkpoints import CheckpointMismatchError
 
 log = logging.getLogger(__name__)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ipr_exp.evaluation.slam_methods import ORACLES, headroom_oracle
+from ipr_exp.contracts.slam_methods import ORACLES, headroom_oracle
 
 #: (difference column stem, what it is, unit, lower is better)
 _METRICS = [("trans_err", "translation error", "pp", True),

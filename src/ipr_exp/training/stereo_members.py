@@ -16,16 +16,15 @@ from pathlib import Path
 import numpy as np
 import torch
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
 from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.components import component_kwargs
+from ipr_exp.contracts.members import MEMBERS_FILE, member_seeds
 from ipr_exp.data.errors import DataError
-from ipr_exp.data.frame_stack import subset_frames
+from ipr_exp.data.frame_stack import gt_disparity, subset_frames
 from ipr_exp.data.sequence import Sequence
-from ipr_exp.evaluation.learning_curve import learning_curve_figure
-from ipr_exp.methods.base import MEMBER_SEED_STRIDE, MEMBERS_FILE, MethodStage, gt_disparity
 from ipr_exp.perception.stereo_weights import (
     export_members,
     load_members,
@@ -34,6 +33,7 @@ from ipr_exp.perception.stereo_weights import (
     why_not_usable,
 )
 from ipr_exp.pipeline import StageContext
+from ipr_exp.report.learning_curve import learning_curve_figure
 from ipr_exp.tracking import git_info, lightning_logger
 from ipr_exp.training.datasets import CropDataset, ordered_loader, seeded_loader
 from ipr_exp.training.stereo_module import StereoNetModule
@@ -57,11 +57,10 @@ def split_for_validation(frames: dict, val_sessions: int) -> tuple[dict, dict | 
         subset_frames(frames, list(np.flatnonzero(in_val)))
 
 
-def _stereo_stamp(stage: MethodStage, net_kwargs: dict, module_kwargs: dict, seed: int,
+def _stereo_stamp(cfg: DictConfig, net_kwargs: dict, module_kwargs: dict, seed: int,
                   epochs: int, fit_disp: np.ndarray, fit_left: np.ndarray) -> str:
     """What makes a member's weights: architecture, schedule, seed and data (the fit adds
     the trainer's settings)."""
-    cfg = stage.cfg
     sched = OmegaConf.to_container(cfg.schedule, resolve=True)
     stereo_sched = {k: v for k, v in sched.items() if k.startswith(("stereo_", "crop_"))}
     return fingerprint(net_kwargs, module_kwargs, stereo_sched, seed, epochs,
@@ -80,17 +79,17 @@ def training_data_id(fit: dict, seqs: list[Sequence]) -> str:
     return fingerprint(gt_disparity(fit), fit["left"])
 
 
-def train_stereo_members(stage: MethodStage, frames: dict,
+def train_stereo_members(ctx: StageContext, cfg: DictConfig, frames: dict,
                          seqs: list[Sequence] | None = None) -> list[nn.Module]:
     """Train the N GA-Net-like nets (Ensemble members; member 0 is F) on the training
     sessions, validating on held-out training sessions each epoch, or take the committed
     members when they are what this run would train; a run that applies another run's
-    trained parts (``paths.trained_dir``) takes that run's members as they are."""
-    ctx, cfg = stage.ctx, stage.cfg
+    trained parts (``paths.trained_dir``) takes that run's members as they are. ``cfg``:
+    the part's config; ``cfg.stereo_members`` is how many."""
     if ctx.trained_dir is not None:
-        return applied_members(stage)
+        return applied_members(ctx, cfg)
     sched = cfg.schedule
-    members = int(cfg.ensemble.members)
+    members = int(cfg.stereo_members)
     net_kwargs = component_kwargs(cfg.perception)
     architecture = str(cfg.perception._target_)
     settings: TrainerSettings = instantiate(ctx.cfg.trainer)
@@ -111,7 +110,7 @@ def train_stereo_members(stage: MethodStage, frames: dict,
                      "augment": float(sched.stereo_augment)}
     epochs = int(sched.stereo_epochs)
     commit = git_info(Path(ctx.cfg.paths.root))[0]  # the code that trains, before it runs
-    seeds = [int(ctx.cfg.seed) + MEMBER_SEED_STRIDE * m for m in range(members)]
+    seeds = member_seeds(int(ctx.cfg.seed), members)
     data_hash = training_data_id(fit, seqs or [])
     weights = cfg.weights
     committed = _committed_members(ctx, weights.get("init"), net_kwargs, architecture,
@@ -127,9 +126,9 @@ def train_stereo_members(stage: MethodStage, frames: dict,
         module = StereoNetModule(net_kwargs, architecture=architecture,
                                  log_prefix=f"stereo_net{m}", **module_kwargs)
         loader = seeded_loader(ds, batch, seed)  # and data order
-        stamp = _stereo_stamp(stage, net_kwargs, module_kwargs, seed, epochs, fit_disp,
+        stamp = _stereo_stamp(cfg, net_kwargs, module_kwargs, seed, epochs, fit_disp,
                               fit["left"])
-        fit_resumable(module, loader, settings, epochs, stage.ctx.checkpoint_dir("stereo_net", m),
+        fit_resumable(module, loader, settings, epochs, ctx.checkpoint_dir("stereo_net", m),
                       seed,
                       logger=lightning_logger(ctx.tracker), stamp=stamp,
                       val_loader=val_loader)
@@ -148,22 +147,21 @@ def train_stereo_members(stage: MethodStage, frames: dict,
             "val_sessions": _sessions(val) if val is not None else []})
         log.info("stereo_uncertainty: exported the %d members to %s", members, folder)
     _learning_curve(ctx, curves, _sessions(val) if val is not None else None)
-    _record_members(ctx, [stage.ctx.checkpoint_dir("stereo_net", m) / LAST
+    _record_members(ctx, [ctx.checkpoint_dir("stereo_net", m) / LAST
                           for m in range(members)])
     return nets
 
 
-def applied_members(stage: MethodStage) -> list[nn.Module]:
+def applied_members(ctx: StageContext, cfg: DictConfig) -> list[nn.Module]:
     """The trained run's F and Ensemble members (the files its perceive stage recorded),
     loaded as they are: nothing is fitted, whatever data this run reads."""
     from ipr_exp.perception.stereo_net_loading import load_stereo_net
 
-    ctx = stage.ctx
     record = ctx.require(ctx.trained_part_dir() / "perceive" / MEMBERS_FILE, "perceive")
     files = [Path(p) for p in json.loads(record.read_text())]
-    want = int(stage.cfg.ensemble.members)
+    want = int(cfg.stereo_members)
     if len(files) != want:
-        raise DataError(f"stereo_uncertainty.ensemble.members: {want}, but {record} lists "
+        raise DataError(f"stereo_uncertainty.stereo_members: {want}, but {record} lists "
                         f"{len(files)} trained members")
     nets = [load_stereo_net(f).eval() for f in files]
     log.info("stereo_uncertainty: F's %d members from the trained run (%s)", want, record)

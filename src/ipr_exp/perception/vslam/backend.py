@@ -3,7 +3,7 @@ motion-only rounds by default as 6-unknown normal equations in numpy, ``pose_sol
 
 Each edge carries its own Huber threshold, given by the caller (the tracker takes it from
 the introspection function's error distribution,
-:class:`~ipr_exp.introspection.distributions.HuberReprojection`: theta_max for ORB-SLAM,
+:class:`~ipr_exp.contracts.distributions.HuberReprojection`: theta_max for ORB-SLAM,
 theta_max (1 - c) / (1 + c) for IV-SLAM). Outlier gates stay at the unscaled 95% chi-square
 quantile (REFERENCE.md section 3).
 """

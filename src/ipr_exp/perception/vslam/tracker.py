@@ -21,8 +21,8 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ipr_exp.contracts.distributions import HuberReprojection
 from ipr_exp.data.calib import StereoCalib
-from ipr_exp.introspection.distributions import HuberReprojection
 from ipr_exp.perception.vslam import backend
 from ipr_exp.perception.vslam.frontend import (
     TH_HIGH,

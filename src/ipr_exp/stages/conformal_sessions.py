@@ -1,4 +1,5 @@
-"""Which sessions a part's conformal bounds are calibrated on."""
+"""Which sessions a part's conformal bounds are calibrated on: those the simulate stage
+renders for it (``sim/presets.py``), or a user's held-out sessions."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from omegaconf import DictConfig
 
 from ipr_exp.data.sequence import Sequence
 from ipr_exp.data.splits import resolve_held_out
+from ipr_exp.sim.presets import calibration_root
 
 log = logging.getLogger(__name__)
 
@@ -16,8 +18,6 @@ def conformal_sessions(cfg: DictConfig, part: str) -> list[Sequence]:
     """The simulator's calibration sessions (sim/presets.py), or the held-out sessions a
     user's dataset names in ``<part>.conformal.patterns``; none when switched off or when
     a user's dataset names none (logged: the part then writes no conformal table)."""
-    from ipr_exp.sim.presets import calibration_root
-
     node = cfg[part].get("conformal")
     if not node or not node.enabled:
         return []
