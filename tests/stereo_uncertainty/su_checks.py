@@ -94,3 +94,14 @@ def check_conformal(results: Path) -> None:
     aci = df[df["procedure"] == "ACI"]
     assert (aci["aci_bound"] > 0).all() and df.loc[df["procedure"] == "split",
                                                    "aci_bound"].isna().all()
+
+
+def check_method_comparisons(results: Path) -> None:
+    """What the fast data supports comparing (issue 28, item 5): a sampling baseline's
+    sigma_h, NLL-fitted on training frames, gives a lower test NLL than the fixed 0.1 m of
+    its uncalibrated row on every split (0.1 m is far below F's errors of about a metre)."""
+    for stem in ("failure_prediction_id", "failure_prediction_ood"):
+        nll = pd.read_csv(results / f"{stem}.csv").set_index("method")["nll"]
+        for base in ("Ensemble", "MCDropout"):
+            assert nll[base] < nll[f"{base}-Uncalib"], (stem, base, nll.to_dict())
+

@@ -5,7 +5,8 @@ the supervisory labels only; this says how far they are from the truth they stan
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,6 +30,44 @@ class LabelAgreement:
         return 1.0 - self.agree / self.total if self.total else float("nan")
 
 
+@dataclass
+class SplitLabelStats:
+    """One split's labels: how many of each class, their agreement with ground truth, and
+    F's mean absolute depth error against the reference per frame."""
+
+    classes: Sequence[str]
+    agreement: LabelAgreement = field(default_factory=LabelAgreement)
+    abs_err: list[float] = field(default_factory=list)
+    counts: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.counts = np.zeros(len(self.classes), np.int64)
+
+    def add(self, labels: np.ndarray, error_map: np.ndarray,
+            gt_labels: np.ndarray | None) -> None:
+        """One frame: its supervisory labels, F's error map against the supervisory
+        depth and, where the frame has ground truth, the ground-truth labels."""
+        if np.isfinite(error_map).any():
+            self.abs_err.append(float(np.nanmean(np.abs(error_map))))
+        self.counts += np.bincount(labels[labels >= 0], minlength=len(self.classes))
+        if gt_labels is not None:
+            self.agreement.add(labels, gt_labels)
+
+    def summary(self) -> dict[str, object]:
+        """The label stage's ``summary.json`` entry of the split."""
+        return {"class_counts": dict(zip(self.classes, self.counts.tolist(), strict=True)),
+                "label_noise_rate": self.agreement.noise_rate,
+                "compared_patches": self.agreement.total}
+
+    def metrics(self, split: str) -> dict[str, float]:
+        out = {f"label_noise_rate_{split}": self.agreement.noise_rate,
+               f"depth_mae_vs_reference_{split}": (float(np.mean(self.abs_err))
+                                                   if self.abs_err else float("nan"))}
+        for name, c in zip(self.classes, self.counts, strict=True):
+            out[f"labels_{split}_{name}"] = float(c)
+        return out
+
+
 def pooled_noise_rate(splits: list[tuple[int, float]]) -> float:
     """The noise rate over every split, from each split's (compared patches, noise rate)
     as the label stage's ``summary.json`` records them."""
@@ -37,4 +76,4 @@ def pooled_noise_rate(splits: list[tuple[int, float]]) -> float:
     return 1 - agree / total if total else float("nan")
 
 
-__all__ = ["LabelAgreement", "pooled_noise_rate"]
+__all__ = ["LabelAgreement", "SplitLabelStats", "pooled_noise_rate"]

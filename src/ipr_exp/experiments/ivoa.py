@@ -35,10 +35,11 @@ from ipr_exp.data.errors import DataError
 from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_splits
 from ipr_exp.evaluation.error_sources import BLIND_BAND, blind_band_frac, tag_fractions
-from ipr_exp.evaluation.label_noise import LabelAgreement, pooled_noise_rate
-from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point
+from ipr_exp.evaluation.ivoa_evaluation import FailureSet, IvoaEvaluation, SplitScores
+from ipr_exp.evaluation.label_noise import SplitLabelStats, pooled_noise_rate
+from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point, driven_m
 from ipr_exp.introspection.patch_classifier import PatchClassifier, macro_f1
-from ipr_exp.labelers.cross_sensor import CLASSES, FN, FP, UNKNOWN, CrossSensorLabeler
+from ipr_exp.labelers.cross_sensor import CLASSES, UNKNOWN, CrossSensorLabeler
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
@@ -123,64 +124,15 @@ def perceive(ctx: StageContext) -> None:
 
 def label(ctx: StageContext) -> None:
     """L_F: per-pixel errors and per-patch labels against the supervisory sensor and GT."""
-    cfg = ctx.cfg
-    labeler: CrossSensorLabeler = instantiate(cfg.ivoa.labeler)
-    gt_labeler = labeler.with_reference("depth")  # the same rule, to measure label noise
+    labeler: CrossSensorLabeler = instantiate(ctx.cfg.ivoa.labeler)
     metrics: dict[str, float] = {}
     summary: dict[str, Any] = {}
     for split, seqs in _splits(ctx).items():
-        agreement = LabelAgreement()
-        counts = np.zeros(len(CLASSES), np.int64)
-        abs_err: list[float] = []
+        stats = SplitLabelStats(CLASSES)
         for seq in seqs:
-            data = _read(ctx, "perceive", split, seq)
-            det = _detector(cfg, seq)
-            grid = det.patch_grid(seq.width, seq.height)
-            legend = {int(k): v for k, v in seq.meta.get("tag_legend", {}).items()}
-            bits = sorted(legend)
-            K = seq.calib.K
-            out: dict[str, list[np.ndarray]] = {k: [] for k in (
-                "labels", "labels_gt", "pred_dist", "ref_dist", "gt_dist", "tag_frac",
-                "error_map")}
-            for j, i in enumerate(data["frames"]):
-                frame = seq[int(i)]
-                ref = labeler.supervision_of(frame)
-                if ref is None:
-                    raise DataError(f"{seq.name}: no '{labeler.reference}' depth to label "
-                                    f"against ({seq.path})")
-                pred = data["depth"][j]
-                lab = labeler.error_samples(pred, ref, K=K, detector=det, grid=grid)
-                out["labels"].append(lab.labels)
-                out["pred_dist"].append(lab.pred_dist)
-                out["ref_dist"].append(lab.ref_dist)
-                err = labeler.error_map(pred, ref)
-                out["error_map"].append(err.astype(np.float16))
-                if np.isfinite(err).any():
-                    abs_err.append(float(np.nanmean(np.abs(err))))
-                counts += np.bincount(lab.labels[lab.labels >= 0], minlength=len(CLASSES))
-                if frame.depth is not None:
-                    gt = gt_labeler.error_samples(pred, frame.depth, K=K, detector=det,
-                                                  grid=grid)
-                    out["labels_gt"].append(gt.labels)
-                    out["gt_dist"].append(gt.ref_dist)
-                    agreement.add(lab.labels, gt.labels)
-                out["tag_frac"].append(tag_fractions(frame.tags, grid, bits))
-            path = _file(ctx, "label", split, seq)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            arrays = {k: np.stack(v) for k, v in out.items() if v}
-            with atomic_open(path) as fh:
-                np.savez_compressed(
-                    fh, frames=data["frames"], boxes=grid.boxes,
-                    grid=np.array([grid.width, grid.height, grid.size, grid.stride]),
-                    tag_names=np.array([legend[b] for b in bits], dtype=str), **arrays)
-        noise = agreement.noise_rate
-        summary[split] = {"class_counts": dict(zip(CLASSES, counts.tolist(), strict=True)),
-                          "label_noise_rate": noise, "compared_patches": agreement.total}
-        metrics[f"label_noise_rate_{split}"] = noise
-        metrics[f"depth_mae_vs_reference_{split}"] = (float(np.mean(abs_err)) if abs_err
-                                                      else float("nan"))
-        for name, c in zip(CLASSES, counts, strict=True):
-            metrics[f"labels_{split}_{name}"] = float(c)
+            _label_session(ctx, labeler, split, seq, stats)
+        summary[split] = stats.summary()
+        metrics.update(stats.metrics(split))
     metrics["label_noise_rate"] = pooled_noise_rate(  # of the experiment's own splits
         [(s["compared_patches"], s["label_noise_rate"]) for k, s in summary.items()
          if k != CONFORMAL])
@@ -188,6 +140,51 @@ def label(ctx: StageContext) -> None:
     atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
     ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
     ctx.tracker.log_artifact(path)
+
+
+def _label_session(ctx: StageContext, labeler: CrossSensorLabeler, split: str, seq: Any,
+                   stats: SplitLabelStats) -> None:
+    """Label every perceived frame of ``seq`` against the supervisory sensor and, with
+    the same rule, against ground truth (to measure label noise); write its npz."""
+    gt_labeler = labeler.with_reference("depth")
+    data = _read(ctx, "perceive", split, seq)
+    det = _detector(ctx.cfg, seq)
+    grid = det.patch_grid(seq.width, seq.height)
+    legend = {int(k): v for k, v in seq.meta.get("tag_legend", {}).items()}
+    bits = sorted(legend)
+    out: dict[str, list[np.ndarray]] = {k: [] for k in (
+        "labels", "labels_gt", "pred_dist", "ref_dist", "gt_dist", "tag_frac", "error_map")}
+    for j, i in enumerate(data["frames"]):
+        frame = seq[int(i)]
+        ref = labeler.supervision_of(frame)
+        if ref is None:
+            raise DataError(f"{seq.name}: no '{labeler.reference}' depth to label "
+                            f"against ({seq.path})")
+        pred = data["depth"][j]
+        lab = labeler.error_samples(pred, ref, K=seq.calib.K, detector=det, grid=grid)
+        err = labeler.error_map(pred, ref)
+        gt = (gt_labeler.error_samples(pred, frame.depth, K=seq.calib.K, detector=det,
+                                       grid=grid) if frame.depth is not None else None)
+        stats.add(lab.labels, err, gt.labels if gt is not None else None)
+        for k, v in (("labels", lab.labels), ("pred_dist", lab.pred_dist),
+                     ("ref_dist", lab.ref_dist), ("error_map", err.astype(np.float16)),
+                     ("tag_frac", tag_fractions(frame.tags, grid, bits))):
+            out[k].append(v)
+        if gt is not None:
+            out["labels_gt"].append(gt.labels)
+            out["gt_dist"].append(gt.ref_dist)
+    _write_labels(_file(ctx, "label", split, seq), data["frames"], grid,
+                  [legend[b] for b in bits], {k: np.stack(v) for k, v in out.items() if v})
+
+
+def _write_labels(path: Path, frames: np.ndarray, grid: PatchGrid, tag_names: list[str],
+                  arrays: dict[str, np.ndarray]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(path) as fh:
+        np.savez_compressed(
+            fh, frames=frames, boxes=grid.boxes,
+            grid=grid.to_array(),
+            tag_names=np.array(tag_names, dtype=str), **arrays)
 
 
 # ------------------------------------------------------------------------------ patches
@@ -216,8 +213,7 @@ def _patches(ctx: StageContext, split: str, seqs: list[Any], model: PatchClassif
                                                          "ref_obs")}
     for seq in seqs:
         lab = _read(ctx, "label", split, seq)
-        w, h, size, stride = (int(v) for v in lab["grid"])
-        grid = PatchGrid(w, h, size, stride)
+        grid = PatchGrid.from_array(lab["grid"])
         n = len(lab["frames"])
         first_val = n - int(np.floor(n * val_fraction))
         depths = (_f_depths(ctx, split, seq, lab["frames"]) if model.perception_input
@@ -354,164 +350,61 @@ def _decision_rule(ctx: StageContext, model: PatchClassifier) -> OperatingPoint:
     return op
 
 
-class _SplitScores:
-    """What evaluate accumulates over the frames of one split."""
-
-    def __init__(self) -> None:
-        self.truth: list[np.ndarray] = []
-        self.probs: list[np.ndarray] = []
-        self.sup: list[np.ndarray] = []
-        self.sup_probs: list[np.ndarray] = []
-        self.nll: list[np.ndarray] = []
-        self.pred_obs: list[np.ndarray] = []
-        self.ref_obs: list[np.ndarray] = []
-        self.distance_m = 0.0
-
-    def cat(self, name: str) -> np.ndarray:
-        return np.concatenate(getattr(self, name))
-
-
 def evaluate(ctx: StageContext) -> None:
     """ID / OOD classification, ranking, NLL, obstacle errors, figures, error clusters."""
-    from ipr_exp.evaluation import ivoa_figures as figs
-    from ipr_exp.evaluation.clustering import cluster_failures
-    from ipr_exp.evaluation.ivoa_metrics import (
-        classification_rows,
-        headline_metrics,
-        label_tolerance,
-        patch_nll,
-    )
-    from ipr_exp.evaluation.label_persistence import persistence_rows
-    from ipr_exp.evaluation.obstacle_errors import driven_m, error_rows
-
     cfg = ctx.cfg
-    settings = _settings(cfg)
     model: PatchClassifier = instantiate(cfg.ivoa.introspection)
     model.load(ctx.require(ctx.checkpoint_dir() / "last.ckpt", "train"))
-    op = _decision_rule(ctx, model)
+    study = IvoaEvaluation(model, _decision_rule(ctx, model))
+    failures = FailureSet()
     sgbm = instantiate(cfg.ivoa.perception)
-    tol_m, tol_frac = float(cfg.ivoa.labeler.tolerance_m), float(cfg.ivoa.labeler.tolerance_frac)
     splits = _splits(ctx)
-    rows: list[dict[str, Any]] = []
-    obstacle_rows: list[dict[str, Any]] = []
-    persistence: list[dict[str, Any]] = []
-    metrics: dict[str, float] = {}
-    confusions: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    qualitative: list[dict[str, Any]] = []
-    fail: dict[str, list[Any]] = {"emb": [], "x": [], "tags": [], "pred": [], "true": [],
-                                  "split": []}
-    infer_ms: list[float] = []
-    tag_names: list[str] = []
     for split, name in EVAL_SPLITS.items():
-        seqs = splits.get(split, [])
-        if not seqs:
+        if not splits.get(split):
             continue
-        acc = _SplitScores()
-        best: dict[str, Any] | None = None
-        session_labels: list[np.ndarray] = []
-        for seq in seqs:
-            lab = _read(ctx, "label", split, seq)
-            session_labels.append(lab["labels_gt"] if "labels_gt" in lab
-                                  else lab["labels"])
-            depths = _f_depths(ctx, split, seq, lab["frames"])
-            w, h, size, stride = (int(v) for v in lab["grid"])
-            grid = PatchGrid(w, h, size, stride)
-            tag_names = [BLIND_BAND] + [str(t) for t in lab["tag_names"]]
-            band = blind_band_frac(grid, sgbm.range_for(seq.calib, w))
-            has_gt = "labels_gt" in lab
-            det = _detector(cfg, seq)
-            acc.distance_m += driven_m(getattr(seq, "poses", None), lab["frames"])
-            for j, i in enumerate(lab["frames"]):
-                frame = seq[int(i)]
-                crops, centres = model.frame_inputs(frame.left, grid, depths[j],
-                                                    seq.calib.K, det)
-                t0 = time.perf_counter()
-                probs = model.predict_proba(crops, centres)
-                infer_ms.append((time.perf_counter() - t0) * 1000)
-                pred = model.decide(probs)
-                truth = lab["labels_gt"][j] if has_gt else lab["labels"][j]
-                ref_d = lab["gt_dist"][j] if has_gt else lab["ref_dist"][j]
-                known = truth != UNKNOWN
-                sup = lab["labels"][j]
-                ks = sup != UNKNOWN
-                acc.truth.append(truth[known])
-                acc.probs.append(probs[known])
-                acc.sup.append(sup[ks])
-                acc.sup_probs.append(probs[ks])
-                acc.pred_obs.append(np.isfinite(lab["pred_dist"][j])[known])
-                acc.ref_obs.append(np.isfinite(ref_d)[known])
-                # NLL of every labelled patch, the bins at the labels' own tolerance.
-                alpha = label_tolerance(ref_d[known], tol_m, tol_frac, model.r_max_m)
-                acc.nll.append(patch_nll(model.error_distribution(probs[known], alpha),
-                                         truth[known]))
-                failed = np.flatnonzero(known & np.isin(pred, (FP, FN)))
-                if len(failed):
-                    fail["emb"].append(model.embed(crops[failed], centres[failed]))
-                    fail["x"].append(grid.crops(frame.left)[failed])
-                    fail["tags"].append(np.concatenate(
-                        [band[failed, None], lab["tag_frac"][j][failed].astype(np.float32)],
-                        axis=1))
-                    fail["pred"].append(pred[failed])
-                    fail["true"].append(truth[failed])
-                    fail["split"].append(np.full(len(failed), name))
-                score = int(np.isin(pred[known], (FP, FN)).sum())
-                if best is None or score > best["score"]:
-                    best = {"score": score, "image": frame.left, "pred": pred, "grid": grid,
-                            "truth": truth, "split": name, "title": f"{seq.name}#{int(i)}",
-                            "obstacles": det.grid(depths[j], seq.calib.K)}
-        reference = "ground_truth" if has_gt else "supervisory"
-        persistence += [{**r, "reference": reference}
-                        for r in persistence_rows(session_labels, name)]
-        yt, pt, nll = acc.cat("truth"), acc.cat("probs"), acc.cat("nll")
-        mine = classification_rows(yt, pt, name, reference, nll, np.isinf(nll),
-                                   y_pred=model.decide(pt))
-        rows += mine
-        if has_gt:
-            sp = acc.cat("sup_probs")
-            rows += classification_rows(acc.cat("sup"), sp, name, "supervisory",
-                                        y_pred=model.decide(sp))
-        confusions[name] = (yt, model.decide(pt))
-        curves[name] = (yt, pt)
-        if best is not None:
-            qualitative.append(best)
-        split_errors = error_rows(name, reference, yt, acc.cat("pred_obs"),
-                                  acc.cat("ref_obs"), pt, op, acc.distance_m)
-        obstacle_rows += split_errors
-        metrics.update(headline_metrics(name.lower(), mine, split_errors))
-    if not rows:
+        scores = SplitScores(name, model, float(cfg.ivoa.labeler.tolerance_m),
+                             float(cfg.ivoa.labeler.tolerance_frac))
+        for seq in splits[split]:
+            _score_session(ctx, split, seq, sgbm, scores, failures, study.infer_ms)
+        study.add(scores)
+    if not study.rows:
         raise DataError("ivoa evaluate: dataset has neither id_test nor ood_test sessions")
-    table = write_table(pd.DataFrame(rows), ctx.results_dir, "ivoa_classification")
-    otable = write_table(pd.DataFrame(obstacle_rows), ctx.results_dir, "ivoa_obstacle_errors")
-    ptable = write_table(pd.DataFrame(persistence), ctx.results_dir, "ivoa_label_persistence")
-    metrics["ivoa_infer_ms_per_frame"] = float(np.mean(infer_ms)) if infer_ms else 0.0
-    paths = [table, table.with_suffix(".md"), otable, otable.with_suffix(".md"), ptable,
-             ptable.with_suffix(".md"),
-             figs.confusion_figure(confusions, ctx.results_dir / "ivoa_confusion.png"),
-             figs.precision_recall_figure(curves, ctx.results_dir / "ivoa_precision_recall.png"),
-             figs.qualitative_figure(qualitative, ctx.results_dir / "ivoa_qualitative.png")]
-    clus = settings.get("clustering", {}) or {}
-    if fail["emb"]:
-        result = cluster_failures(
-            np.concatenate(fail["emb"]), np.concatenate(fail["x"]),
-            np.concatenate(fail["tags"]), tag_names, np.concatenate(fail["pred"]),
-            np.concatenate(fail["true"]), np.concatenate(fail["split"]), seed=int(cfg.seed),
-            **clus)
-        ctable = write_table(result.table, ctx.results_dir, "error_clusters")
-        paths += [ctable, ctable.with_suffix(".md"),
-                  figs.tsne_figure(result, ctx.results_dir / "error_clusters_tsne.png")]
-        metrics["error_clusters_k"] = float(result.k)
-        if len(result.table):
-            metrics["error_clusters_mean_purity"] = float(
-                np.average(result.table["purity"], weights=result.table["size"]))
-    else:
-        log.warning("ivoa evaluate: no patch predicted FP or FN; no error clusters")
+    paths = study.write(ctx.results_dir)
+    paths += failures.write(ctx.results_dir, int(cfg.seed),
+                            _settings(cfg).get("clustering", {}) or {}, study.metrics)
     paths += _hard_case_effects(ctx, {k: v for k, v in splits.items() if k != CONFORMAL},
-                                metrics)
-    paths += _conformal_sets(ctx, model, splits.get(CONFORMAL, []), curves, metrics)
-    ctx.tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
+                                study.metrics)
+    paths += _conformal_sets(ctx, model, splits.get(CONFORMAL, []), study.curves,
+                             study.metrics)
+    ctx.tracker.log_metrics({k: v for k, v in study.metrics.items() if np.isfinite(v)})
     for p in paths:
         ctx.tracker.log_artifact(p, "ivoa")
+
+
+def _score_session(ctx: StageContext, split: str, seq: Any, sgbm: Any, scores: SplitScores,
+                   failures: FailureSet, infer_ms: list[float]) -> None:
+    """Run I_F on every labelled frame of ``seq`` and hand the evaluators its output."""
+    model = scores.model
+    lab = _read(ctx, "label", split, seq)
+    depths = _f_depths(ctx, split, seq, lab["frames"])
+    grid = PatchGrid.from_array(lab["grid"])
+    failures.tag_names = [BLIND_BAND] + [str(t) for t in lab["tag_names"]]
+    band = blind_band_frac(grid, sgbm.range_for(seq.calib, grid.width))
+    det = _detector(ctx.cfg, seq)
+    scores.add_session(lab, driven_m(getattr(seq, "poses", None), lab["frames"]))
+    for j, i in enumerate(lab["frames"]):
+        frame = seq[int(i)]
+        crops, centres = model.frame_inputs(frame.left, grid, depths[j], seq.calib.K, det)
+        t0 = time.perf_counter()
+        probs = model.predict_proba(crops, centres)
+        infer_ms.append((time.perf_counter() - t0) * 1000)
+        pred = model.decide(probs)
+        truth, known = scores.add_frame(lab, j, probs, pred)
+        failures.add(model, crops, centres, frame.left, grid, band, lab["tag_frac"][j], pred,
+                     truth, known, scores.name)
+        scores.consider_qualitative(pred, truth, known, {
+            "image": frame.left, "grid": grid, "title": f"{seq.name}#{int(i)}",
+            "obstacles": det.grid(depths[j], seq.calib.K)})
 
 
 def _conformal_sets(ctx: StageContext, model: PatchClassifier, seqs: list[Any],
@@ -531,8 +424,7 @@ def _conformal_sets(ctx: StageContext, model: PatchClassifier, seqs: list[Any],
     for seq in seqs:
         lab = _read(ctx, "label", CONFORMAL, seq)
         depths = _f_depths(ctx, CONFORMAL, seq, lab["frames"])
-        w, h, size, stride = (int(v) for v in lab["grid"])
-        grid, det = PatchGrid(w, h, size, stride), _detector(ctx.cfg, seq)
+        grid, det = PatchGrid.from_array(lab["grid"]), _detector(ctx.cfg, seq)
         labels = lab["labels_gt"] if "labels_gt" in lab else lab["labels"]
         for j, i in enumerate(lab["frames"]):
             known = labels[j] != UNKNOWN

@@ -45,6 +45,16 @@ class PatchGrid:
         stride = max(2, int(round(stride_px * s)))
         return cls(width, height, min(size, width, height), stride)
 
+    def to_array(self) -> np.ndarray:
+        """The grid as the label stage stores it (``grid`` in ``label/<split>/*.npz``)."""
+        return np.array([self.width, self.height, self.size, self.stride])
+
+    @classmethod
+    def from_array(cls, values: np.ndarray) -> PatchGrid:
+        """The grid :meth:`to_array` stored."""
+        width, height, size, stride = (int(v) for v in values)
+        return cls(width, height, size, stride)
+
     @property
     def shape(self) -> tuple[int, int]:
         """(rows, cols) of patches."""
