@@ -26,10 +26,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 
+from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors
 from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
 
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
@@ -39,6 +41,45 @@ LABEL_ORACLE_COLUMNS = ("label_oracle", "label_oracle_gap_closed")
 TAG_ORACLE_COLUMNS = ("tag_oracle", "tag_oracle_gap_closed")
 #: shuffles x features drawn at once for the random baseline (bounds its memory)
 SHUFFLE_CHUNK_ELEMENTS = 2_000_000
+
+
+class RankedFeatures(NamedTuple):
+    """The features ranked, pooled over sequences: true error, predicted cost, a frame key
+    unique across sequences, chi2 and hard-case tags (None unless every sequence has
+    tags: the tag oracle needs them all)."""
+
+    errors: np.ndarray
+    costs: np.ndarray
+    frames: np.ndarray
+    chi2: np.ndarray
+    tags: np.ndarray | None
+
+
+def orb_slam_features(runs: dict, by_key: dict, predictor: Callable[[np.ndarray], np.ndarray],
+                      method: str) -> RankedFeatures:
+    """The features of ``method``'s runs (``runs``: (dataset, trajectory, method) -> run)
+    on the sequences with ground-truth depth, each with the cost ``predictor`` gives its
+    frame's image and its ground-truth reprojection error."""
+    errs, costs, frames, chi2, tags = [], [], [], [], []
+    for (dataset, traj, m), run in runs.items():
+        seq = by_key[(dataset, traj)]
+        if m != method or not seq.has_depth:
+            continue
+        with_cost = predicted_costs(run.logs, lambda i, s=seq: s[i].left, predictor)
+        fe = gt_reprojection_errors(
+            with_cost, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
+            (lambda i, s=seq: s[i].tags) if seq.has_tags else None)
+        errs.append(fe.errors)
+        costs.append(fe.costs)
+        chi2.append(fe.chi2)
+        tags.append(fe.tags if seq.has_tags else None)
+        frames.append(fe.frames + 1_000_000 * len(frames))  # unique per sequence
+    return RankedFeatures(
+        np.concatenate(errs) if errs else np.zeros(0),
+        np.concatenate(costs) if costs else np.zeros(0),
+        np.concatenate(frames) if frames else np.zeros(0, np.int64),
+        np.concatenate(chi2) if chi2 else np.zeros(0),
+        np.concatenate(tags) if tags and all(t is not None for t in tags) else None)
 
 
 def frame_oracle(errors: np.ndarray, frames: np.ndarray) -> np.ndarray:

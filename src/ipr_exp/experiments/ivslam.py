@@ -19,6 +19,7 @@ import logging
 import shutil
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -40,6 +41,7 @@ from ipr_exp.evaluation import (
     slam_metrics,
     slam_runs,
 )
+from ipr_exp.evaluation.label_coverage import LabelCoverage
 from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors
 from ipr_exp.perception.vslam import SlamSettings, StereoSlam
 from ipr_exp.perception.vslam.logio import load_logs, save_logs
@@ -199,9 +201,7 @@ def label(ctx: StageContext) -> None:
     work, _ = _dirs(ctx)
     labeler = instantiate(ctx.cfg.ivslam.labeler, _convert_="all")
     out = work / "labels"
-    rows = []
-    status_counts: dict[str, int] = {}
-    keyframes = labelled_keyframes = 0
+    tally = LabelCoverage()
     # the perceive stage's sequences, reloaded by the dataset's own loader (KITTI, EuRoC or
     # simulator format), so labels never depend on one on-disk layout
     by_tag = {_tag(s): s for s in train_sequences(ctx.cfg)}
@@ -210,52 +210,47 @@ def label(ctx: StageContext) -> None:
         if seq is None:
             raise ValueError(f"{npz}: no training sequence '{npz.stem}' in this config's "
                              f"dataset (has: {', '.join(by_tag) or 'none'}); rerun perceive")
-        # the labeler's supervision: reference poses, or on real KITTI / EuRoC ground
-        # truth plays the reference, as in the paper
-        ref = labeler.supervision_of(seq)
-        if ref is None:
-            raise ValueError(f"{seq.path}: reference or ground-truth poses needed for labels")
-        logs, _, _ = load_logs(npz)
-        kf_index = {fl.index for fl in logs if fl.keyframe and fl.event == "tracked"}
-        keyframes += len(kf_index)
-        shape = (seq.height, seq.width)
-        for lab in labeler.error_samples(logs, ref, times=seq.times, focal_px=seq.calib.fx):
-            status_counts[lab.status] = status_counts.get(lab.status, 0) + 1
-            if lab.status != "labelled":
-                continue
-            cost, mask = labeler.costmap(lab, shape)
-            if not mask.any():
-                status_counts["empty_mask"] = status_counts.get("empty_mask", 0) + 1
-                continue
-            labelled_keyframes += lab.index in kf_index
-            base = out / npz.stem
-            paths = {k: base / k / f"{lab.index:06d}.png" for k in ("image", "costmap", "mask")}
-            # the image as the loader gives it (rectified for EuRoC), next to its label
-            left = np.asarray(seq[lab.index].left, np.uint8)
-            write_rgb_png(paths["image"], left if left.ndim == 3 else np.dstack([left] * 3))
-            write_gray_png(paths["costmap"], np.rint(cost * 255).astype(np.uint8))
-            write_gray_png(paths["mask"], mask.astype(np.uint8) * 255)
-            cpath, mpath = paths["costmap"], paths["mask"]
-            rows.append({"session": npz.stem, "frame": lab.index,
-                         "image": str(paths["image"]), "costmap": str(cpath),
-                         "mask": str(mpath), "features": len(lab.uv),
-                         "mean_label": float(np.mean(lab.value)), "gate_chi2": lab.gate_chi2})
+        _label_session(labeler, seq, npz, out / npz.stem, tally)
     out.mkdir(parents=True, exist_ok=True)
-    index = pd.DataFrame(rows, columns=["session", "frame", "image", "costmap", "mask",
-                                        "features", "mean_label", "gate_chi2"])
-    atomic_write_text(out / "index.csv", index.to_csv(index=False))
-    coverage = labelled_keyframes / max(keyframes, 1)
-    ctx.tracker.log_metrics({"labelled_frames": len(rows), "keyframes": keyframes,
-                             "labelled_keyframes": labelled_keyframes,
-                             "keyframe_coverage": coverage,
-                             **{f"frames_{k}": v for k, v in status_counts.items()}})
-    write_table(pd.DataFrame([{"frames": sum(status_counts.values()),
-                               "labelled_frames": len(rows), "keyframes": keyframes,
-                               "labelled_keyframes": labelled_keyframes,
-                               "keyframe_coverage": coverage, **status_counts}]),
-                ctx.results_dir, "ivslam_labels")
-    log.info("labels: %d frames, %d of %d keyframes (%s)", len(rows), labelled_keyframes,
-             keyframes, status_counts)
+    atomic_write_text(out / "index.csv", tally.index().to_csv(index=False))
+    ctx.tracker.log_metrics(tally.metrics())
+    write_table(tally.table(), ctx.results_dir, "ivslam_labels")
+    log.info("labels: %d frames, %d of %d keyframes (%s)", len(tally.rows),
+             tally.labelled_keyframes, tally.keyframes, tally.status_counts)
+
+
+def _label_session(labeler: Any, seq: Sequence, npz: Path, base: Path,
+                   tally: LabelCoverage) -> None:
+    """Label the keyframes of one perceived run; write each label's image, cost map and
+    mask PNGs under ``base``."""
+    # the labeler's supervision: reference poses, or on real KITTI / EuRoC ground
+    # truth plays the reference, as in the paper
+    ref = labeler.supervision_of(seq)
+    if ref is None:
+        raise ValueError(f"{seq.path}: reference or ground-truth poses needed for labels")
+    logs, _, _ = load_logs(npz)
+    kf_index = {fl.index for fl in logs if fl.keyframe and fl.event == "tracked"}
+    tally.keyframes += len(kf_index)
+    for lab in labeler.error_samples(logs, ref, times=seq.times, focal_px=seq.calib.fx):
+        tally.count(lab.status)
+        if lab.status != "labelled":
+            continue
+        cost, mask = labeler.costmap(lab, (seq.height, seq.width))
+        if not mask.any():
+            tally.count("empty_mask")
+            continue
+        tally.labelled_keyframes += lab.index in kf_index
+        paths = {k: base / k / f"{lab.index:06d}.png" for k in ("image", "costmap", "mask")}
+        # the image as the loader gives it (rectified for EuRoC), next to its label
+        left = np.asarray(seq[lab.index].left, np.uint8)
+        write_rgb_png(paths["image"], left if left.ndim == 3 else np.dstack([left] * 3))
+        write_gray_png(paths["costmap"], np.rint(cost * 255).astype(np.uint8))
+        write_gray_png(paths["mask"], mask.astype(np.uint8) * 255)
+        tally.rows.append({"session": npz.stem, "frame": lab.index,
+                           "image": str(paths["image"]), "costmap": str(paths["costmap"]),
+                           "mask": str(paths["mask"]), "features": len(lab.uv),
+                           "mean_label": float(np.mean(lab.value)),
+                           "gate_chi2": lab.gate_chi2})
 
 
 # --------------------------------------------------------------------------------- train
@@ -263,12 +258,9 @@ def label(ctx: StageContext) -> None:
 
 def train(ctx: StageContext) -> None:
     import lightning as L
-    import torch
 
-    from ipr_exp.introspection.costmap_net import CostmapDataset, CostmapModule, export
+    from ipr_exp.introspection.costmap_net import CostmapModule, export
     from ipr_exp.report.degenerate import record_degenerate
-    from ipr_exp.tracking import lightning_logger
-    from ipr_exp.training.trainer import TrainerSettings, fingerprint, fit_resumable
 
     work, _ = _dirs(ctx)
     settings = instantiate(ctx.cfg.ivslam.introspection, _convert_="all")
@@ -278,11 +270,6 @@ def train(ctx: StageContext) -> None:
     L.seed_everything(int(ctx.cfg.seed), workers=True)
     module = CostmapModule(settings)
     model_dir = work / "model"
-    # a fit is reused or resumed only if the same config, seed and labels (and, added by
-    # the fit, trainer settings) made it; otherwise the net is trained again
-    labels = [hashlib.sha256(p.read_bytes()).hexdigest() for item in items for p in item]
-    stamp = fingerprint(OmegaConf.to_container(ctx.cfg.ivslam.introspection, resolve=True),
-                        int(ctx.cfg.seed), labels)
     if not settings.resume:
         shutil.rmtree(model_dir, ignore_errors=True)
     untrained = [UNTRAINED_NOTE]
@@ -291,31 +278,50 @@ def train(ctx: StageContext) -> None:
         log.warning("no labelled frames: exporting the untrained cost-map net")
         ctx.tracker.set_tag("degenerate.slam_aggregate", untrained[0])
     else:
-        # the loader's generator is kept in every checkpoint (RngState): a resumed fit
-        # draws the orders the uninterrupted one drew
-        loader = torch.utils.data.DataLoader(
-            CostmapDataset(items, settings.input_width), batch_size=settings.batch_size,
-            shuffle=True, num_workers=0, generator=torch.Generator().manual_seed(
-                int(ctx.cfg.seed)))
-        trainer_settings: TrainerSettings = instantiate(ctx.cfg.trainer)
-        # the RNGs were seeded above, before the weight init drew from them
-        fitted: dict[str, float] = {}
-        fit_resumable(module, loader, trainer_settings, settings.epochs, model_dir,
-                      seed=None, logger=lightning_logger(ctx.tracker), stamp=stamp,
-                      save_top_k=0, metrics=fitted)
-        ctx.tracker.log_metrics(fitted)
-        cal = ctx.cfg.ivslam.get("calibration")
-        if cal is not None and cal.enabled:
-            from ipr_exp.introspection.costmap_net import calibrate_export
-
-            slope, center = calibrate_export(module, items, float(cal.low_quantile),
-                                             float(cal.high_quantile))
-            module.settings.export_slope, module.settings.export_center = slope, center
-            ctx.tracker.log_metrics({"export_slope": slope, "export_center": center})
+        _fit_costmap(ctx, module, items, model_dir)
     path = export(module, model_dir / "costmap_net.pt")
     ctx.tracker.log_metrics({"train_items": len(items)})
     ctx.tracker.log_artifact(path.with_suffix(".json"), "model")
     _fit_oracle_scale(ctx, model_dir)
+
+
+def _fit_costmap(ctx: StageContext, module: Any, items: list[tuple[Path, Path, Path]],
+                 model_dir: Path) -> None:
+    """Fit the cost-map net on the labelled frames (resumably), then calibrate its export
+    on them where ``ivslam.calibration`` asks."""
+    import torch
+
+    from ipr_exp.introspection.costmap_net import CostmapDataset
+    from ipr_exp.tracking import lightning_logger
+    from ipr_exp.training.trainer import TrainerSettings, fingerprint, fit_resumable
+
+    settings = module.settings
+    # a fit is reused or resumed only if the same config, seed and labels (and, added by
+    # the fit, trainer settings) made it; otherwise the net is trained again
+    labels = [hashlib.sha256(p.read_bytes()).hexdigest() for item in items for p in item]
+    stamp = fingerprint(OmegaConf.to_container(ctx.cfg.ivslam.introspection, resolve=True),
+                        int(ctx.cfg.seed), labels)
+    # the loader's generator is kept in every checkpoint (RngState): a resumed fit
+    # draws the orders the uninterrupted one drew
+    loader = torch.utils.data.DataLoader(
+        CostmapDataset(items, settings.input_width), batch_size=settings.batch_size,
+        shuffle=True, num_workers=0, generator=torch.Generator().manual_seed(
+            int(ctx.cfg.seed)))
+    trainer_settings: TrainerSettings = instantiate(ctx.cfg.trainer)
+    # the RNGs were seeded by the caller, before the weight init drew from them
+    fitted: dict[str, float] = {}
+    fit_resumable(module, loader, trainer_settings, settings.epochs, model_dir,
+                  seed=None, logger=lightning_logger(ctx.tracker), stamp=stamp,
+                  save_top_k=0, metrics=fitted)
+    ctx.tracker.log_metrics(fitted)
+    cal = ctx.cfg.ivslam.get("calibration")
+    if cal is not None and cal.enabled:
+        from ipr_exp.introspection.costmap_net import calibrate_export
+
+        slope, center = calibrate_export(module, items, float(cal.low_quantile),
+                                         float(cal.high_quantile))
+        module.settings.export_slope, module.settings.export_center = slope, center
+        ctx.tracker.log_metrics({"export_slope": slope, "export_center": center})
 
 
 def _fit_oracle_scale(ctx: StageContext, model_dir: Path) -> None:
@@ -382,12 +388,10 @@ def _jobs(cfg: DictConfig, tests: list[tuple[str, Sequence]], model_dir: Path) -
 
 
 def evaluate(ctx: StageContext) -> None:
-    from ipr_exp.evaluation import ivslam_figures as figs
     from ipr_exp.introspection.costmap_net import CostmapPredictor
 
     work, results = _dirs(ctx)
     cfg = ctx.cfg
-    delta = float(cfg.ivslam.delta_m)
     tests = test_sequences(cfg)
     require_poses([s for _, s in tests], "test")
     by_key = {(d, _tag(s)): s for d, s in tests}
@@ -399,7 +403,33 @@ def evaluate(ctx: StageContext) -> None:
     done = slam_runs.run_jobs(_jobs(cfg, tests, model_dir), int(cfg.ivslam.repeats.workers),
                               work / "evaluate_jobs")
     wall = time.perf_counter() - t0
-    traj_root = results / "trajectories"
+    per, runs = _write_runs(cfg, done, by_key, results / "trajectories")
+    agg = _write_aggregate(ctx, per, results)
+    _timing(ctx, done, per, wall)
+    # the paper ranks ORB-SLAM's features (repeat 0) by the introspection function's cost
+    predictor = CostmapPredictor(model_dir / "costmap_net.pt")
+    rank, c = _write_ranking(ctx, runs, by_key, predictor, model_dir, results)
+    _record_cost_signal(results, c, ctx.tracker, never_tracked_notes(agg))
+    _write_recognition(ctx, _cost_recognition(runs, by_key, predictor), results)
+    hce_cfg = ctx.cfg.ivslam.hard_case_effects
+    write_table(slam_hard_cases.failure_table(runs, by_key, int(hce_cfg.loss_window_frames),
+                                              float(hce_cfg.dominant_share)),
+                results, "slam_failures")
+    effects = [(d, by_key[(d, t)], run) for (d, t, m), run in runs.items()
+               if m == slam_runs.ORB_SLAM and by_key[(d, t)].has_depth
+               and by_key[(d, t)].has_tags]
+    if effects:
+        _hard_case_effects(ctx, effects, results)
+    _figures(per, runs, by_key, rank, agg, results)
+    for p in sorted(results.glob("slam_*")) + sorted(results.glob("feature_ranking*")):
+        ctx.tracker.log_artifact(p, "ivslam")
+
+
+def _write_runs(cfg: DictConfig, done: list[slam_runs.SlamRun],
+                by_key: dict[tuple[str, str], Sequence], traj_root: Path
+                ) -> tuple[pd.DataFrame, dict[tuple[str, str, str], slam_runs.SlamRun]]:
+    """Every run's row and TUM files (``<dataset>/<trajectory>/<method>/r<repeat>_<k>.tum``,
+    beside each trajectory's ``reference.tum``); the rows and the repeat-0 runs."""
     rows: list[dict] = []
     runs: dict[tuple[str, str, str], slam_runs.SlamRun] = {}  # repeat 0
     for run in done:
@@ -411,7 +441,6 @@ def evaluate(ctx: StageContext) -> None:
         if run.frames_tracked == 0:
             log.warning("%s %s repeat %d: %s never tracked a frame (recorded, evaluation "
                         "goes on)", run.dataset, run.trajectory, run.repeat, run.method)
-        # TUM files of every run: <dataset>/<trajectory>/<method>/r<repeat>_<k>.tum
         subs = slam_metrics.subtrajectory_poses(run.subtrajectories, seq.poses, seq.times)
         for k, (est, _, times) in enumerate(subs):
             slam_metrics.write_tum(traj_root / run.dataset / run.trajectory / run.method
@@ -421,10 +450,17 @@ def evaluate(ctx: StageContext) -> None:
     for (dataset, traj), seq in by_key.items():
         slam_metrics.write_tum(traj_root / dataset / traj / "reference.tum", seq.poses,
                                seq.times)
-    per = pd.DataFrame(rows)
+    return pd.DataFrame(rows), runs
+
+
+def _write_aggregate(ctx: StageContext, per: pd.DataFrame, results: Path) -> pd.DataFrame:
+    """``slam_per_trajectory`` and ``slam_aggregate`` (with the paired intervals), the
+    aggregate into MLflow."""
+    cfg = ctx.cfg
     write_table(per[slam_metrics.PER_TRAJECTORY_COLUMNS[:3] + ["repeat"]
                     + slam_metrics.PER_TRAJECTORY_COLUMNS[3:]], results, "slam_per_trajectory")
-    agg = slam_aggregate(per, delta, int(cfg.ivslam.repeats.bootstrap), int(cfg.seed))
+    agg = slam_aggregate(per, float(cfg.ivslam.delta_m), int(cfg.ivslam.repeats.bootstrap),
+                         int(cfg.seed))
     for a in agg.to_dict("records"):
         # MLflow metric names take no parentheses: "IV-SLAM (oracle cost)" -> "IV-SLAM oracle cost"
         name = a["method"].replace("(", "").replace(")", "")
@@ -432,68 +468,53 @@ def evaluate(ctx: StageContext) -> None:
                                  agg.columns if k not in ("method", "dataset")
                                  and isinstance(a[k], (int, float)) and np.isfinite(a[k])})
     write_table(agg, results, "slam_aggregate")
-    _timing(ctx, done, per, wall)
-    # the paper ranks ORB-SLAM's features (repeat 0) by the introspection function's cost
-    predictor = CostmapPredictor(model_dir / "costmap_net.pt")
-    errs, costs, frames, chi2, tags = [], [], [], [], []
-    effects: list[tuple[str, Sequence, slam_runs.SlamRun]] = []
-    for (dataset, traj, method), run in runs.items():
-        seq = by_key[(dataset, traj)]
-        if method != slam_runs.ORB_SLAM or not seq.has_depth:
-            continue
-        with_cost = feature_ranking.predicted_costs(run.logs, lambda i, s=seq: s[i].left,
-                                                    predictor)
-        fe = gt_reprojection_errors(
-            with_cost, seq.poses, lambda i, s=seq: s[i].depth, seq.calib.K,
-            (lambda i, s=seq: s[i].tags) if seq.has_tags else None)
-        errs.append(fe.errors)
-        costs.append(fe.costs)
-        chi2.append(fe.chi2)
-        tags.append(fe.tags if seq.has_tags else None)
-        frames.append(fe.frames + 1_000_000 * len(frames))  # unique per sequence
-        if seq.has_tags:
-            effects.append((dataset, seq, run))
-    e = np.concatenate(errs) if errs else np.zeros(0)
-    c = np.concatenate(costs) if costs else np.zeros(0)
-    rank = feature_ranking.ranking_table(
-        e, c, int(cfg.ivslam.ranking_shuffles), int(cfg.seed),
-        np.concatenate(frames) if frames else np.zeros(0, np.int64),
-        np.concatenate(chi2) if chi2 else np.zeros(0),
-        # the tag oracle only where every ranked sequence is tagged (simulated data)
-        np.concatenate(tags) if tags and all(t is not None for t in tags) else None)
+    return agg
+
+
+def _write_ranking(ctx: StageContext, runs: dict, by_key: dict, predictor: object,
+                   model_dir: Path, results: Path) -> tuple[pd.DataFrame, np.ndarray]:
+    """The feature-ranking table of ORB-SLAM's features and its metrics; the table and
+    every ranked feature's predicted cost."""
+    cfg = ctx.cfg
+    ranked = feature_ranking.orb_slam_features(runs, by_key, predictor, slam_runs.ORB_SLAM)
+    e, c = ranked.errors, ranked.costs
+    rank = feature_ranking.ranking_table(e, c, int(cfg.ivslam.ranking_shuffles), int(cfg.seed),
+                                         ranked.frames, ranked.chi2, ranked.tags)
     write_table(rank, results, "feature_ranking")
+
+    def first(col: str) -> float:
+        return float(rank[col].iloc[0]) if len(rank) else float("nan")
+
     ctx.tracker.log_metrics({
-        "ranked_features": len(e),
-        "ranking_gap_closed": float(rank["gap_closed"].iloc[0]) if len(rank) else float("nan"),
-        **{f"ranking_{o}_gap_closed": (float(rank[f"{o}_gap_closed"].iloc[0]) if len(rank)
-                                        else float("nan"))
+        "ranked_features": len(e), "ranking_gap_closed": first("gap_closed"),
+        **{f"ranking_{o}_gap_closed": first(f"{o}_gap_closed")
            for o in ("frame_oracle", "label_oracle", "tag_oracle")
            if f"{o}_gap_closed" in rank},
         # how much the cost map moves the Huber thresholds at all (c ~ 0 = ORB-SLAM)
         **cost_signal.cost_summary(c),
         **_high_error_recognition(model_dir, e, c)})
-    _record_cost_signal(results, c, ctx.tracker, never_tracked_notes(agg))
-    recog = _cost_recognition(runs, by_key, predictor)
+    return rank, c
+
+
+def _write_recognition(ctx: StageContext, recog: pd.DataFrame, results: Path) -> None:
     if len(recog):
         write_table(recog, results, "slam_cost_recognition")
         for r in recog.to_dict("records"):
             ctx.tracker.log_metrics({f"{r['dataset']}.cost_recognition.{k}": float(v)
                                      for k, v in r.items() if k != "dataset"
                                      and np.isfinite(float(v))})
-    hce_cfg = ctx.cfg.ivslam.hard_case_effects
-    write_table(slam_hard_cases.failure_table(runs, by_key, int(hce_cfg.loss_window_frames),
-                                              float(hce_cfg.dominant_share)),
-                results, "slam_failures")
-    if effects:
-        _hard_case_effects(ctx, effects, results)
+
+
+def _figures(per: pd.DataFrame, runs: dict, by_key: dict, rank: pd.DataFrame,
+             agg: pd.DataFrame, results: Path) -> None:
+    from ipr_exp.evaluation import ivslam_figures as figs
+
     per0 = per[per["repeat"] == 0]
     figs.per_trajectory_bars(per0, results / "slam_per_trajectory.png")
     figs.trajectories(per0, runs, by_key, results / "slam_trajectories.png")
     figs.feature_snapshot(runs, by_key, results / "slam_features.png")
     figs.ranking_curve(rank, results / "feature_ranking.png")
     figs.paired_differences(agg, results / "slam_paired_differences.png")
-    for p in sorted(results.glob("slam_*")) + sorted(results.glob("feature_ranking*")):
-        ctx.tracker.log_artifact(p, "ivslam")
 
 
 def slam_aggregate(per: pd.DataFrame, delta_m: float, n_boot: int, seed: int) -> pd.DataFrame:
