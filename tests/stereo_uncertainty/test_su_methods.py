@@ -16,7 +16,8 @@ from omegaconf import OmegaConf
 from ipr_exp.baselines.ensemble import EnsembleMethod
 from ipr_exp.contracts.checkpoints import CheckpointMismatchError, load_net_checkpoint
 from ipr_exp.contracts.distributions import Gaussian
-from ipr_exp.experiments.stereo_uncertainty import build_methods, merged_order
+from ipr_exp.evaluation.failure_study import merged_order
+from ipr_exp.experiments.stereo_uncertainty import build_methods
 from ipr_exp.methods.base import MethodOutput, MethodStage, UncertaintyMethod
 from ipr_exp.perception.stereo_net import GANetLike
 from ipr_exp.pipeline import StageContext

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import pandas as pd
 
 #: table columns, in order
 COLUMNS = ["method", "split", "epe", "bad_1", "bad_2", "bad_4", "depth_mae_m",
@@ -87,3 +88,28 @@ def disparity_metrics(pred: np.ndarray, gt: np.ndarray,
     row["mae_depth_m"] = float(np.abs(dp - dg)[ok].mean()) if ok.any() else math.nan
     row["valid_frac"] = float(valid.sum() / n)
     return row
+
+
+def f_error_metrics(split: str, f_depth: np.ndarray, gt: np.ndarray, max_depth_m: float,
+                    threshold_m: float) -> dict[str, float]:
+    """F's mean absolute depth error and failure rate (error over ``threshold_m``) on the
+    pixels with ground truth within range, and the frame count, keyed ``<split>/...``."""
+    ok = np.isfinite(gt) & (gt > 0) & (gt <= max_depth_m)
+    err = np.abs(f_depth - gt)[ok]
+    return {f"{split}/f_depth_mae_m": float(err.mean()),
+            f"{split}/f_failure_rate": float((err > threshold_m).mean()),
+            f"{split}/frames": float(len(gt))}
+
+
+def method_means(df: pd.DataFrame, first: str) -> dict[str, float]:
+    """Each method's mean of every per-pair metric of ``stereo_accuracy.csv``, as MLflow
+    metrics: ``stereo_<metric>`` for the first method, ``stereo_<method>_<metric>`` else."""
+    out: dict[str, float] = {}
+    for name, g in df.groupby("method", sort=False):
+        means = g.drop(columns=["method", "split", "sequence", "frame"]).mean(
+            numeric_only=True)
+        prefix = "stereo_" if name == first else f"stereo_{name}_"
+        out.update({f"{prefix}{k}".replace("-", "_"): float(v)
+                    for k, v in means.items() if np.isfinite(v)})
+    return out
+

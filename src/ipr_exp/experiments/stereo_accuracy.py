@@ -21,7 +21,6 @@ import math
 import time
 from typing import Any
 
-import numpy as np
 import pandas as pd
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
@@ -29,7 +28,7 @@ from omegaconf import OmegaConf
 from ipr_exp.data.errors import DataError
 from ipr_exp.data.sampling import frame_indices
 from ipr_exp.data.splits import resolve_splits
-from ipr_exp.evaluation.perception_accuracy import disparity_metrics
+from ipr_exp.evaluation.perception_accuracy import disparity_metrics, method_means
 from ipr_exp.pipeline import StageContext
 from ipr_exp.report.tables import write_table
 
@@ -59,7 +58,7 @@ def evaluate(ctx: StageContext) -> None:
     methods = _methods(cfg)
     settings = OmegaConf.to_container(cfg.stereo_accuracy, resolve=True)
     max_frames = int(settings.get("max_frames_per_session", 0))  # type: ignore[union-attr]
-    rows = []
+    rows: list[dict] = []
     without_gt: list[str] = []
     for split, seqs in resolve_splits(cfg.dataset).items():
         for seq in seqs:
@@ -68,22 +67,7 @@ def evaluate(ctx: StageContext) -> None:
                 # testing/): measured are the pairs with ground truth, the others are named
                 without_gt.append(f"{seq.name} ({seq.path})")
                 continue
-            ndisp = seq.meta.get("ndisp")
-            depth_of = getattr(seq, "disparity_to_depth", seq.calib.disparity_to_depth)
-            for i in frame_indices(len(seq), max_frames):
-                frame = seq[int(i)]
-                gt = (seq.gt_disparity(int(i)) if hasattr(seq, "gt_disparity")
-                      else seq.calib.depth_to_disparity(frame.depth))
-                for name, method in methods.items():
-                    nd = (16 * math.ceil(int(ndisp) / 16) if ndisp else
-                          method.range_for(seq.calib, seq.width))
-                    t0 = time.perf_counter()
-                    pred = method.disparity(frame.left, frame.right, nd)
-                    ms = (time.perf_counter() - t0) * 1000
-                    rows.append({"method": name, "split": split,
-                                 "sequence": f"{seq.environment}/{seq.name}",
-                                 "frame": int(i), **disparity_metrics(pred, gt, depth_of),
-                                 "time_ms": ms})
+            rows += _measure_sequence(seq, split, methods, max_frames)
     if without_gt:
         log.warning("stereo_accuracy: %d pair(s) without ground truth skipped: %s",
                     len(without_gt), ", ".join(without_gt))
@@ -94,14 +78,32 @@ def evaluate(ctx: StageContext) -> None:
         raise DataError("stereo_accuracy: the dataset has no image pairs")
     df = pd.DataFrame(rows)
     table = write_table(df, ctx.results_dir, "stereo_accuracy")
-    for name, g in df.groupby("method", sort=False):
-        means = g.drop(columns=["method", "split", "sequence", "frame"]).mean(
-            numeric_only=True)
-        prefix = "stereo_" if name == next(iter(methods)) else f"stereo_{name}_"
-        ctx.tracker.log_metrics({f"{prefix}{k}".replace("-", "_"): float(v)
-                                 for k, v in means.items() if np.isfinite(v)})
+    ctx.tracker.log_metrics(method_means(df, next(iter(methods))))
     ctx.tracker.log_artifact(table)
     ctx.tracker.log_artifact(table.with_suffix(".md"))
+
+
+def _measure_sequence(seq: Any, split: str, methods: dict[str, Any],
+                      max_frames: int) -> list[dict]:
+    """Every method's disparity metrics and time on the kept frames of one sequence."""
+    rows = []
+    ndisp = seq.meta.get("ndisp")
+    depth_of = getattr(seq, "disparity_to_depth", seq.calib.disparity_to_depth)
+    for i in frame_indices(len(seq), max_frames):
+        frame = seq[int(i)]
+        gt = (seq.gt_disparity(int(i)) if hasattr(seq, "gt_disparity")
+              else seq.calib.depth_to_disparity(frame.depth))
+        for name, method in methods.items():
+            nd = (16 * math.ceil(int(ndisp) / 16) if ndisp else
+                  method.range_for(seq.calib, seq.width))
+            t0 = time.perf_counter()
+            pred = method.disparity(frame.left, frame.right, nd)
+            ms = (time.perf_counter() - t0) * 1000
+            rows.append({"method": name, "split": split,
+                         "sequence": f"{seq.environment}/{seq.name}",
+                         "frame": int(i), **disparity_metrics(pred, gt, depth_of),
+                         "time_ms": ms})
+    return rows
 
 
 STAGES = {"evaluate": evaluate}

@@ -48,17 +48,10 @@ from ipr_exp.evaluation.compute_cost import (
     cost_figure,
     perception_recipe,
 )
-from ipr_exp.evaluation.failure_prediction import (
-    METRIC_COLUMNS,
-    FailurePrediction,
-    qualitative_figure,
-    reliability_figure,
-)
+from ipr_exp.evaluation.failure_prediction import FailurePrediction
+from ipr_exp.evaluation.failure_study import FailureStudy
 from ipr_exp.evaluation.perception_accuracy import COLUMNS as ACCURACY_COLUMNS
-from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
-from ipr_exp.evaluation.sparsification import (
-    sparsification_figure,
-)
+from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator, f_error_metrics
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.methods.base import (
     CONFORMAL_SPLIT,
@@ -177,8 +170,6 @@ def perceive(ctx: StageContext) -> None:
     train_id = "" if applied else training_data_id(train, train_seqs)
     for method in methods:
         method.prepare(stage, nets, train, train_id)
-    sgbm = instantiate(cfg.sgbm)  # F's accuracy beside the classical matcher's
-    max_depth, threshold = float(cfg.evaluation.max_depth_m), float(cfg.evaluation.threshold_m)
     metrics: dict[str, float] = {}
     accuracy: list[dict] = []
     for split in SPLITS:
@@ -187,47 +178,75 @@ def perceive(ctx: StageContext) -> None:
         frames = train if split == "train" else load_frames(
             resolve_split(ctx.cfg.dataset, split), int(sched.eval_frames_per_session),
             need_supervisory=False)
-        res = run_perception(nets[0], frames, desc=f"F {split}")
-        torch.manual_seed(int(ctx.cfg.seed))  # reproducible dropout masks
-        kept = {k: v for k, v in frames.items() if k != "right"}
-        if split == "train":
-            idx = frame_indices(len(frames["left"]), int(sched.get("calibration_frames", 0)))
-            calib = subset_frames(frames, idx)
-            base: dict[str, np.ndarray] = {}
-            for method in methods:
-                base.update(method.perceive(calib, "calibration").arrays)
-            with atomic_open(out_dir / "calibration.npz") as fh:
-                np.savez(fh, depth=calib["depth"], name=calib["name"], **base)
-            metrics["train/calibration_frames"] = float(len(idx))
-        else:  # the accuracy table is of the test splits only
-            accs = _f_and_sgbm_accuracy(frames, res["f_disp"], sgbm, max_depth, threshold)
-            own: dict[str, AccuracyAccumulator] = {}
-            for method in methods:
-                got = method.perceive(frames, split)
-                res.update(got.arrays)
-                own.update(got.accuracy)
-            accs = {F_NAME: accs[F_NAME], **own, "SGBM": accs["SGBM"]}
-            accuracy += [acc.row(name, split) for name, acc in accs.items()]
-        with atomic_open(out_dir / f"{split}.npz") as fh:
-            np.savez(fh, **kept, **res)
-        gt = frames["depth"]
-        ok = np.isfinite(gt) & (gt > 0) & (gt <= float(cfg.evaluation.max_depth_m))
-        err = np.abs(res["f_depth"] - gt)[ok]
-        metrics[f"{split}/f_depth_mae_m"] = float(err.mean())
-        metrics[f"{split}/f_failure_rate"] = float(
-            (err > float(cfg.evaluation.threshold_m)).mean())
-        metrics[f"{split}/frames"] = float(len(gt))
-    conformal = conformal_sessions(ctx.cfg, ctx.part or "stereo_uncertainty")
-    if conformal:  # every method's arrays on the frames its bounds are calibrated on
-        frames = load_frames(conformal, int(cfg.conformal.frames_per_session),
-                             need_supervisory=False)
-        res = run_perception(nets[0], frames, desc="F conformal")
+        accuracy += _perceive_split(ctx, split, frames, nets[0], methods, out_dir, metrics)
+    _perceive_conformal(ctx, nets[0], methods, out_dir, metrics)
+    _write_perceive_metrics(ctx, accuracy, metrics, out_dir)
+
+
+def _perceive_split(ctx: StageContext, split: str, frames: dict, f: nn.Module,
+                    methods: list[UncertaintyMethod], out_dir: Path,
+                    metrics: dict[str, float]) -> list[dict]:
+    """F and every method's perceive hook on one split's frames -> ``<split>.npz``; the
+    accuracy rows of F, the methods' own estimates and SGBM (test splits only)."""
+    cfg = _part_cfg(ctx)
+    res = run_perception(f, frames, desc=f"F {split}")
+    torch.manual_seed(int(ctx.cfg.seed))  # reproducible dropout masks
+    kept = {k: v for k, v in frames.items() if k != "right"}
+    rows: list[dict] = []
+    if split == "train":
+        _perceive_calibration(cfg, frames, methods, out_dir, metrics)
+    else:  # the accuracy table is of the test splits only
+        max_depth, threshold = float(cfg.evaluation.max_depth_m), float(cfg.evaluation.threshold_m)
+        accs = _f_and_sgbm_accuracy(frames, res["f_disp"], instantiate(cfg.sgbm), max_depth,
+                                    threshold)  # F's accuracy beside the classical matcher's
+        own: dict[str, AccuracyAccumulator] = {}
         for method in methods:
-            res.update(method.perceive(frames, CONFORMAL_SPLIT).arrays)
-        kept = {k: v for k, v in frames.items() if k != "right"}
-        with atomic_open(out_dir / f"{CONFORMAL_SPLIT}.npz") as fh:
-            np.savez(fh, **kept, **res)
-        metrics[f"{CONFORMAL_SPLIT}/frames"] = float(len(frames["left"]))
+            got = method.perceive(frames, split)
+            res.update(got.arrays)
+            own.update(got.accuracy)
+        accs = {F_NAME: accs[F_NAME], **own, "SGBM": accs["SGBM"]}
+        rows = [acc.row(name, split) for name, acc in accs.items()]
+    with atomic_open(out_dir / f"{split}.npz") as fh:
+        np.savez(fh, **kept, **res)
+    metrics.update(f_error_metrics(split, res["f_depth"], frames["depth"],
+                                   float(cfg.evaluation.max_depth_m),
+                                   float(cfg.evaluation.threshold_m)))
+    return rows
+
+
+def _perceive_calibration(cfg: DictConfig, train: dict, methods: list[UncertaintyMethod],
+                          out_dir: Path, metrics: dict[str, float]) -> None:
+    """The methods' arrays on the training frames the baselines' sigma_h is fitted on."""
+    idx = frame_indices(len(train["left"]), int(cfg.schedule.get("calibration_frames", 0)))
+    calib = subset_frames(train, idx)
+    base: dict[str, np.ndarray] = {}
+    for method in methods:
+        base.update(method.perceive(calib, "calibration").arrays)
+    with atomic_open(out_dir / "calibration.npz") as fh:
+        np.savez(fh, depth=calib["depth"], name=calib["name"], **base)
+    metrics["train/calibration_frames"] = float(len(idx))
+
+
+def _perceive_conformal(ctx: StageContext, f: nn.Module, methods: list[UncertaintyMethod],
+                        out_dir: Path, metrics: dict[str, float]) -> None:
+    """Every method's arrays on the frames its conformal bounds are calibrated on."""
+    cfg = _part_cfg(ctx)
+    conformal = conformal_sessions(ctx.cfg, ctx.part or "stereo_uncertainty")
+    if not conformal:
+        return
+    frames = load_frames(conformal, int(cfg.conformal.frames_per_session),
+                         need_supervisory=False)
+    res = run_perception(f, frames, desc="F conformal")
+    for method in methods:
+        res.update(method.perceive(frames, CONFORMAL_SPLIT).arrays)
+    kept = {k: v for k, v in frames.items() if k != "right"}
+    with atomic_open(out_dir / f"{CONFORMAL_SPLIT}.npz") as fh:
+        np.savez(fh, **kept, **res)
+    metrics[f"{CONFORMAL_SPLIT}/frames"] = float(len(frames["left"]))
+
+
+def _write_perceive_metrics(ctx: StageContext, accuracy: list[dict],
+                            metrics: dict[str, float], out_dir: Path) -> None:
     for row in accuracy:
         key = f"{row['split']}/{row['method']}".replace(" ", "_")
         metrics.update({f"accuracy/{key}/{k}": float(row[k])
@@ -235,7 +254,7 @@ def perceive(ctx: StageContext) -> None:
     ctx.tracker.log_metrics(metrics)
     atomic_write_text(out_dir / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True))
     atomic_write_text(out_dir / "perception_accuracy.json", json.dumps(accuracy, indent=2))
-    export = cfg.weights.export
+    export = _part_cfg(ctx).weights.export
     if export:  # the exported weights' provenance gets the accuracy they reach
         add_metrics(weights_dir(ctx, export), {"perception_accuracy": accuracy})
     log.info("stereo_uncertainty perceive: %s", metrics)
@@ -431,22 +450,41 @@ def guard_degenerate(ctx: StageContext, stem: str, failure_rate: float,
     return reasons
 
 
-def merged_order(orders: list[list[str]]) -> list[str]:
-    """Row names of several splits in one order: each new name right after the name it
-    follows in its own split (IPr-Ensemble after IPr)."""
-    out: list[str] = []
-    for names in orders:
-        for i, name in enumerate(names):
-            if name not in out:
-                out.insert(out.index(names[i - 1]) + 1 if i else 0, name)
-    return out
-
-
 def evaluate(ctx: StageContext) -> None:
     cfg, stage = _part_cfg(ctx), _stage(ctx)
-    ev: FailurePrediction = instantiate(cfg.evaluation)
+    study = FailureStudy(instantiate(cfg.evaluation))
     work = ctx.part_work_dir()
     accuracy = _accuracy_table(ctx, work)
+    methods, states = _trained_methods(ctx, cfg)
+    bounds = _conformal_study(stage, methods, states, study.ev)
+    conformal_table: list[dict] = []
+    conformal_series: dict = {}
+    for split, stem in (("id_test", "failure_prediction_id"),
+                        ("ood_test", "failure_prediction_ood")):
+        data = stage.ctx.load_npz(f"perceive/{split}.npz", "perceive")
+        outputs = _split_outputs(stage, methods, states, split, data)
+        tag = "ID" if split == "id_test" else "OOD"
+        if bounds is not None:  # the same outputs the failure table scores
+            rows, got = _conformal_split(ctx, stage, bounds, split, tag, outputs, data)
+            conformal_table += rows
+            conformal_series.update(got)
+        df = study.add_split(tag, data, outputs)
+        f_row = accuracy[(accuracy["method"] == F_NAME) & (accuracy["split"] == split)]
+        guard_degenerate(ctx, stem, study.f_failure_rate(data),
+                         float(f_row["epe"].iloc[0]) if len(f_row) else None)
+        ctx.tracker.log_artifact(write_table(df, ctx.results_dir, stem), "tables")
+    _hard_case_effects(ctx, cfg, work)
+    if bounds is not None:
+        study.metrics.update(_write_conformal(ctx, conformal_table, conformal_series))
+    for png in study.write_figures(ctx.results_dir):
+        ctx.tracker.log_artifact(png, "figures")
+    _compute_cost(ctx, stage, methods, data, study.metrics)
+    ctx.tracker.log_metrics({k.replace("-", "_"): v for k, v in study.metrics.items()})
+
+
+def _trained_methods(ctx: StageContext, cfg: DictConfig
+                     ) -> tuple[list[UncertaintyMethod], dict[str, Any]]:
+    """The configured methods and the states the train stage left for them."""
     states_path = ctx.trained_part_dir() / "train" / STATES_FILE  # the trained run's
     states = json.loads(ctx.require(states_path, "train").read_text())
     methods = build_methods(cfg)
@@ -454,65 +492,13 @@ def evaluate(ctx: StageContext) -> None:
     if missing:
         raise FileNotFoundError(f"{states_path}: no state of {missing}; "
                                 "run the train stage with these methods first")
-    curves: dict[str, dict] = {}
-    sparse: dict[str, dict] = {}
-    panels, orders = [], []
-    metrics: dict[str, float] = {}
-    study = _conformal_study(stage, methods, states, ev)
-    conformal_table: list[dict] = []
-    conformal_series: dict = {}
-    for split, stem in (("id_test", "failure_prediction_id"),
-                        ("ood_test", "failure_prediction_ood")):
-        data = stage.ctx.load_npz(f"perceive/{split}.npz", "perceive")
-        outputs = _split_outputs(stage, methods, states, split, data)
-        orders.append([o.row for o in outputs])
-        table = []
-        tag = "ID" if split == "id_test" else "OOD"
-        if study is not None:  # the same outputs the failure table scores
-            rows, got = _conformal_split(ctx, stage, study, split, tag, outputs, data)
-            conformal_table += rows
-            conformal_series.update(got)
-        frame = len(data["left"]) // 2
-        gt = data["depth"]
-        panel_rows = {}
-        for out in outputs:
-            scored = ev.score(out.estimate, out.distribution, gt)
-            sparse.setdefault(out.row, {})[tag] = scored.sparsification
-            curves.setdefault(out.row, {})[tag] = scored.reliability
-            table.append({"method": out.row, **scored.metrics})
-            metrics.update({f"{tag}/{out.row}/{key}": v for key, v in scored.metrics.items()})
-            panel_rows[out.row] = ev.predicted_failures(out.estimate, out.distribution, gt,
-                                                        frame)
-        in_range = ev.in_range(gt[frame], data["f_depth"][frame])
-        with np.errstate(invalid="ignore"):
-            gt_fail = np.abs(data["f_depth"][frame] - gt[frame]) > ev.threshold_m
-        panels.append({"title": f"{tag}: {data['name'][frame]}", "image": data["left"][frame],
-                       "in_range": in_range,
-                       "rows": {"Ground truth (F)": gt_fail & in_range, **panel_rows}})
-        df = pd.DataFrame(table)
-        df = df[METRIC_COLUMNS + [c for c in df.columns if c not in METRIC_COLUMNS]]
-        f_row = accuracy[(accuracy["method"] == F_NAME) & (accuracy["split"] == split)]
-        f_ok = ev.in_range(gt, data["f_depth"])
-        guard_degenerate(ctx, stem, ev.failure_rate((data["f_depth"] - gt)[f_ok]),
-                         float(f_row["epe"].iloc[0]) if len(f_row) else None)
-        path = write_table(df, ctx.results_dir, stem)
-        ctx.tracker.log_artifact(path, "tables")
-    _hard_case_effects(ctx, cfg, work)
-    if study is not None:
-        metrics.update(_write_conformal(ctx, conformal_table, conformal_series))
-    sparsification_figure(sparse, str(ctx.results_dir / "failure_sparsification.png"))
-    ctx.tracker.log_artifact(ctx.results_dir / "failure_sparsification.png", "figures")
-    # qualitative figure: the rows of every split (a method may report on one split only)
-    rows = ["Ground truth (F)", *merged_order(orders)]
-    for panel in panels:
-        panel["rows"] = {r: panel["rows"].get(r, np.zeros_like(panel["in_range"]))
-                         for r in rows}
-    qualitative_figure(panels, str(ctx.results_dir / "failure_qualitative.png"))
-    reliability_figure(curves, str(ctx.results_dir / "failure_reliability.png"))
-    for png in ("failure_qualitative.png", "failure_reliability.png"):
-        ctx.tracker.log_artifact(ctx.results_dir / png, "figures")
-    # compute cost, on the experiment's image size
-    costs: ComputeCost = instantiate(cfg.compute_cost)
+    return methods, states
+
+
+def _compute_cost(ctx: StageContext, stage: MethodStage, methods: list[UncertaintyMethod],
+                  data: dict[str, np.ndarray], metrics: dict[str, float]) -> None:
+    """The compute-cost table and figure, on the experiment's image size."""
+    costs: ComputeCost = instantiate(_part_cfg(ctx).compute_cost)
     h, w = data["left"].shape[1:3]
     rows_cost = costs.measure([(m.name, m.cost_recipe(stage)) for m in methods],
                               perception_recipe(str(stage.stereo_files()[0])), int(h), int(w),
@@ -526,7 +512,6 @@ def evaluate(ctx: StageContext) -> None:
         metrics.update({f"cost/{r['method']}/{k}": float(r[k]) for k in
                         ("time_ms", "memory_mb", "time_ratio_vs_ipr", "memory_ratio_vs_ipr",
                          "total_time_ms", "total_memory_mb", "total_time_ratio_vs_ipr")})
-    ctx.tracker.log_metrics({k.replace("-", "_"): v for k, v in metrics.items()})
 
 
 STAGES = {"perceive": perceive, "label": label, "train": train, "evaluate": evaluate}
