@@ -117,6 +117,9 @@ profile:
 replicates:
   enabled: false
   level: 0.95
+failure:
+  threshold_m: 1.0
+  max_depth_m: 20.0
 stages:
 - simulate
 - perceive
@@ -195,9 +198,9 @@ ivoa:
     r_max_m: 10.0
     infer_batch_size: 1024
   hard_case_effects:
-    failure_threshold_m: 1.0
+    failure_threshold_m: ${failure.threshold_m}
     bad_px: 2.0
-    max_depth_m: 20.0
+    max_depth_m: ${failure.max_depth_m}
     loss_window_frames: 3
     dominant_share: 0.2
   max_frames_per_session: 150
@@ -285,9 +288,9 @@ stereo_uncertainty:
     inference_batch: 2
   evaluation:
     _target_: ipr_exp.evaluation.failure_prediction.FailurePrediction
-    threshold_m: 1.0
+    threshold_m: ${failure.threshold_m}
     p_threshold: 0.5
-    max_depth_m: 20.0
+    max_depth_m: ${failure.max_depth_m}
     reliability_bins: 10
   compute_cost:
     _target_: ipr_exp.evaluation.compute_cost.ComputeCost
@@ -296,9 +299,9 @@ stereo_uncertainty:
     threads: 1
     device: auto
   hard_case_effects:
-    failure_threshold_m: 1.0
+    failure_threshold_m: ${failure.threshold_m}
     bad_px: 2.0
-    max_depth_m: 20.0
+    max_depth_m: ${failure.max_depth_m}
     loss_window_frames: 3
     dominant_share: 0.2
   methods:
@@ -442,9 +445,9 @@ ivslam:
     low_quantile: 0.5
     high_quantile: 0.9
   hard_case_effects:
-    failure_threshold_m: 1.0
+    failure_threshold_m: ${failure.threshold_m}
     bad_px: 2.0
-    max_depth_m: 20.0
+    max_depth_m: ${failure.max_depth_m}
     loss_window_frames: 3
     dominant_share: 0.2
 stereo_accuracy: {}

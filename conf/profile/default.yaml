@@ -5,10 +5,9 @@ profile:
   description: 320x240, 6 City + 2 Neighborhood sessions, for a laptop-class CPU
   # a fourth training session (s004) gives IVOA >= 1000 FN training patches; a fifth (s005)
   # gives training the ID test's night-and-snow (see sim.weather below)
-  sim_splits:  # which simulated sessions are train / ID test / OOD test
+  sim_splits:  # which simulated sessions are train / ID test (OOD test: the schema's neighborhood/*)
     train: [city/s000, city/s001, city/s002, city/s004, city/s005]
     id_test: [city/s003]
-    ood_test: [neighborhood/*]
 sim:
   width: 320
   height: 240

@@ -3,10 +3,9 @@
 profile:
   name: fast
   description: tiny images and few frames, for tests and CI
-  sim_splits:  # which simulated sessions are train / ID test / OOD test
+  sim_splits:  # which simulated sessions are train / ID test (OOD test: the schema's neighborhood/*)
     train: [city/s000, city/s001]
     id_test: [city/s002]
-    ood_test: [neighborhood/*]
 sim:
   width: 160
   height: 120

@@ -3,10 +3,9 @@
 profile:
   name: paper
   description: 640x480, 12 City + 4 Neighborhood sessions of 600 frames
-  sim_splits:  # which simulated sessions are train / ID test / OOD test
+  sim_splits:  # which simulated sessions are train / ID test (OOD test: the schema's neighborhood/*)
     train: ["city/s00[0-8]"]
     id_test: [city/s009, "city/s01*"]
-    ood_test: [neighborhood/*]
 sim:
   width: 640
   height: 480

@@ -16,6 +16,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
+from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M
 from ipr_exp.sim.config import SimConfig
 
 
@@ -136,6 +137,15 @@ class ReplicatesConfig:
 
 
 @dataclass
+class FailureConfig:
+    """The paper's depth failure, shared by every part that scores depth: |error| >
+    ``threshold_m`` within ``max_depth_m`` (``conf/evaluation/*`` interpolate it)."""
+
+    threshold_m: float = FAILURE_THRESHOLD_M
+    max_depth_m: float = MAX_DEPTH_M
+
+
+@dataclass
 class Config:
     paths: PathsConfig = field(default_factory=PathsConfig)
     mlflow: MlflowConfig = field(default_factory=MlflowConfig)
@@ -144,6 +154,7 @@ class Config:
     experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
     profile: ProfileConfig = field(default_factory=ProfileConfig)
     replicates: ReplicatesConfig = field(default_factory=ReplicatesConfig)
+    failure: FailureConfig = field(default_factory=FailureConfig)
     stages: list[Stage] = field(default_factory=lambda: list(Stage))
     seed: int = 0
     #: every learned part's Lightning trainer and torch threads (conf/trainer: cpu, ddp)

@@ -30,6 +30,7 @@ from torch import nn
 from ipr_exp.components import dotted_path, import_object
 from ipr_exp.contracts.checkpoints import load_net_checkpoint
 from ipr_exp.contracts.distributions import Gaussian
+from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M
 from ipr_exp.data.frame_stack import gt_disparity
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
 from ipr_exp.methods.base import (
@@ -151,7 +152,7 @@ class KGVariance(UncertaintyMethod):
         self.head_channels, self.max_log_sigma = int(head_channels), float(max_log_sigma)
         self.min_sigma_m, self.inference_batch = float(min_sigma_m), int(inference_batch)
         self.net: VarianceHeadStereoNet | None = None
-        self.max_depth_m, self.threshold_m = 20.0, 1.0
+        self.max_depth_m, self.threshold_m = MAX_DEPTH_M, FAILURE_THRESHOLD_M
 
     def _ckpt(self, stage: MethodStage) -> Path:
         return stage.ctx.trained_part_dir() / "kg" / LAST

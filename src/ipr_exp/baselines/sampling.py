@@ -17,6 +17,7 @@ from torch import nn
 
 from ipr_exp.baselines.calibration import fit_sigma_h
 from ipr_exp.contracts.distributions import Gaussian
+from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M
 from ipr_exp.contracts.mixture import mixture_moments, mixture_sigma
 from ipr_exp.evaluation.failure_prediction import FailurePrediction
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
@@ -88,7 +89,7 @@ class SamplingMethod(UncertaintyMethod):
                              f"{uncalibrated_sigma_m}")
         self.uncalibrated_sigma_m, self.parallel = float(uncalibrated_sigma_m), bool(parallel)
         self.sampler: SamplingBaseline | None = None
-        self.max_depth_m, self.threshold_m = 20.0, 1.0
+        self.max_depth_m, self.threshold_m = MAX_DEPTH_M, FAILURE_THRESHOLD_M
 
     @abstractmethod
     def build_sampler(self, members: list[nn.Module]) -> SamplingBaseline:

@@ -23,6 +23,7 @@ import numpy as np  # noqa: E402
 from sklearn.metrics import precision_recall_fscore_support  # noqa: E402
 
 from ipr_exp.contracts.distributions import ErrorDistribution  # noqa: E402
+from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M  # noqa: E402
 from ipr_exp.evaluation.sparsification import (  # noqa: E402
     Sparsification,
     failure_auroc,
@@ -59,8 +60,8 @@ class FailurePrediction:
     (blue in the qualitative figure) and not scored.
     """
 
-    def __init__(self, threshold_m: float = 1.0, p_threshold: float = 0.5,
-                 max_depth_m: float = 20.0, reliability_bins: int = 10) -> None:
+    def __init__(self, threshold_m: float = FAILURE_THRESHOLD_M, p_threshold: float = 0.5,
+                 max_depth_m: float = MAX_DEPTH_M, reliability_bins: int = 10) -> None:
         if threshold_m <= 0 or not 0 < p_threshold < 1 or max_depth_m <= 0:
             raise ValueError("failure_prediction: need threshold_m > 0, 0 < p_threshold < 1, "
                              "max_depth_m > 0")
