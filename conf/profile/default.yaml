@@ -61,8 +61,8 @@ ivslam:
 # cores). The last two training sessions (s004, s005) are held out of F's fit as its
 # validation sessions, so F's fit stays s000-s002 (the committed weights' learning curve is
 # on s004, the only one when they were trained).
+# F is conf/perception/stereo_net.yaml as it stands.
 stereo_uncertainty:
-  perception: {max_disp: 64, channels: 16, cost_channels: 8}
   schedule: {stereo_val_sessions: 2}
   # seed k > 0 reads its own committed members (weights/stereo_net/default-seed<k>, made by
   # `make stereo-weights SEED=k`), so a replicate seed gets as good an F as seed 0 when
