@@ -29,13 +29,13 @@ from ipr_exp.components import component_kwargs  # noqa: E402
 from ipr_exp.evaluation.compute_cost import (  # noqa: E402
     COLUMNS,
     ComputeCost,
-    cost_figure,
     perception_recipe,
 )
 from ipr_exp.experiments.stereo_uncertainty import build_methods  # noqa: E402
 from ipr_exp.introspection.pixel_net import PixelNetModule  # noqa: E402
 from ipr_exp.methods.base import MethodStage  # noqa: E402
 from ipr_exp.pipeline import StageContext  # noqa: E402
+from ipr_exp.report.stereo_figures import cost_figure  # noqa: E402
 from ipr_exp.report.tables import to_markdown, write_table  # noqa: E402
 from ipr_exp.training.stereo_module import StereoNetModule  # noqa: E402
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ipr_exp.evaluation.ivslam_figures import _pick, per_trajectory_bars
+from ipr_exp.report.ivslam_figures import _pick, per_trajectory_bars
 
 
 def test_pick_and_bars_with_nan_errors(tmp_path):

@@ -60,8 +60,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from ipr_exp.report.figure_io import save_figure
-
 log = logging.getLogger(__name__)
 
 @dataclass
@@ -467,33 +465,6 @@ COLUMNS = ["method", "device", "time_ms", "time_ms_std", "memory_mb", "time_rati
 FORMS = {"batched": True, "sequential": False}
 
 
-def cost_figure(rows: list[dict[str, Any]], path: str) -> None:
-    """Bars of per-frame time and peak memory per method (log scale), with spreads."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = [r["method"] for r in rows]
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
-    x = np.arange(len(rows))
-    axes[0].bar(x - 0.2, [r["time_ms"] for r in rows], 0.4,
-                yerr=[r["time_ms_std"] for r in rows], label="extra beyond F's pass")
-    axes[0].bar(x + 0.2, [r["total_time_ms"] for r in rows], 0.4,
-                yerr=[r["total_time_ms_std"] for r in rows], label="perception + uncertainty")
-    axes[0].set_ylabel("time per frame (ms)")
-    axes[1].bar(x - 0.2, [max(r["memory_mb"], 1e-3) for r in rows], 0.4,
-                label="extra beyond F's pass")
-    axes[1].bar(x + 0.2, [max(r["total_memory_mb"], 1e-3) for r in rows], 0.4,
-                label="perception + uncertainty")
-    axes[1].set_ylabel("peak memory (MB)")
-    for ax in axes:
-        ax.set_xticks(x, names)
-        ax.set_yscale("log")
-        ax.legend(fontsize=8)
-    fig.suptitle(f"Compute cost per frame ({rows[0]['device']})", fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)
 
 
 if __name__ == "__main__":  # one measurement by hand: python -m ... '<CostSpec as JSON>'

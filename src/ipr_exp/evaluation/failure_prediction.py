@@ -15,21 +15,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import matplotlib
+import numpy as np
+from sklearn.metrics import precision_recall_fscore_support
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from sklearn.metrics import precision_recall_fscore_support  # noqa: E402
-
-from ipr_exp.contracts.distributions import ErrorDistribution  # noqa: E402
-from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M  # noqa: E402
-from ipr_exp.evaluation.sparsification import (  # noqa: E402
+from ipr_exp.contracts.distributions import ErrorDistribution
+from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M
+from ipr_exp.evaluation.sparsification import (
     Sparsification,
     failure_auroc,
     sparsification,
 )
-from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
 METRIC_COLUMNS = ["method", "precision", "recall", "f1", "nll"]
 
@@ -133,64 +128,9 @@ class FailurePrediction:
         return Reliability(edges, pred, obs, counts)
 
 
-def reliability_figure(curves: dict[str, dict[str, Reliability]], path: str) -> None:
-    """One panel per method; a line per split (ID, OOD) against the diagonal."""
-    methods = list(curves)
-    cols = min(3, len(methods))
-    rows = int(np.ceil(len(methods) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.4 * rows), squeeze=False)
-    for ax, method in zip(axes.flat, methods, strict=False):
-        ax.plot([0, 1], [0, 1], color="0.6", lw=1, ls="--")
-        for split, rel in curves[method].items():
-            ok = rel.counts > 0
-            ax.plot(rel.predicted[ok], rel.observed[ok], marker="o", ms=3, label=split)
-        ax.set_title(method, fontsize=10)
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1)
-        ax.set_xlabel("predicted p(failure)")
-        ax.set_ylabel("observed failure rate")
-        ax.legend(fontsize=8, loc="upper left")
-    for ax in list(axes.flat)[len(methods):]:
-        ax.axis("off")
-    fig.suptitle("Reliability of predicted depth failures (|error| > tau)", fontsize=11)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)
 
 
-GREEN = np.array([0.1, 0.8, 0.1])
-RED = np.array([0.9, 0.1, 0.1])
-BLUE = np.array([0.15, 0.3, 0.95])
 
 
-def overlay(image: np.ndarray, failure: np.ndarray, in_range: np.ndarray,
-            alpha: float = 0.5) -> np.ndarray:
-    """Colour the image: green predicted correct, red predicted failure, blue out of range."""
-    img = image.astype(np.float64) / 255.0
-    colour = np.where(failure[..., None], RED, GREEN)
-    colour = np.where(in_range[..., None], colour, BLUE)
-    return (1 - alpha) * img + alpha * colour
 
 
-def qualitative_figure(panels: list[dict], path: str) -> None:
-    """Rows: ground-truth failures then each method; one column per sample frame.
-
-    ``panels``: one dict per column with ``title``, ``image`` (H,W,3 uint8), ``in_range``
-    (H,W bool) and ``rows``: {row name: (H,W) bool failure map}.
-    """
-    names = list(panels[0]["rows"])
-    fig, axes = plt.subplots(len(names), len(panels),
-                             figsize=(3.3 * len(panels), 2.5 * len(names)), squeeze=False)
-    for j, panel in enumerate(panels):
-        for i, name in enumerate(names):
-            ax = axes[i, j]
-            ax.imshow(overlay(panel["image"], panel["rows"][name], panel["in_range"]))
-            ax.set_xticks([])
-            ax.set_yticks([])
-            if j == 0:
-                ax.set_ylabel(name, fontsize=9)
-            if i == 0:
-                ax.set_title(panel["title"], fontsize=9)
-    fig.suptitle("Depth failures: green predicted correct, red predicted failure, "
-                 "blue out of range", fontsize=10)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)

@@ -12,13 +12,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ipr_exp.evaluation.failure_prediction import (
-    METRIC_COLUMNS,
-    FailurePrediction,
+from ipr_exp.evaluation.failure_prediction import METRIC_COLUMNS, FailurePrediction
+from ipr_exp.report.stereo_figures import (
     qualitative_figure,
     reliability_figure,
+    sparsification_figure,
 )
-from ipr_exp.evaluation.sparsification import sparsification_figure
 
 #: the qualitative figure's first row: where F really fails
 GT_ROW = "Ground truth (F)"

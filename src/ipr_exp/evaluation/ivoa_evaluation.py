@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ipr_exp.evaluation import ivoa_figures as figs
 from ipr_exp.evaluation.clustering import cluster_failures
 from ipr_exp.evaluation.ivoa_metrics import (
     classification_rows,
@@ -26,6 +25,7 @@ from ipr_exp.evaluation.label_persistence import persistence_rows
 from ipr_exp.evaluation.obstacle_errors import OperatingPoint, error_rows
 from ipr_exp.introspection.patch_classifier import PatchClassifier
 from ipr_exp.labelers.cross_sensor import FN, FP, UNKNOWN
+from ipr_exp.report import ivoa_figures as figs
 from ipr_exp.report.tables import write_table
 
 log = logging.getLogger(__name__)

@@ -15,14 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from sklearn.metrics import roc_auc_score  # noqa: E402
-
-from ipr_exp.report.figure_io import save_figure  # noqa: E402
+import numpy as np
+from sklearn.metrics import roc_auc_score
 
 #: removed fractions f = 0, 0.01, ..., 0.99
 FRACTIONS = np.arange(100) / 100.0
@@ -81,24 +75,3 @@ def failure_auroc(errors: np.ndarray, p_failure: np.ndarray, threshold_m: float)
     return float(roc_auc_score(truth, p))
 
 
-def sparsification_figure(curves: dict[str, dict[str, Sparsification]], path: str) -> None:
-    """One panel per split (ID, OOD): every method's curve and the oracle (dashed)."""
-    splits = sorted({s for per in curves.values() for s in per})
-    fig, axes = plt.subplots(1, len(splits), figsize=(5.2 * len(splits), 4.0), squeeze=False)
-    for ax, split in zip(axes.flat, splits, strict=True):
-        oracle_drawn = False
-        for method, per in curves.items():
-            if split not in per:
-                continue
-            sp = per[split]
-            ax.plot(100 * sp.fractions, sp.method, lw=1.4,
-                    label=f"{method} (AUSE {sp.ause:.2f})")
-            if not oracle_drawn:
-                ax.plot(100 * sp.fractions, sp.oracle, "k--", lw=1.0, label="oracle")
-                oracle_drawn = True
-        ax.set_title(f"Sparsification, {split}", fontsize=10)
-        ax.set_xlabel("most uncertain pixels removed (%)")
-        ax.set_ylabel("mean |depth error| of the rest (m)")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=110)

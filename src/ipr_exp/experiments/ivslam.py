@@ -507,7 +507,7 @@ def _write_recognition(ctx: StageContext, recog: pd.DataFrame, results: Path) ->
 
 def _figures(per: pd.DataFrame, runs: dict, by_key: dict, rank: pd.DataFrame,
              agg: pd.DataFrame, results: Path) -> None:
-    from ipr_exp.evaluation import ivslam_figures as figs
+    from ipr_exp.report import ivslam_figures as figs
 
     per0 = per[per["repeat"] == 0]
     figs.per_trajectory_bars(per0, results / "slam_per_trajectory.png")

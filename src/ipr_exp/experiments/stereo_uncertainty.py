@@ -45,7 +45,6 @@ from ipr_exp.data.splits import resolve_split
 from ipr_exp.evaluation.compute_cost import (
     COLUMNS,
     ComputeCost,
-    cost_figure,
     perception_recipe,
 )
 from ipr_exp.evaluation.failure_prediction import FailurePrediction
@@ -68,6 +67,7 @@ from ipr_exp.perception.stereo_weights import (
 from ipr_exp.pipeline import StageContext
 from ipr_exp.progress import progress
 from ipr_exp.report.degenerate import failure_table_reasons, record_degenerate
+from ipr_exp.report.stereo_figures import cost_figure
 from ipr_exp.report.tables import write_table
 from ipr_exp.stages.conformal_sessions import conformal_sessions
 from ipr_exp.training.stereo_members import (

@@ -33,7 +33,7 @@ from ipr_exp.perception.stereo_weights import (
     why_not_usable,
 )
 from ipr_exp.pipeline import StageContext
-from ipr_exp.report.learning_curve import learning_curve_figure
+from ipr_exp.report.stereo_figures import learning_curve_figure
 from ipr_exp.tracking import git_info, lightning_logger
 from ipr_exp.training.datasets import CropDataset, ordered_loader, seeded_loader
 from ipr_exp.training.stereo_module import StereoNetModule

@@ -11,7 +11,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ipr_exp.evaluation.clustering import ClusterResult  # noqa: E402
 from ipr_exp.labelers.cross_sensor import CLASSES  # noqa: E402
 from ipr_exp.report.figure_io import save_figure  # noqa: E402
 
@@ -115,8 +114,9 @@ def qualitative_figure(frames: list[dict[str, Any]], path: Path) -> Path:
     return path
 
 
-def tsne_figure(result: ClusterResult, path: Path, samples: int = 6) -> Path:
-    """t-SNE of failure embeddings coloured by cluster, with sample patches per cluster."""
+def tsne_figure(result: Any, path: Path, samples: int = 6) -> Path:
+    """t-SNE of failure embeddings coloured by cluster, with sample patches per cluster
+    (``result``: an ``evaluation.clustering.ClusterResult``)."""
     k = max(1, result.k)
     fig = plt.figure(figsize=(11, max(4.0, 1.2 * k + 1)))
     ax = fig.add_axes((0.05, 0.1, 0.5, 0.8))
