@@ -173,6 +173,24 @@ def test_label_noise_counts_only_patches_both_references_label() -> None:
     assert np.isnan(pooled_noise_rate([(0, float("nan"))]))
 
 
+def test_split_label_stats_count_classes_noise_and_the_depth_error() -> None:
+    from ipr_exp.evaluation.label_noise import SplitLabelStats
+    from ipr_exp.labelers.cross_sensor import CLASSES
+
+    stats = SplitLabelStats(CLASSES)
+    stats.add(np.array([TP, TN, FP, -1, FN]), np.array([[1.0, -3.0], [np.nan, 2.0]]),
+              np.array([TP, FP, FP, TN, -1]))
+    stats.add(np.array([TN, TN]), np.full((2, 2), np.nan), None)  # no GT, no finite error
+    summary = stats.summary()
+    assert summary["class_counts"] == {"TP": 1, "TN": 3, "FP": 1, "FN": 1}
+    assert summary["compared_patches"] == 3
+    assert summary["label_noise_rate"] == pytest.approx(1 / 3)
+    metrics = stats.metrics("id_test")
+    assert metrics["depth_mae_vs_reference_id_test"] == pytest.approx(2.0)
+    assert metrics["labels_id_test_TN"] == 3.0
+    assert np.isnan(SplitLabelStats(CLASSES).metrics("x")["depth_mae_vs_reference_x"])
+
+
 def test_obstacle_rows_and_headline_metrics_of_one_split() -> None:
     from ipr_exp.evaluation.ivoa_metrics import classification_rows, headline_metrics
     from ipr_exp.evaluation.obstacle_errors import driven_m, error_rows
