@@ -8,6 +8,15 @@ profile:
   sim_splits:  # which simulated sessions are train / ID test (OOD test: the schema's neighborhood/*)
     train: [city/s000, city/s001, city/s002, city/s004, city/s005]
     id_test: [city/s003]
+  # recorded, not undone (undoing it would be a second change after reading results):
+  # REPORT.md marks these ID rows at seed 0; a replicate seed's sessions are sealed
+  unsealed_tests:
+    id_test:
+      seeds: [0]
+      why: >-
+        city/s003's weather was changed (leaves to snow) and a night-and-snow training
+        session (s005) added after IVOA's missed obstacles on s003 had been analysed (ID
+        macro F1 0.64 -> 0.68; docs/SIMULATOR.md, "Test sessions")
 sim:
   width: 320
   height: 240

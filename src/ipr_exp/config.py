@@ -123,6 +123,10 @@ class ProfileConfig:
     #: split patterns of the simulated dataset at this profile's session counts
     sim_splits: dict[str, list[str]] = field(default_factory=lambda: {
         "train": ["city/*"], "id_test": [], "ood_test": ["neighborhood/*"]})
+    #: test splits chosen or changed after their results were read: ``{split: {seeds:
+    #: [...], why: "..."}}``; at those seeds their numbers are no sealed test, and
+    #: REPORT.md says so beside every table with rows of that split (docs/SIMULATOR.md)
+    unsealed_tests: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

@@ -120,3 +120,27 @@ def test_pipeline_status_reads_in_the_chains_order_and_not_as_a_running_report(
     assert rows == ["simulate", "train", "evaluate", "report"]
     assert "writing this report" in section and "running" not in section
     assert "failed" in section
+
+
+def test_an_unsealed_test_split_is_marked_beside_its_tables_at_its_seeds_only(
+        tmp_path: Path) -> None:
+    """Issue 30, item 3: a test split changed after its results were read is recorded in
+    the profile (``unsealed_tests``), and REPORT.md says so beside its tables."""
+    from helpers import compose_cfg
+
+    ours = FAILURE_PREDICTION_ID.copy()
+    write_table(ours, tmp_path, "failure_prediction_id")
+    write_table(ours, tmp_path, "failure_prediction_ood")
+    unsealed = {"id_test": {"seeds": [0], "why": "s003 was redesigned"}}
+    text = build_report(tmp_path, "default", unsealed, 0)
+    id_section = text.split("## Learned stereo: failure prediction, in distribution")[1]
+    assert "Not a sealed test at seed 0" in id_section.split("##")[0]
+    assert "s003 was redesigned" in id_section.split("##")[0]
+    ood_section = text.split("## Learned stereo: failure prediction, out of distribution")[1]
+    assert "Not a sealed test" not in ood_section.split("##")[0]
+    assert "Not a sealed test" not in build_report(tmp_path, "default", unsealed, 1)
+    # the default profile records its redesigned ID session
+    cfg = compose_cfg([])
+    assert list(cfg.profile.unsealed_tests.id_test.seeds) == [0]
+    assert "s003" in cfg.profile.unsealed_tests.id_test.why
+    assert not compose_cfg(["profile=fast"]).profile.unsealed_tests

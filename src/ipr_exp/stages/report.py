@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
+from omegaconf import OmegaConf
 
 from ipr_exp.atomic_io import atomic_write_text
 from ipr_exp.config import STAGE_ORDER
@@ -219,8 +221,36 @@ def _other_data(table: dict | None, figure: dict | None) -> str:
     return describe(figure)
 
 
-def build_report(results_dir: Path, profile: str) -> str:
-    """Markdown of everything in ``results_dir``; missing tables are listed as not yet run."""
+#: the tables that hold rows of each test split (an unsealed split marks them)
+SPLIT_TABLES: dict[str, tuple[str, ...]] = {
+    "id_test": ("hard_case_effects", "ivoa_classification", "ivoa_obstacle_errors",
+                "ivoa_conformal_sets", "ivoa_label_persistence", "error_clusters",
+                "perception_accuracy", "failure_prediction_id", "conformal_coverage"),
+    "ood_test": ("hard_case_effects", "ivoa_classification", "ivoa_obstacle_errors",
+                 "ivoa_conformal_sets", "ivoa_label_persistence", "error_clusters",
+                 "perception_accuracy", "failure_prediction_ood", "conformal_coverage"),
+}
+
+
+def unsealed_notes(unsealed: dict[str, Any] | None, seed: int | None) -> dict[str, list[str]]:
+    """Per table, a line for each of its test splits that this seed did not keep sealed
+    (``profile.unsealed_tests``)."""
+    out: dict[str, list[str]] = {}
+    for split, entry in (unsealed or {}).items():
+        if seed is None or int(seed) not in [int(s) for s in entry.get("seeds", [])]:
+            continue
+        line = (f"**Not a sealed test at seed {seed}:** the `{split}` rows. "
+                f"{str(entry.get('why', '')).strip()}. Read the claim from the replicate "
+                "seeds, whose sessions nobody looked at before their numbers were written.")
+        for stem in SPLIT_TABLES.get(str(split), ()):
+            out.setdefault(stem, []).append(line)
+    return out
+
+
+def build_report(results_dir: Path, profile: str, unsealed: dict[str, Any] | None = None,
+                 seed: int | None = None) -> str:
+    """Markdown of everything in ``results_dir``; missing tables are listed as not yet run.
+    ``unsealed`` / ``seed``: the profile's ``unsealed_tests`` and the run's seed."""
     lines = [f"# ipr-exp report: profile `{profile}`", "",
              "Our numbers come from this run's `results/` folder; the paper's numbers are "
              "from its AirSim and real-robot experiments (REFERENCE.md section 2).", ""]
@@ -245,6 +275,7 @@ def build_report(results_dir: Path, profile: str) -> str:
     shown: set[Path] = set()
     missing = []
     degenerate = recorded_degenerate(results_dir)
+    not_sealed = unsealed_notes(unsealed, seed)
     for stem, title in SECTIONS:
         csv = results_dir / f"{stem}.csv"
         if not csv.exists():
@@ -254,6 +285,8 @@ def build_report(results_dir: Path, profile: str) -> str:
         if stem in degenerate:
             lines += [f"**This table is degenerate and measures nothing:** "
                       f"{'; '.join(degenerate[stem])}.", ""]
+        for note in not_sealed.get(stem, []):
+            lines += [note, ""]
         if stem in SECTION_NOTES:
             lines += [SECTION_NOTES[stem], ""]
         stamp = provenance.get(csv.name)
@@ -288,7 +321,10 @@ def build_report(results_dir: Path, profile: str) -> str:
 
 
 def run(ctx: StageContext) -> None:
-    text = build_report(ctx.results_dir, str(ctx.cfg.profile.name))
+    unsealed = OmegaConf.to_container(ctx.cfg.profile.get("unsealed_tests") or {},
+                                      resolve=True)
+    text = build_report(ctx.results_dir, str(ctx.cfg.profile.name), unsealed,  # type: ignore[arg-type]
+                        int(ctx.cfg.seed))
     path = ctx.results_dir / "REPORT.md"
     atomic_write_text(path, text)
     ctx.tracker.log_artifact(path)
