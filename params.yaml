@@ -357,7 +357,7 @@ stereo_uncertainty:
     calibration_frames: 30
 ivslam:
   perception:
-    _target_: ipr_exp.perception.vslam.tracker.SlamSettings
+    _target_: ipr_exp.perception.vslam.settings.SlamSettings
     reference_width: 640
     n_features: 1000
     scale_factor: 1.2

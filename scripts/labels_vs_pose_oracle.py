@@ -55,7 +55,7 @@ def main(args: list[str]) -> None:
     predictor = None
     if net_path:
         from ipr_exp.introspection.costmap_net import CostmapPredictor
-        from ipr_exp.perception.vslam.tracker import costs_at
+        from ipr_exp.perception.vslam.costs import costs_at
 
         predictor = CostmapPredictor(Path(net_path))
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):

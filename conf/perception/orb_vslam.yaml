@@ -2,7 +2,7 @@
 # Pixel settings and feature counts are given for a 640 px wide image and scaled with the
 # dataset's image width when SLAM sees its first frame (SlamSettings.for_width), so KITTI
 # (1226 px) gets ~1900 features and 30 px search radii, a 320 px simulation 500 and 7.5 px.
-_target_: ipr_exp.perception.vslam.tracker.SlamSettings
+_target_: ipr_exp.perception.vslam.settings.SlamSettings
 reference_width: 640
 n_features: 1000
 scale_factor: 1.2

@@ -13,7 +13,7 @@ from ipr_exp.labelers.spatiotemporal import (
     pose_chi2,
     relative_pose_error,
 )
-from ipr_exp.perception.vslam.tracker import FrameLog
+from ipr_exp.perception.vslam.records import FrameLog
 
 
 def _T(yaw: float, t: tuple[float, float, float]) -> np.ndarray:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ipr_exp.introspection.oracle_cost import OracleScale, fit_scale, oracle_costmap
-from ipr_exp.perception.vslam.tracker import FrameLog
+from ipr_exp.perception.vslam.records import FrameLog
 
 
 def test_fit_scale_takes_the_training_quantiles_and_ignores_non_finite() -> None:

@@ -150,7 +150,7 @@ def test_tag_oracle_closes_what_the_hard_case_explains() -> None:
 
 def _log(index: int, event: str, uv: list[list[float]], ids: list[int], map_id: int = 0
          ) -> object:
-    from ipr_exp.perception.vslam.tracker import FrameLog
+    from ipr_exp.perception.vslam.records import FrameLog
 
     n = len(ids)
     return FrameLog(index, 0.1 * index, event, map_id, np.eye(4), uv=np.array(uv, float),

@@ -237,7 +237,7 @@ def test_information_scaling_removes_a_consistent_bias_the_huber_rule_keeps() ->
     IV-SLAM's Huber rule alone leaves the bias exactly: the last round runs without the
     kernel (ORB-SLAM2's PoseOptimization), so thresholds act only through which edges the
     gate drops, and these pass it. The information scaling removes the bias."""
-    from ipr_exp.perception.vslam.tracker import information_weight
+    from ipr_exp.perception.vslam.costs import information_weight
 
     pts = _scene(200, seed=11)
     T_true = _pose(0.0, 0.0, (0.0, 0.0, 0.0))

@@ -32,7 +32,8 @@ import numpy as np
 import pandas as pd
 
 from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors
-from ipr_exp.perception.vslam.tracker import FrameLog, costs_at
+from ipr_exp.perception.vslam.costs import costs_at
+from ipr_exp.perception.vslam.records import FrameLog
 
 TOP_PCT = (10, 20, 30, 40, 50, 60, 70, 80, 90, 100)
 RANKING_COLUMNS = ("top_pct", "random", "introspection", "ideal", "gap_closed")

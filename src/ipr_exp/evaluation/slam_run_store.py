@@ -21,7 +21,7 @@ from ipr_exp.atomic_io import atomic_open
 from ipr_exp.data.errors import DataError
 from ipr_exp.evaluation.slam_jobs import SessionJob, SlamRun
 from ipr_exp.perception.vslam.logio import logs_from_arrays, logs_to_arrays
-from ipr_exp.perception.vslam.tracker import SubTrajectory
+from ipr_exp.perception.vslam.records import SubTrajectory
 from ipr_exp.safe_files import UnsafeFileError, load_npz
 
 

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from ipr_exp.labelers.gt_reprojection import gt_reprojection_errors, point_key
-from ipr_exp.perception.vslam.tracker import FrameLog, nearest_pixels
+from ipr_exp.perception.vslam.costs import nearest_pixels
+from ipr_exp.perception.vslam.records import FrameLog
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ipr_exp.perception.vslam.tracker import FrameLog, nearest_pixels
+from ipr_exp.perception.vslam.costs import nearest_pixels
+from ipr_exp.perception.vslam.records import FrameLog
 
 
 class FeatureErrors(NamedTuple):

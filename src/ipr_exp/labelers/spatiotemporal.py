@@ -17,7 +17,7 @@ from scipy.stats import chi2 as chi2_dist
 
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.labelers.costmap_gp import CostmapGP, paint_sparse
-from ipr_exp.perception.vslam.tracker import FrameLog
+from ipr_exp.perception.vslam.records import FrameLog
 
 # The original's fixed frame and motion gates (REFERENCE.md section 3); not settings in conf.
 #: 95% chi-square quantile for 6 dof: the frame gate on the relative pose error

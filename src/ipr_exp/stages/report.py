@@ -321,8 +321,8 @@ def build_report(results_dir: Path, profile: str, unsealed: dict[str, Any] | Non
 
 
 def run(ctx: StageContext) -> None:
-    unsealed = OmegaConf.to_container(ctx.cfg.profile.get("unsealed_tests") or {},
-                                      resolve=True)
+    node = ctx.cfg.profile.get("unsealed_tests")
+    unsealed = OmegaConf.to_container(node, resolve=True) if node else {}
     text = build_report(ctx.results_dir, str(ctx.cfg.profile.name), unsealed,  # type: ignore[arg-type]
                         int(ctx.cfg.seed))
     path = ctx.results_dir / "REPORT.md"

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ipr_exp.atomic_io import atomic_open
-from ipr_exp.perception.vslam.tracker import FrameLog
+from ipr_exp.perception.vslam.records import FrameLog
 from ipr_exp.safe_files import load_npz
 
 EVENTS = ("init", "tracked", "lost", "skipped")

@@ -12,10 +12,7 @@ Huber threshold).
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
-from dataclasses import dataclass, field, fields, replace
 from itertools import chain
-from typing import Protocol
 
 import cv2
 import numpy as np
@@ -24,9 +21,14 @@ from scipy.spatial import cKDTree
 from ipr_exp.contracts.distributions import HuberReprojection
 from ipr_exp.data.calib import StereoCalib
 from ipr_exp.perception.vslam import backend
+from ipr_exp.perception.vslam.costs import (
+    CostFn,
+    EdgeOracle,
+    costs_at,
+    information_weight,
+)
 from ipr_exp.perception.vslam.frontend import (
     TH_HIGH,
-    FrontendConfig,
     OrbFrontend,
     StereoFeatures,
     best_per_row,
@@ -35,35 +37,15 @@ from ipr_exp.perception.vslam.frontend import (
     unique_targets,
 )
 from ipr_exp.perception.vslam.map import KeyFrame, Map
+from ipr_exp.perception.vslam.records import FrameLog, SubTrajectory
+from ipr_exp.perception.vslam.settings import SlamSettings
 
 log = logging.getLogger(__name__)
 
-#: a cost-map function: left image -> per-pixel cost in [0, 1]. An object with a
-#: ``frame_cost(index, left)`` method is asked through it instead (a cost that depends on the
-#: frame, not only on its image: the oracle cost map of ``introspection.oracle_cost``)
-CostFn = Callable[[np.ndarray], np.ndarray]
 
 
-class EdgeOracle(Protocol):
-    """Costs that depend on the matched map point, not only on the pixel: asked for every
-    pose optimisation's edges (``introspection.pose_oracle``)."""
-
-    def edge_costs(self, index: int, last_index: int, T_last: np.ndarray,
-                   points_w: np.ndarray, obs: np.ndarray, sigmas: np.ndarray,
-                   intr: tuple[float, float, float, float, float]) -> np.ndarray: ...
 
 
-#: settings measured in pixels, given at ``reference_width`` and scaled with the image width
-PIXEL_SETTINGS = ("patch_size", "cell_px", "max_disparity_px", "subpixel_window",
-                  "subpixel_search", "search_radius_px", "local_search_radius_px",
-                  "pnp_window_px", "pnp_reprojection_px")
-#: counts that follow the image width too (ORB-SLAM2: 1000 features at 640 px, 1200 at 752
-#: (EuRoC), 2000 at 1241 (KITTI): roughly proportional to the width)
-COUNT_SETTINGS = ("n_features", "max_new_points", "max_local_points", "min_init_points")
-#: floors below which a scaled setting stops working (an ORB descriptor needs an 11 px
-#: patch; SAD refinement a 7x7 window and +-3 px)
-SETTING_FLOORS = {"patch_size": 11, "subpixel_window": 3, "subpixel_search": 3,
-                  "cell_px": 8, "local_search_radius_px": 2.0}
 #: ORB-SLAM2's TrackWithMotionModel: with fewer than this x ``min_matches`` matches the
 #: projection search is repeated at this x the radius
 WIDEN_SEARCH = 2
@@ -74,131 +56,18 @@ MIN_PNP_MATCHES = 6
 PNP_CONFIDENCE = 0.99
 
 
-def nearest_pixels(uv: np.ndarray, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """(u, v) integer columns and rows of each keypoint's nearest pixel inside ``shape``."""
-    h, w = shape[:2]
-    return (np.clip(np.rint(uv[:, 0]).astype(int), 0, w - 1),
-            np.clip(np.rint(uv[:, 1]).astype(int), 0, h - 1))
 
 
-#: the smallest information weight a cost gives (c = 1: sigma x ~32)
-INFO_FLOOR = 1e-3
 
 
-def information_weight(cost: np.ndarray) -> np.ndarray:
-    """(1 - c)^2 for costs c in [0, 1], floored at :data:`INFO_FLOOR`: a feature predicted to
-    be off by much counts as a far noisier measurement, not only as a heavier-tailed one."""
-    c = np.clip(np.asarray(cost, np.float64), 0.0, 1.0)
-    return np.maximum((1.0 - c) ** 2, INFO_FLOOR)
 
 
-def costs_at(costmap: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """The cost c in [0, 1] of each feature: the cost map at its nearest pixel, so the
-    tracker and the feature ranking read a feature's cost the same way."""
-    u, v = nearest_pixels(uv, costmap.shape)
-    return np.clip(costmap[v, u].astype(float), 0.0, 1.0)
 
 
-@dataclass
-class SlamSettings(FrontendConfig):
-    """Every setting of the stereo SLAM (``conf/perception/orb_vslam.yaml``).
-
-    Extraction and stereo-matching settings are inherited from :class:`FrontendConfig`,
-    so the two cannot drift apart. Pixel-valued settings and feature counts are given for
-    an image ``reference_width`` wide; :meth:`for_width` scales them to the dataset's
-    images, so KITTI (1226 px) and a 320 px simulation each get settings made for their size.
-    """
-
-    reference_width: int = 640
-    search_radius_px: float = 15.0
-    local_search_radius_px: float = 5.0
-    min_init_points: int = 100
-    min_matches: int = 10
-    min_tracked: int = 30
-    pnp_window_px: float = 160.0
-    pnp_reprojection_px: float = 4.0
-    pnp_ratio: float = 0.8
-    pnp_iterations: int = 100
-    recheck_ratio: float = 0.5
-    ba_rounds: int = 4
-    ba_iterations: int = 10
-    robust_rounds: int = 3
-    #: how each motion-only BA round is solved (backend.MOTION_ONLY_SOLVERS): the same error
-    #: minimised, "gtsam" ~10x slower (map points pinned as variables)
-    motion_only_solver: str = "vectorised"
-    #: also scale each edge's information by (1 - c)^2 (floored at INFO_FLOOR), in motion-only
-    #: and local BA; outlier gates keep the unscaled sigma. Off: REFERENCE.md s3's consumer
-    #: (the Huber threshold alone). A measured alternative (docs/IVSLAM.md)
-    cost_information: bool = False
-    theta_max: float = backend.THETA_MAX_STEREO
-    local_ba_keyframes: int = 5
-    local_ba_iterations: list[int] = field(default_factory=lambda: [5, 10])
-    kf_max_frames: int = 10
-    kf_ref_ratio: float = 0.75
-    kf_close_tracked_frac: float = 0.05
-    kf_close_new_frac: float = 0.035
-    kf_min_tracked: int = 15
-    close_depth_baselines: float = 35.0
-    max_new_points: int = 300
-    failure_keyframes: int = 3
-    max_local_points: int = 2000
-    #: floor on the width-scaled feature count (0 = none): ORB-SLAM2's configurations never
-    #: go below 1000 features, and at 320 px half of that loses accuracy (docs/IVSLAM.md)
-    min_features: int = 0
-
-    def __post_init__(self) -> None:
-        if self.motion_only_solver not in backend.MOTION_ONLY_SOLVERS:
-            raise ValueError(f"perception.motion_only_solver: '{self.motion_only_solver}' is "
-                             f"not one of {', '.join(backend.MOTION_ONLY_SOLVERS)}")
-
-    def frontend(self) -> FrontendConfig:
-        return FrontendConfig(**{f.name: getattr(self, f.name) for f in fields(FrontendConfig)})
-
-    def for_width(self, width: int) -> SlamSettings:
-        """A copy with pixel settings and counts scaled from ``reference_width`` to ``width``."""
-        k = float(width) / float(self.reference_width)
-        if abs(k - 1.0) < 1e-9 and self.n_features >= self.min_features:
-            return self
-        out = replace(self, reference_width=int(width))
-        floors = {**SETTING_FLOORS, "n_features": max(self.min_features, 1)}
-        for name in PIXEL_SETTINGS + COUNT_SETTINGS:
-            v = getattr(self, name)
-            scaled = max(v * k, floors.get(name, 1))
-            setattr(out, name, int(round(scaled)) if isinstance(v, int) else float(scaled))
-        return out
 
 
-@dataclass
-class FrameLog:
-    """What SLAM did on one frame: the labeler's raw material and the evaluation's input.
-
-    ``uv``, ``chi2``, ``n_seen``, ``cost`` and ``point_ids`` describe the features of the
-    final motion-only BA round (``inlier`` after its last gate).
-    """
-
-    index: int
-    timestamp: float
-    event: str  # "init", "tracked", "lost", "skipped"
-    map_id: int
-    T_wc: np.ndarray | None
-    keyframe: bool = False
-    uv: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    chi2: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    inlier: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
-    n_seen: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
-    cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    point_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
-    n_features: int = 0
 
 
-@dataclass
-class SubTrajectory:
-    """Frames tracked by one map; saved for evaluation when the map grew enough keyframes."""
-
-    map_id: int
-    frames: list[int]
-    poses: list[np.ndarray]
-    n_keyframes: int
 
 
 class StereoSlam:
