@@ -10,13 +10,9 @@ import pytest
 import torch
 
 from ipr_exp.contracts.distributions import Piecewise
-from ipr_exp.introspection.patch_classifier import (
-    InverseFrequencySampler,
-    PatchClassifier,
-    build_alexnet,
-    macro_f1,
-    weighted_argmax,
-)
+from ipr_exp.introspection.patch_classifier import PatchClassifier
+from ipr_exp.introspection.patch_decision import macro_f1, weighted_argmax
+from ipr_exp.introspection.patch_net import InverseFrequencySampler, build_alexnet
 from ipr_exp.labelers.cross_sensor import FN, FP, TN, TP
 
 logging.getLogger("lightning").setLevel(logging.ERROR)

@@ -38,7 +38,8 @@ from ipr_exp.evaluation.error_sources import BLIND_BAND, blind_band_frac, tag_fr
 from ipr_exp.evaluation.ivoa_evaluation import FailureSet, IvoaEvaluation, SplitScores
 from ipr_exp.evaluation.label_noise import SplitLabelStats, pooled_noise_rate
 from ipr_exp.evaluation.obstacle_errors import OperatingPoint, choose_operating_point, driven_m
-from ipr_exp.introspection.patch_classifier import PatchClassifier, macro_f1
+from ipr_exp.introspection.patch_classifier import PatchClassifier
+from ipr_exp.introspection.patch_decision import macro_f1
 from ipr_exp.labelers.cross_sensor import CLASSES, UNKNOWN, CrossSensorLabeler
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid
 from ipr_exp.pipeline import StageContext
