@@ -23,6 +23,7 @@ stages:
       - src/ipr_exp/report
       - src/ipr_exp/contracts/__init__.py
       - src/ipr_exp/contracts/checkpoints.py
+      - src/ipr_exp/contracts/failure.py
       - src/ipr_exp/components.py
       - src/ipr_exp/safe_files.py
       - src/ipr_exp/worker_lifetime.py

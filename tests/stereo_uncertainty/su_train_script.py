@@ -45,8 +45,11 @@ class Recorder(L.Callback):
 
 
 def settings(ddp: bool) -> TrainerSettings:
-    name = "ddp" if ddp else "cpu"
-    cfg = yaml.safe_load((REPO / "conf" / "trainer" / f"{name}.yaml").read_text())
+    cfg = yaml.safe_load((REPO / "conf" / "trainer" / "cpu.yaml").read_text())
+    if ddp:  # ddp.yaml extends cpu.yaml (its defaults list)
+        over = yaml.safe_load((REPO / "conf" / "trainer" / "ddp.yaml").read_text())
+        over.pop("defaults")
+        cfg.update(over)
     cfg.pop("_target_")
     if ddp:
         cfg.update(accelerator="cpu", devices=2, process_group_backend="gloo",
