@@ -126,12 +126,13 @@ def perceive(ctx: StageContext) -> None:
 def label(ctx: StageContext) -> None:
     """L_F: per-pixel errors and per-patch labels against the supervisory sensor and GT."""
     labeler: CrossSensorLabeler = instantiate(ctx.cfg.ivoa.labeler)
+    gt_labeler = labeler.with_reference("depth")  # the same rule, to measure label noise
     metrics: dict[str, float] = {}
     summary: dict[str, Any] = {}
     for split, seqs in _splits(ctx).items():
         stats = SplitLabelStats(CLASSES)
         for seq in seqs:
-            _label_session(ctx, labeler, split, seq, stats)
+            _label_session(ctx, labeler, gt_labeler, split, seq, stats)
         summary[split] = stats.summary()
         metrics.update(stats.metrics(split))
     metrics["label_noise_rate"] = pooled_noise_rate(  # of the experiment's own splits
@@ -143,11 +144,11 @@ def label(ctx: StageContext) -> None:
     ctx.tracker.log_artifact(path)
 
 
-def _label_session(ctx: StageContext, labeler: CrossSensorLabeler, split: str, seq: Any,
+def _label_session(ctx: StageContext, labeler: CrossSensorLabeler,
+                   gt_labeler: CrossSensorLabeler, split: str, seq: Any,
                    stats: SplitLabelStats) -> None:
     """Label every perceived frame of ``seq`` against the supervisory sensor and, with
-    the same rule, against ground truth (to measure label noise); write its npz."""
-    gt_labeler = labeler.with_reference("depth")
+    the same rule (``gt_labeler``), against ground truth; write its npz."""
     data = _read(ctx, "perceive", split, seq)
     det = _detector(ctx.cfg, seq)
     grid = det.patch_grid(seq.width, seq.height)

@@ -170,6 +170,7 @@ def perceive(ctx: StageContext) -> None:
     train_id = "" if applied else training_data_id(train, train_seqs)
     for method in methods:
         method.prepare(stage, nets, train, train_id)
+    sgbm = instantiate(cfg.sgbm)  # F's accuracy beside the classical matcher's
     metrics: dict[str, float] = {}
     accuracy: list[dict] = []
     for split in SPLITS:
@@ -178,13 +179,14 @@ def perceive(ctx: StageContext) -> None:
         frames = train if split == "train" else load_frames(
             resolve_split(ctx.cfg.dataset, split), int(sched.eval_frames_per_session),
             need_supervisory=False)
-        accuracy += _perceive_split(ctx, split, frames, nets[0], methods, out_dir, metrics)
+        accuracy += _perceive_split(ctx, split, frames, nets[0], methods, sgbm, out_dir,
+                                    metrics)
     _perceive_conformal(ctx, nets[0], methods, out_dir, metrics)
     _write_perceive_metrics(ctx, accuracy, metrics, out_dir)
 
 
 def _perceive_split(ctx: StageContext, split: str, frames: dict, f: nn.Module,
-                    methods: list[UncertaintyMethod], out_dir: Path,
+                    methods: list[UncertaintyMethod], sgbm: Any, out_dir: Path,
                     metrics: dict[str, float]) -> list[dict]:
     """F and every method's perceive hook on one split's frames -> ``<split>.npz``; the
     accuracy rows of F, the methods' own estimates and SGBM (test splits only)."""
@@ -197,8 +199,7 @@ def _perceive_split(ctx: StageContext, split: str, frames: dict, f: nn.Module,
         _perceive_calibration(cfg, frames, methods, out_dir, metrics)
     else:  # the accuracy table is of the test splits only
         max_depth, threshold = float(cfg.evaluation.max_depth_m), float(cfg.evaluation.threshold_m)
-        accs = _f_and_sgbm_accuracy(frames, res["f_disp"], instantiate(cfg.sgbm), max_depth,
-                                    threshold)  # F's accuracy beside the classical matcher's
+        accs = _f_and_sgbm_accuracy(frames, res["f_disp"], sgbm, max_depth, threshold)
         own: dict[str, AccuracyAccumulator] = {}
         for method in methods:
             got = method.perceive(frames, split)
