@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from ipr_exp.evaluation.compute_cost import CostSpec, measure_memory
@@ -95,3 +96,32 @@ def test_on_a_gpu_time_and_memory_come_from_the_device() -> None:
     mem = measure_memory(CostSpec("M", "total", 16, 16, "cuda", 1,
                                   {"runner": "su_cost_runners.allocating_runner"}))
     assert mem["memory_mb"] == pytest.approx(8e6 / 2 ** 20, rel=0.05)  # on the device
+
+
+def test_compared_runners_take_turns_so_a_burst_of_load_hits_them_alike() -> None:
+    """A method's total and extra (and a baseline's two forms) are timed run by run in
+    turn: a slow spell of the machine (here runs 3 to 5) lands on
+    both, where timing them one block after the other put it on one block only and once
+    read a total below its own extra. (torch's Timer runs each measured call twice
+    untimed first: 3 calls per measurement.)"""
+    import time
+
+    from ipr_exp.evaluation.compute_cost import time_runners
+
+    calls: list[str] = []
+
+    def runner(name: str, ms: float):
+        def run() -> None:
+            calls.append(name)
+            time.sleep((ms + (20.0 if 20 <= len(calls) - 1 <= 37 else 0.0)) / 1e3)
+        return run
+
+    total, extra = time_runners([runner("total", 4.0), runner("extra", 2.0)], "cpu",
+                                runs=7, warmup=1)
+    assert calls == ["total", "extra"] + (["total"] * 3 + ["extra"] * 3) * 7
+    assert len(total) == len(extra) == 7
+    # the slow spell shows in the same runs of both, and in no other
+    slow = np.arange(7) // 3 == 1
+    assert (total[slow] > 15).all() and (extra[slow] > 15).all()
+    assert (total[~slow] < 15).all() and (extra[~slow] < 15).all()
+    assert (total > extra).all()

@@ -24,7 +24,9 @@ fixed to ``threads`` on the CPU.
 Form: a baseline whose recipe has ``parallel`` (its S samples / N members as one batched
 or vectorised pass, or one after another) is timed in both forms and measured in the
 faster one on the device at hand (``form``; ``other_form_total_time_ms`` keeps the
-other's time), so no ratio rests on a baseline run slower than it need be.
+other's time), so no ratio rests on a baseline run slower than it need be. A method's
+forms, total and extra are timed in one block, run by run in turn, so the figures that are
+compared with each other see the same load.
 
 Memory: measured in a fresh process per method and mode (forked from a server that has
 imported torch, Lightning and the methods' modules and done nothing else) so that
@@ -137,18 +139,32 @@ def build_runner(spec: CostSpec, inputs: dict[str, Any] | None = None
 
 
 def time_runner(run: Callable[[], Any], device: str, runs: int, warmup: int) -> np.ndarray:
-    """Per-run times in ms, by ``torch.utils.benchmark.Timer`` (one timer for every method
-    and device: it synchronises CUDA before reading the clock, and keeps torch's thread
-    count), one run per measurement so the spread is the runs' own."""
+    """Per-run times in ms of one runner (see ``time_runners``)."""
+    return time_runners([run], device, runs, warmup)[0]
+
+
+def time_runners(runners: list[Callable[[], Any]], device: str, runs: int,
+                 warmup: int) -> list[np.ndarray]:
+    """Per-run times in ms of each runner, by ``torch.utils.benchmark.Timer`` (one timer
+    for every method and device: it synchronises CUDA before reading the clock, and keeps
+    torch's thread count), one run per measurement so the spread is the runs' own.
+
+    The runners take turns, run by run: figures that are compared with each other (a
+    method's total and its extra, a baseline's two forms) then see the same load on a
+    shared machine, where timing them one block after the other let a burst of other work
+    land on one block only (a total read below its own extra under a parallel test run)."""
     from torch.utils.benchmark import Timer
 
-    timer = Timer(stmt="run()", globals={"run": run}, num_threads=torch.get_num_threads())
+    timers = [Timer(stmt="run()", globals={"run": run}, num_threads=torch.get_num_threads())
+              for run in runners]
     with torch.no_grad():
         for _ in range(warmup):
-            run()
+            for run in runners:
+                run()
         if device.startswith("cuda"):
             torch.cuda.synchronize()
-        return np.asarray([timer.timeit(1).median * 1e3 for _ in range(runs)])
+        times = [[timer.timeit(1).median * 1e3 for timer in timers] for _ in range(runs)]
+    return list(np.asarray(times, dtype=float).reshape(runs, len(runners)).T)
 
 
 def _reset_peak_rss() -> bool:
@@ -382,36 +398,36 @@ class ComputeCost:
             return CostSpec(method, mode, height, width, device, self.threads, recipe,
                             fx_baseline)
 
-        def timed(spec: CostSpec) -> np.ndarray | None:
-            run = build_runner(spec)
-            return None if run is None else time_runner(run, device, self.runs, self.warmup)
-
         def one(method: str, mode: str, recipe: dict[str, Any],
-                times: np.ndarray | None = None) -> dict[str, float] | None:
-            spec = spec_of(method, mode, recipe)
-            times = timed(spec) if times is None else times
-            if times is None:
-                return None
-            mem = measure_memory(spec, preload=preload)
+                times: np.ndarray) -> dict[str, float]:
+            mem = measure_memory(spec_of(method, mode, recipe), preload=preload)
             p10, p90 = np.percentile(times, [10, 90])
             return {"time_ms": float(np.median(times)),
                     "time_ms_std": float(statistics.pstdev(times)),
                     "time_ms_p10": float(p10), "time_ms_p90": float(p90), **mem}
 
-        def fastest_form(method: str, recipe: dict[str, Any]
-                         ) -> tuple[str, dict[str, Any], np.ndarray | None, float]:
-            """The recipe in its faster form (batched or sequential) with its total times."""
-            if "parallel" not in recipe:
-                return "-", recipe, None, float("nan")
-            tried = {}
-            for form, parallel in FORMS.items():
-                r = {**recipe, "parallel": parallel}
-                tried[form] = (r, timed(spec_of(method, "total", r)))
-            if any(t is None for _, t in tried.values()):
+        def total_runner(method: str, recipe: dict[str, Any]) -> Callable[[], Any]:
+            run = build_runner(spec_of(method, "total", recipe))
+            if run is None:
                 raise ValueError(f"compute_cost: {method} gives no runner for its total cost")
-            best = min(tried, key=lambda f: float(np.median(tried[f][1])))
-            other = next(f for f in tried if f != best)
-            return best, tried[best][0], tried[best][1], float(np.median(tried[other][1]))
+            return run
+
+        def timed_forms(method: str, recipe: dict[str, Any]
+                        ) -> dict[str, tuple[dict[str, Any], np.ndarray, np.ndarray | None]]:
+            """Per form (batched / sequential, or "-" for a recipe with one form): the
+            recipe, its total times and its extra's times (None: no uncertainty mode),
+            all timed in one interleaved block."""
+            forms = ({"-": recipe} if "parallel" not in recipe else
+                     {form: {**recipe, "parallel": par} for form, par in FORMS.items()})
+            runners, slots = [], {}
+            for form, r in forms.items():
+                extra_run = build_runner(spec_of(method, "uncertainty", r))
+                slots[form] = (len(runners), None if extra_run is None else len(runners) + 1)
+                runners += [total_runner(method, r)] + ([] if extra_run is None
+                                                          else [extra_run])
+            times = time_runners(runners, device, self.runs, self.warmup)
+            return {form: (forms[form], times[t], None if e is None else times[e])
+                    for form, (t, e) in slots.items()}
 
         warm = build_runner(CostSpec("F", "perception", height, width, device, self.threads,
                                      perception, fx_baseline))
@@ -422,17 +438,20 @@ class ComputeCost:
         # and 510-523 ms after), which made whatever is timed first look slower than F's
         # pass plus I_F. One untimed block of F's pass first.
         time_runner(warm, device, self.runs, self.warmup)
+        f = one("F", "perception", perception, time_runner(warm, device, self.runs,
+                                                            self.warmup))
         del warm
-        f = one("F", "perception", perception)
-        assert f is not None
         rows = []
         for method, recipe in methods:
-            form, recipe, total_times, other_form_ms = fastest_form(method, recipe)
+            tried = timed_forms(method, recipe)
+            form = min(tried, key=lambda k: float(np.median(tried[k][1])))
+            recipe, total_times, extra_times = tried[form]
+            other_form_ms = next((float(np.median(t)) for k, (_, t, _) in tried.items()
+                                  if k != form), float("nan"))
             total = one(method, "total", recipe, total_times)
-            if total is None:
-                raise ValueError(f"compute_cost: {method} gives no runner for its total cost")
-            extra = one(method, "uncertainty", recipe)
-            if extra is None:  # a runner with no uncertainty mode: its total minus F
+            if extra_times is not None:
+                extra = one(method, "uncertainty", recipe, extra_times)
+            else:  # a runner with no uncertainty mode: its total minus F
                 extra = {k: max(total[k] - f[k], 0.0) for k in ("time_ms", "memory_mb",
                                                                 "memory_rss_mb")}
                 extra.update(time_ms_std=total["time_ms_std"], time_ms_p10=float("nan"),
