@@ -83,11 +83,18 @@ def validate(cfg: DictConfig) -> DictConfig:
     if not merged.experiment.parts:
         raise ConfigError("experiment.parts: empty list; name at least one part")
     from ipr_exp.config_ranges import range_errors as part_range_errors
+    from ipr_exp.settings import PART_SETTINGS
     from ipr_exp.sim.config import range_errors
 
     problems = range_errors(OmegaConf.to_object(merged.sim))  # type: ignore[arg-type]
-    for part in [*merged.experiment.parts, "trainer"]:
-        problems += part_range_errors(merged[str(part)], str(part))
+    # a part's components are checked against their targets' signatures, which imports
+    # them (torch, OpenCV, GTSAM: seconds), so only when a stage of this job builds them
+    # (an unimportable target or an unknown key of one: check_targets below names it)
+    components = builds_components(merged)
+    for part in merged.experiment.parts:
+        problems += part_range_errors(merged[str(part)], str(part), PART_SETTINGS[str(part)],
+                                      components)
+    problems += part_range_errors(merged.trainer, "trainer", None, components)
     if int(merged.seed) < 0:
         problems.append(f"seed: {merged.seed} is negative; give 0 or more")
     problems += _trained_dir_errors(merged)

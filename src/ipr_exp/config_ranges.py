@@ -1,146 +1,173 @@
-"""Range checks of every numeric setting of the parts' components, at start-up.
+"""Range checks of every numeric setting of the parts, from their typed schemas, at start-up.
 
-The simulator's settings have a schema with ranges (``sim/config.py``); the parts'
-components (perception functions, labelers, introspection functions, schedules) are
-open dicts handed to their ``_target_``, so a negative epoch count or a fraction of 1.5
-would otherwise surface deep inside a stage, after rendering and training. Every numeric
-leaf is checked: by the first rule whose pattern matches its key, else by the default
-(finite and not negative; 0 means "all" or "automatic" for several counts).
+The simulator's settings have a schema with ranges (``sim/config.py``). A part's plain
+settings have a dataclass schema (``ipr_exp.settings``) and each of its components (a
+node with ``_target_``: perception function, labeler, introspection function, method)
+states its ranges in its own signature (``contracts/ranges.Range`` in an ``Annotated``
+type). This walks a part's config against both and names the full key of every value
+outside its range, of every setting a schema does not know, and of every numeric
+setting whose schema states no range (so that no new setting goes unchecked).
 """
 
 from __future__ import annotations
 
-import math
-from fnmatch import fnmatchcase
-from typing import Any
+import collections.abc
+import dataclasses
+import functools
+import inspect
+import types
+import typing
+from typing import Annotated, Any
 
 from omegaconf import DictConfig, ListConfig
 
-INF = math.inf
-
-#: (key pattern, lowest, highest, must be whole); first match wins
-RULES: tuple[tuple[str, float, float, bool], ...] = (
-    # settings where a negative value means something (OpenCV: -1 = check disabled)
-    ("*.disp12_max_diff", -1, INF, True),
-    # IV-SLAM's repeats and oracle (0 noise: no sensor noise; quantiles in [0, 1])
-    ("*.repeats.noise_std", 0, 255, False), ("*.repeats.count", 1, INF, True),
-    ("*.repeats.workers", 1, INF, True), ("*.repeats.bootstrap", 1, INF, True),
-    ("*.repeats.start_step_frames", 0, INF, True), ("*.oracle.*_quantile", 0, 1, False),
-    ("*.testbed.frames_per_session", 2, INF, True),
-    # conformal bounds: nominal coverages strictly inside (0, 1), ACI's step in (0, 1]
-    ("*.conformal.levels", 1e-6, 1 - 1e-6, False), ("*.conformal.aci_gamma", 1e-6, 1, False),
-    ("*.conformal.sessions", 1, INF, True), ("*.conformal.frames_per_session", 0, INF, True),
-    ("*.conformal.min_tag_pixels", 1, INF, True),
-    # IVOA's operating point: a missed obstacle costs at least a false one
-    ("*.missed_obstacle_cost", 1, INF, False),
-    # fractions and probabilities
-    ("*frac", 0, 1, False), ("*fraction", 0, 1, False), ("*.dropout", 0, 0.99, False),
-    ("*_share", 0, 1, False), ("*.momentum", 0, 1, False), ("*.p_threshold", 0, 1, False),
-    ("*.kf_ref_ratio", 0, 1, False), ("*.stereo_ratio", 0, 1, False),
-    ("*.pnp_ratio", 0, 1, False), ("*.recheck_ratio", 0, 1, False),
-    ("*.min_failure_rate", 0, 1, False), ("*.max_failure_rate", 0, 1, False),
-    ("*.uniqueness_ratio", 0, 100, True), ("*.export_center", 0, 1, False),
-    # ORB's pyramid: each level smaller than the last
-    ("*.scale_factor", 1.01, 4, False),
-    ("*.n_levels", 1, 16, True),
-    # counts and sizes that cannot be zero
-    ("*epochs", 1, INF, True), ("*batch_size", 1, INF, True), ("*.members", 1, INF, True),
-    ("*introspection_members", 1, INF, True), ("*stereo_members", 1, INF, True),
-    ("*.samples", 1, INF, True),
-    ("*num_threads", 0, INF, True), ("*.threads", 1, INF, True), ("*.devices", 1, INF, True),
-    ("*.num_nodes", 1, INF, True), ("*.runs", 1, INF, True), ("*channels", 1, INF, True),
-    ("*.hidden", 1, INF, True), ("*.input_size", 8, INF, True), ("*.input_width", 8, INF, True),
-    ("*.max_disp", 1, INF, True), ("*.downsample", 1, INF, True), ("*.stem_stride", 1, INF, True),
-    ("*.lga_kernel", 1, INF, True), ("*.block_size", 1, 255, True),
-    ("*.n_features", 1, INF, True), ("*.patch_size*", 1, INF, True), ("*stride_px", 1, INF, False),
-    ("*.patch_ref_size", 1, INF, True), ("*.stereo_crop", 8, INF, True),
-    ("*.crop_height", 8, INF, True), ("*.crop_width", 8, INF, True),
-    ("*iterations", 1, INF, True), ("*.ba_rounds", 1, INF, True), ("*.cell_px", 1, INF, True),
-    ("*.reference_width", 1, INF, True), ("*.reliability_bins", 1, INF, True),
-    ("*.easy.sessions", 1, INF, True), ("*.ranking_shuffles", 1, INF, True),
-    ("*.log_every_n_steps", 1, INF, True), ("*.eval_frames_per_session", 1, INF, True),
-    ("*.dof", 1, INF, True), ("*.k_min", 2, INF, True), ("*.k_max", 2, INF, True),
-    ("*.max_points", 2, INF, True), ("*.perplexity", 1, INF, False),
-    # lengths, distances and rates that must be positive
-    ("*lr", 1e-12, 10, False), ("*_m", 1e-9, INF, False), ("*_px", 1e-9, INF, False),
-    ("*.delta_m", 1e-9, INF, False), ("*.context", 1, INF, False),
-    ("*.width_mult", 1e-3, INF, False), ("*_baselines", 1e-9, INF, False),
-    ("*_std", 1e-12, INF, False), ("*.chi2_gate", 1e-9, INF, False),
-    ("*.min_back", 1, INF, True), ("*.max_back", 1, INF, True),
-)
-
-#: pairs whose first value must not exceed the second (per component)
-ORDERED_PAIRS: tuple[tuple[str, str], ...] = (
-    ("min_depth_m", "max_depth_m"), ("k_min", "k_max"), ("min_back", "max_back"),
-    ("min_failure_rate", "max_failure_rate"), ("low_quantile", "high_quantile"),
-)
+from ipr_exp.contracts.ranges import Nested, Range
 
 
-def _rule(key: str) -> tuple[float, float, bool]:
-    for pattern, lo, hi, whole in RULES:
-        if fnmatchcase(key, pattern):
-            return lo, hi, whole
-    return 0, INF, False
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """What a schema says about one setting: its range, whether it is whole (an ``int``)
+    or a switch (a ``bool``), the schema of a nested node (a settings dataclass or a
+    ``Nested`` target)."""
+
+    range: Range | None
+    whole: bool
+    nested: Any = None
+    switch: bool = False
+    number: bool = False
 
 
-def _leaves(node: Any, key: str) -> list[tuple[str, Any]]:
-    if isinstance(node, DictConfig):
-        return [leaf for k in node if not str(k).startswith("_")
-                for leaf in _leaves(node[k], f"{key}.{k}")]
-    if isinstance(node, ListConfig):
-        return [leaf for item in node for leaf in _leaves(item, key)]
-    return [(key, node)]
+def _strip_optional(hint: Any) -> Any:
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        return args[0] if len(args) == 1 else hint
+    return hint
 
 
-def _bad(key: str, value: Any) -> str | None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+def _innermost(hint: Any) -> Any:
+    """The element type of a list / tuple / dict hint (the value type of a dict)."""
+    hint = _strip_optional(hint)
+    origin = typing.get_origin(hint)
+    if origin in (list, tuple, dict, collections.abc.Sequence):
+        args = [a for a in typing.get_args(hint) if a is not Ellipsis]
+        return _innermost(args[-1]) if args else hint
+    return hint
+
+
+def _setting(hint: Any) -> Setting:
+    hint = _strip_optional(hint)
+    meta: tuple[Any, ...] = ()
+    if typing.get_origin(hint) is Annotated:
+        meta, hint = hint.__metadata__, _strip_optional(hint.__origin__)
+    inner = _innermost(hint)
+    if typing.get_origin(inner) is Annotated:  # list[Count] and the like
+        meta, inner = meta + inner.__metadata__, inner.__origin__
+    nested = next((m.target for m in meta if isinstance(m, Nested)), None)
+    if nested is None and dataclasses.is_dataclass(hint):
+        nested = hint
+    rng = next((m for m in meta if isinstance(m, Range)), None)
+    whole = inner is int or (typing.get_origin(inner) in (typing.Union, types.UnionType)
+                             and int in typing.get_args(inner) and float not in
+                             typing.get_args(inner))
+    number = inner in (int, float) or (typing.get_origin(inner) in (
+        typing.Union, types.UnionType) and bool({int, float} & set(typing.get_args(inner))))
+    return Setting(rng, whole, nested, switch=hint is bool, number=number)
+
+
+@functools.cache
+def schema_of(target: Any) -> dict[str, Setting] | None:
+    """Each setting of a settings dataclass, a component class or a function, by name;
+    None where the target takes ``**kwargs`` (any key)."""
+    if isinstance(target, str):
+        from ipr_exp.components import import_object
+
+        try:
+            target = import_object(target)
+        except ImportError:  # the CLI's target check names it (check_targets)
+            return None
+    obj = target if dataclasses.is_dataclass(target) or not isinstance(target, type) \
+        else target.__init__
+    try:
+        params = inspect.signature(target).parameters
+    except (TypeError, ValueError):  # builtins without a signature
         return None
-    lo, hi, whole = _rule(key)
-    if not math.isfinite(value):
-        return f"{key}: {value} is not a finite number"
-    if whole and float(value) != int(value):
-        return f"{key}: {value} must be a whole number"
-    if not lo <= value <= hi:
-        bounds = f">= {lo:g}" if hi == INF else f"within [{lo:g}, {hi:g}]"
-        return f"{key}: {value} is out of range (must be {bounds})"
-    return None
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return None
+    hints = typing.get_type_hints(obj, include_extras=True)
+    return {name: _setting(hints.get(name, Any)) for name in params}
 
 
-def range_errors(node: DictConfig, where: str) -> list[str]:
-    """Every out-of-range numeric setting under ``node`` (a part's config), as messages
-    naming the full key; empty when all is well."""
-    errors = [msg for key, value in _leaves(node, where) if (msg := _bad(key, value))]
-    for key, group in _groups(node, where):
-        errors += _order_errors(group, key) + _sgbm_errors(group, key)
-    return errors
+def _values(value: Any) -> list[Any]:
+    if isinstance(value, ListConfig | list | tuple):
+        return [v for item in value for v in _values(item)]
+    if isinstance(value, DictConfig | dict):
+        return [v for item in value.values() for v in _values(item)]
+    return [value]
 
 
-def _groups(node: Any, where: str) -> list[tuple[str, DictConfig]]:
-    """Every config group under ``node`` (itself included), with its full key."""
-    if not isinstance(node, DictConfig):
-        return []
-    return [(where, node)] + [g for k in node if not str(k).startswith("_")
-                              for g in _groups(node[k], f"{where}.{k}")]
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def _order_errors(group: DictConfig, where: str) -> list[str]:
+def range_errors(node: DictConfig, where: str, schema: Any,
+                 components: bool = True) -> list[str]:
+    """Every out-of-range, unknown or unranged setting under ``node`` (``schema``: its
+    settings dataclass or component target), as messages naming the full key; empty when
+    all is well. ``components=False`` skips the nodes with a ``_target_`` (checking those
+    imports their modules: torch, OpenCV)."""
+    component = "_target_" in node
+    if component:
+        if not components:
+            return []
+        schema = str(node._target_)
+    settings = schema_of(schema) if schema is not None else None
+    errors: list[str] = []
+    for key in node:
+        if str(key).startswith("_"):
+            continue
+        full, value = f"{where}.{key}", node[key]
+        setting = None if settings is None else settings.get(str(key))
+        if settings is not None and setting is None:
+            if not component:  # a component's unknown key: check_targets names it
+                known = ", ".join(sorted(settings)) or "none"
+                errors.append(f"{full}: not a setting of {where} (its settings: {known})")
+            continue
+        if setting is not None and setting.switch and not isinstance(value, bool):
+            errors.append(f"{full}: {value!r} is not true or false")
+            continue
+        if isinstance(value, DictConfig) and ("_target_" in value or (
+                setting is not None and setting.nested is not None)):
+            errors += range_errors(value, full, setting.nested if setting else None,
+                                   components)
+            continue
+        # a plain dict's numbers are named by their own key (testbed.sessions.city)
+        named = ([(f"{full}.{k}", v) for k, v in value.items()] if isinstance(value, DictConfig)
+                 else [(full, value)])
+        numbers = [(k, n) for k, v in named for n in _values(v) if _is_number(n)]
+        if not numbers:
+            continue
+        if setting is None or setting.range is None:
+            if settings is not None:
+                errors.append(f"{full}: its schema ({_name(schema)}) states no range; "
+                              "annotate it with a contracts.ranges type")
+            continue
+        errors += [e for k, v in numbers for e in setting.range.errors(k, v, setting.whole)]
+    return errors + _order_errors(node, where, settings)
+
+
+def _name(schema: Any) -> str:
+    return schema if isinstance(schema, str) else getattr(schema, "__qualname__", str(schema))
+
+
+def _order_errors(node: DictConfig, where: str,
+                  settings: dict[str, Setting] | None) -> list[str]:
+    """``Range(at_most=...)``: a setting that must not exceed its sibling."""
     out = []
-    for lo_key, hi_key in ORDERED_PAIRS:
-        lo, hi = group.get(lo_key), group.get(hi_key)
-        if isinstance(lo, int | float) and isinstance(hi, int | float) and lo > hi:
-            out.append(f"{where}.{lo_key}: {lo} exceeds {where}.{hi_key} ({hi})")
-    return out
-
-
-def _sgbm_errors(group: DictConfig, where: str) -> list[str]:
-    """OpenCV's own constraints on SGBM, which it reports only as a C++ assertion."""
-    if "num_disparities" not in group or "block_size" not in group:
-        return []
-    out = []
-    nd, bs = group.get("num_disparities"), group.get("block_size")
-    if isinstance(nd, int) and nd % 16:
-        out.append(f"{where}.num_disparities: {nd} must be a multiple of 16 (0 = "
-                   "automatic, from the image width)")
-    if isinstance(bs, int) and bs % 2 == 0:
-        out.append(f"{where}.block_size: {bs} must be odd")
+    for key, setting in (settings or {}).items():
+        other = setting.range.at_most if setting.range else None
+        if other is None or key not in node or other not in node:
+            continue
+        lo, hi = node[key], node[other]
+        if _is_number(lo) and _is_number(hi) and lo > hi:
+            out.append(f"{where}.{key}: {lo} exceeds {where}.{other} ({hi})")
     return out

@@ -138,11 +138,19 @@ def test_out_of_range_values_name_the_key_at_start_up() -> None:
     ("ivslam.labeler.min_back=40", r"ivslam\.labeler\.min_back: 40 exceeds"),
     ("stereo_uncertainty.stereo_members=2.5", r"stereo_members: 2.5 must be a whole"),
     ("ivoa.obstacles.max_range_m=-3", r"ivoa\.obstacles\.max_range_m: -3"),
+    ("ivslam.labeler.gp.length_scale_px=0", r"ivslam\.labeler\.gp\.length_scale_px: 0 is out"),
+    ("ivslam.testbed.sessions.city=-2", r"ivslam\.testbed\.sessions\.city: -2 is out of range"),
+    ("ivslam.testbed.enabled=maybe", r"ivslam\.testbed\.enabled: 'maybe' is not true or false"),
+    ("+ivslam.repeats.cuont=3", r"ivslam\.repeats\.cuont: not a setting of ivslam\.repeats"),
+    ("ivoa.clustering.k_min=9", r"ivoa\.clustering\.k_min: 9 exceeds ivoa\.clustering\.k_max"),
+    ("stereo_uncertainty.conformal.levels=[0.5,1.0]", r"conformal\.levels: 1.0 is out of range"),
+    ("ivslam.perception.local_ba_iterations=[0,3]", r"local_ba_iterations: 0 is out of range"),
     ("seed=-1", r"seed: -1 is negative"),
 ])
 def test_out_of_range_part_settings_name_the_key_at_start_up(override: str,
                                                              needle: str) -> None:
-    """Issue 13 item 6: every numeric setting of the parts is range-checked at start-up."""
+    """Every setting of the parts is checked at start-up against its typed schema: the
+    component's signature or the part's settings dataclass (``ipr_exp.settings``)."""
     with pytest.raises(ConfigError, match=needle):
         validate(compose_cfg(["profile=fast", override]))
 

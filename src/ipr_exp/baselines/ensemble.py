@@ -13,6 +13,7 @@ from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 
 from ipr_exp.baselines.sampling import SamplingBaseline, SamplingMethod
+from ipr_exp.contracts.ranges import Positive
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
 from ipr_exp.methods.base import MethodStage, Runner
 
@@ -89,7 +90,7 @@ class EnsembleMethod(SamplingMethod):
     name = "Ensemble"
     key = "ens"
 
-    def __init__(self, uncalibrated_sigma_m: float = 0.1, parallel: bool = True) -> None:
+    def __init__(self, uncalibrated_sigma_m: Positive = 0.1, parallel: bool = True) -> None:
         super().__init__(uncalibrated_sigma_m, parallel)
 
     def build_sampler(self, members: list[nn.Module]) -> Ensemble:

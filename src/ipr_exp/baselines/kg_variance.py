@@ -31,6 +31,7 @@ from ipr_exp.components import dotted_path, import_object
 from ipr_exp.contracts.checkpoints import load_net_checkpoint
 from ipr_exp.contracts.distributions import Gaussian
 from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M
+from ipr_exp.contracts.ranges import Count, LearningRate, NonNegative, Positive, Size
 from ipr_exp.data.frame_stack import gt_disparity
 from ipr_exp.evaluation.perception_accuracy import AccuracyAccumulator
 from ipr_exp.methods.base import (
@@ -136,10 +137,11 @@ class KGVariance(UncertaintyMethod):
 
     name = "KG"
 
-    def __init__(self, epochs: int = 2, steps_per_epoch: int = 200, batch_size: int = 4,
-                 lr: float = 1e-3, weight_decay: float = 1e-4, augment: float = 1.0,
-                 head_channels: int = 8, max_log_sigma: float = 4.0,
-                 min_sigma_m: float = 0.02, inference_batch: int = 2) -> None:
+    def __init__(self, epochs: Count = 2, steps_per_epoch: Size = 200, batch_size: Count = 4,
+                 lr: LearningRate = 1e-3, weight_decay: NonNegative = 1e-4,
+                 augment: NonNegative = 1.0,
+                 head_channels: Count = 8, max_log_sigma: NonNegative = 4.0,
+                 min_sigma_m: Positive = 0.02, inference_batch: Size = 2) -> None:
         if epochs < 1 or batch_size < 1 or steps_per_epoch < 0 or lr <= 0:
             raise ValueError("kg: need epochs >= 1, batch_size >= 1, steps_per_epoch >= 0, "
                              "lr > 0")

@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from ipr_exp.baselines.sampling import SamplingBaseline, SamplingMethod
+from ipr_exp.contracts.ranges import Count, Positive, Size
 from ipr_exp.methods.base import MethodStage, Runner
 
 
@@ -72,8 +73,8 @@ class MCDropoutMethod(SamplingMethod):
     name = "MCDropout"
     key = "mc"
 
-    def __init__(self, samples: int = 3, uncalibrated_sigma_m: float = 0.1,
-                 seed: int | None = None, parallel: bool = True) -> None:
+    def __init__(self, samples: Count = 3, uncalibrated_sigma_m: Positive = 0.1,
+                 seed: Size | None = None, parallel: bool = True) -> None:
         super().__init__(uncalibrated_sigma_m, parallel)
         if samples < 2:
             raise ValueError(f"mc_dropout.samples must be >= 2 (a variance needs two), got "

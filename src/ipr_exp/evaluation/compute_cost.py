@@ -62,6 +62,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from ipr_exp.contracts.ranges import Count, Size
+
 log = logging.getLogger(__name__)
 
 @dataclass
@@ -366,7 +368,7 @@ class ComputeCost:
     """Times and measures every method of the experiment side by side (one process;
     memory in a fresh one per method and mode), through the methods' recipes."""
 
-    def __init__(self, runs: int = 30, warmup: int = 3, threads: int = 1,
+    def __init__(self, runs: Count = 30, warmup: Size = 3, threads: Count = 1,
                  device: str = "auto") -> None:
         if runs < MIN_RUNS:
             raise ValueError(f"compute_cost.runs must be >= {MIN_RUNS}, got {runs}")

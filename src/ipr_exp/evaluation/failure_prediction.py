@@ -20,6 +20,7 @@ from sklearn.metrics import precision_recall_fscore_support
 
 from ipr_exp.contracts.distributions import ErrorDistribution
 from ipr_exp.contracts.failure import FAILURE_THRESHOLD_M, MAX_DEPTH_M
+from ipr_exp.contracts.ranges import Count, Fraction, Positive
 from ipr_exp.evaluation.sparsification import (
     Sparsification,
     failure_auroc,
@@ -55,8 +56,8 @@ class FailurePrediction:
     (blue in the qualitative figure) and not scored.
     """
 
-    def __init__(self, threshold_m: float = FAILURE_THRESHOLD_M, p_threshold: float = 0.5,
-                 max_depth_m: float = MAX_DEPTH_M, reliability_bins: int = 10) -> None:
+    def __init__(self, threshold_m: Positive = FAILURE_THRESHOLD_M, p_threshold: Fraction = 0.5,
+                 max_depth_m: Positive = MAX_DEPTH_M, reliability_bins: Count = 10) -> None:
         if threshold_m <= 0 or not 0 < p_threshold < 1 or max_depth_m <= 0:
             raise ValueError("failure_prediction: need threshold_m > 0, 0 < p_threshold < 1, "
                              "max_depth_m > 0")

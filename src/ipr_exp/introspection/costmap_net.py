@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Annotated
 
 import cv2
 import lightning as L
@@ -20,6 +21,15 @@ from torch import nn
 from torchvision.models import mobilenet_v2
 
 from ipr_exp.atomic_io import atomic_open, atomic_write_text
+from ipr_exp.contracts.ranges import (
+    Count,
+    Fraction,
+    ImageSize,
+    LearningRate,
+    NonNegative,
+    Positive,
+    Range,
+)
 from ipr_exp.safe_files import load_torch
 
 # The original's fixed choices (REFERENCE.md section 3); not settings in conf.
@@ -39,19 +49,19 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 class CostmapNetSettings:
     """Net and training settings (``conf/introspection/costmap_net.yaml``)."""
 
-    width_mult: float = 1.0
-    decoder_channels: int = 64
-    aux_weight: float = AUX_WEIGHT
+    width_mult: Annotated[float, Range(1e-3)] = 1.0
+    decoder_channels: Count = 64
+    aux_weight: NonNegative = AUX_WEIGHT
     weights_path: str | None = None
-    lr: float = 0.02
-    momentum: float = 0.9
-    weight_decay: float = 1e-4
-    epochs: int = 10
-    batch_size: int = 8
-    input_width: int = 320
+    lr: LearningRate = 0.02
+    momentum: Fraction = 0.9
+    weight_decay: NonNegative = 1e-4
+    epochs: Count = 10
+    batch_size: Count = 8
+    input_width: ImageSize = 320
     resume: bool = True
-    export_slope: float = EXPORT_SLOPE
-    export_center: float = EXPORT_CENTER
+    export_slope: Positive = EXPORT_SLOPE
+    export_center: Fraction = EXPORT_CENTER
 
 
 def _dilate(features: nn.Sequential) -> None:

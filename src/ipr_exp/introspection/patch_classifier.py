@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import lightning as L
 import numpy as np
@@ -28,6 +28,17 @@ from numpy.lib.stride_tricks import sliding_window_view
 from torch.utils.data import DataLoader, TensorDataset
 
 from ipr_exp.contracts.distributions import Piecewise
+from ipr_exp.contracts.ranges import (
+    Count,
+    DropoutP,
+    Fraction,
+    ImageSize,
+    LearningRate,
+    NonNegative,
+    Positive,
+    Range,
+    Size,
+)
 from ipr_exp.introspection.patch_decision import (
     choose_class_weights,
     weighted_argmax,
@@ -77,14 +88,16 @@ class PatchClassifier:
     class probabilities into densities.
     """
 
-    def __init__(self, input_size: int = 32, width_mult: float = 0.25,
-                 hidden: Sequence[int] = (2048, 256), dropout: float = 0.5, lr: float = 0.005,
-                 momentum: float = 0.9, weight_decay: float = 0.0, batch_size: int = 64,
-                 epochs: int = 10, samples_per_epoch: int = 0, alpha_m: float = 0.5,
-                 r_max_m: float = 10.0, infer_batch_size: int = 1024,
-                 context: float = 1.0, coords: bool = False,
-                 hflip: bool = True, stem_stride: int = 1, perception_input: bool = False,
-                 perception_min_depth_m: float = 1.0) -> None:
+    def __init__(self, input_size: ImageSize = 32,
+                 width_mult: Annotated[float, Range(1e-3)] = 0.25,
+                 hidden: Annotated[Sequence[int], Range(1)] = (2048, 256),
+                 dropout: DropoutP = 0.5, lr: LearningRate = 0.005,
+                 momentum: Fraction = 0.9, weight_decay: NonNegative = 0.0, batch_size: Count = 64,
+                 epochs: Count = 10, samples_per_epoch: Size = 0, alpha_m: Positive = 0.5,
+                 r_max_m: Positive = 10.0, infer_batch_size: Count = 1024,
+                 context: Annotated[float, Range(1)] = 1.0, coords: bool = False,
+                 hflip: bool = True, stem_stride: Count = 1, perception_input: bool = False,
+                 perception_min_depth_m: Positive = 1.0) -> None:
         if context < 1.0:
             raise ValueError(f"patch_classifier.context must be >= 1 (patch sizes), got "
                              f"{context}")

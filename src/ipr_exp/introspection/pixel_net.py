@@ -29,13 +29,14 @@ from torch import nn
 from ipr_exp.components import import_object
 from ipr_exp.contracts.distributions import Gaussian
 from ipr_exp.contracts.mixture import mixture_moments
+from ipr_exp.contracts.ranges import Count, NonNegative, Positive
 
 
 class PixelIntrospectionNet(nn.Module):
     """(left image, F's disparity, F's depth) -> per-pixel sigma of F's depth error (m)."""
 
-    def __init__(self, channels: int = 8, max_disp: int = 48, min_sigma_m: float = 0.02,
-                 max_log_sigma: float = 6.0) -> None:
+    def __init__(self, channels: Count = 8, max_disp: Count = 48, min_sigma_m: Positive = 0.02,
+                 max_log_sigma: NonNegative = 6.0) -> None:
         super().__init__()
         if channels < 1 or max_disp < 1 or min_sigma_m <= 0:
             raise ValueError("pixel_net: channels, max_disp and min_sigma_m must be positive")

@@ -11,6 +11,8 @@ import cv2
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from ipr_exp.contracts.ranges import Count, NonNegative, Positive
+
 # The original IV-SLAM's GP (REFERENCE.md section 3), fixed: on a 0-255 scale, pixels at
 # REFERENCE_WIDTH; the length scale and the mask's variance threshold are settings
 # (``conf/labeler/spatiotemporal.yaml``), as small images need them changed.
@@ -25,10 +27,10 @@ class CostmapGP:
     """GP settings of the original IV-SLAM (0-255 scale, pixels at ``reference_width``),
     scaled to the image width it is applied to."""
 
-    def __init__(self, signal_std: float = SIGNAL_STD, length_scale_px: float = 100.0,
-                 noise_std: float = NOISE_STD, bin_px: float = BIN_PX,
-                 stride_px: float = STRIDE_PX, var_threshold: float = 50.0,
-                 reference_width: int = REFERENCE_WIDTH) -> None:
+    def __init__(self, signal_std: Positive = SIGNAL_STD, length_scale_px: Positive = 100.0,
+                 noise_std: Positive = NOISE_STD, bin_px: Positive = BIN_PX,
+                 stride_px: Positive = STRIDE_PX, var_threshold: NonNegative = 50.0,
+                 reference_width: Count = REFERENCE_WIDTH) -> None:
         self.signal_std = signal_std
         self.length_scale_px = length_scale_px
         self.noise_std = noise_std

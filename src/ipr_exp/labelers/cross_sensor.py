@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ipr_exp.contracts.ranges import Fraction, Positive
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.perception.obstacles import ObstacleDetector, PatchGrid, check_depth
 
@@ -120,8 +121,8 @@ class CrossSensorLabeler(_CrossSensor):
     """Error samples per image patch: TP / TN / FP / FN from the obstacle distances of F
     and of the reference (beside the per-pixel error map of the shared rule)."""
 
-    def __init__(self, reference: str = "supervisory", tolerance_m: float = 0.5,
-                 tolerance_frac: float = 0.1, min_valid_frac: float = 0.5) -> None:
+    def __init__(self, reference: str = "supervisory", tolerance_m: Positive = 0.5,
+                 tolerance_frac: Fraction = 0.1, min_valid_frac: Fraction = 0.5) -> None:
         super().__init__(reference)
         self.tolerance_m, self.tolerance_frac = float(tolerance_m), float(tolerance_frac)
         self.min_valid_frac = float(min_valid_frac)

@@ -9,12 +9,13 @@ normalised with the chi-square quantiles of the edge's dof.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2 as chi2_dist
 
+from ipr_exp.contracts.ranges import TINY, Count, Nested, NonNegative, Positive, Range, Size
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.labelers.costmap_gp import CostmapGP, paint_sparse
 from ipr_exp.perception.vslam.records import FrameLog
@@ -81,13 +82,16 @@ class SpatioTemporalLabeler(Labeler):
         ref = getattr(logged, self.reference, None)
         return ref if ref is not None else getattr(logged, "poses", None)
 
-    def __init__(self, min_back: int = 20, max_back: int = 35,
-                 chi2_gate: float = CHI2_POSE_6DOF, info_rot: float = POSE_INFO_ROT,
-                 info_trans: float = POSE_INFO_TRANS, min_speed_mps: float = MIN_SPEED_MPS,
-                 min_rot_deg_s: float = MIN_ROT_DEG_S, min_seen: int = 3,
-                 min_features: int = 5, dof: int = STEREO_EDGE_DOF, gp: dict | None = None,
-                 info_reference_focal_px: float | None = None,
-                 sparse_radius_px: float | None = None) -> None:
+    def __init__(self, min_back: Annotated[int, Range(1, at_most="max_back")] = 20,
+                 max_back: Count = 35, chi2_gate: Positive = CHI2_POSE_6DOF,
+                 info_rot: NonNegative = POSE_INFO_ROT, info_trans: NonNegative = POSE_INFO_TRANS,
+                 min_speed_mps: NonNegative = MIN_SPEED_MPS,
+                 min_rot_deg_s: NonNegative = MIN_ROT_DEG_S, min_seen: Size = 3,
+                 min_features: Size = 5, dof: Count = STEREO_EDGE_DOF,
+                 gp: Annotated[dict | None, Nested("ipr_exp.labelers.costmap_gp.CostmapGP")]
+                 = None,
+                 info_reference_focal_px: Annotated[float | None, Range(TINY)] = None,
+                 sparse_radius_px: Annotated[float | None, Range(TINY)] = None) -> None:
         self.min_back, self.max_back = min_back, max_back
         self.chi2_gate = chi2_gate
         self.info_rot, self.info_trans = info_rot, info_trans

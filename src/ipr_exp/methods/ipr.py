@@ -22,6 +22,7 @@ from ipr_exp.components import component_kwargs
 from ipr_exp.contracts.checkpoints import load_net_checkpoint
 from ipr_exp.contracts.distributions import Gaussian
 from ipr_exp.contracts.members import member_seeds
+from ipr_exp.contracts.ranges import Size
 from ipr_exp.data.errors import DataError
 from ipr_exp.introspection.pixel_net import PixelNetModule, ensemble_gaussian
 from ipr_exp.methods.base import (
@@ -45,7 +46,7 @@ class IPr(UncertaintyMethod):
     name = "IPr"
 
     def __init__(self, ensemble_splits: list[str] | tuple[str, ...] = ("ood_test",),
-                 batch: int = 4) -> None:
+                 batch: Size = 4) -> None:
         self.ensemble_splits = tuple(str(s) for s in ensemble_splits)
         self.batch = int(batch)
         self._nets: list[nn.Module] | None = None

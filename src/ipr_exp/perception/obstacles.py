@@ -15,8 +15,11 @@ frame has x forward, y left, z up, origin on the ground below the camera.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+
+from ipr_exp.contracts.ranges import Count, Fraction, Positive, Range
 
 #: Original IVOA patch geometry: 50 px patches at a 30 px stride on 960x600 images.
 REF_PATCH_SIZE, REF_PATCH_STRIDE, REF_SIZE = 50, 30, (960, 600)
@@ -134,11 +137,11 @@ class ObstacleGrid:
 class ObstacleDetector:
     """Point cloud, obstacle pixels, per-patch obstacle distance and an obstacle grid."""
 
-    def __init__(self, camera_height_m: float = 1.6, obstacle_height_m: float = 0.3,
-                 max_range_m: float = 10.0, patch_obstacle_frac: float = 0.05,
-                 patch_size_px: int = REF_PATCH_SIZE, patch_stride_px: int = REF_PATCH_STRIDE,
-                 patch_ref_size: tuple[int, int] | list[int] = REF_SIZE,
-                 grid_cell_m: float = 0.5, grid_width_m: float = 10.0) -> None:
+    def __init__(self, camera_height_m: Positive = 1.6, obstacle_height_m: Positive = 0.3,
+                 max_range_m: Positive = 10.0, patch_obstacle_frac: Fraction = 0.05,
+                 patch_size_px: Count = REF_PATCH_SIZE, patch_stride_px: Count = REF_PATCH_STRIDE,
+                 patch_ref_size: Annotated[tuple[int, int] | list[int], Range(1)] = REF_SIZE,
+                 grid_cell_m: Positive = 0.5, grid_width_m: Positive = 10.0) -> None:
         if camera_height_m <= 0:
             raise ValueError(f"obstacles.camera_height_m must be positive, got {camera_height_m}")
         self.camera_height_m = float(camera_height_m)

@@ -9,10 +9,12 @@ are NaN, never a fake depth, so downstream code sees "no estimate" explicitly.
 from __future__ import annotations
 
 import math
+from typing import Annotated
 
 import cv2
 import numpy as np
 
+from ipr_exp.contracts.ranges import TINY, Positive, Range, Size
 from ipr_exp.data.calib import StereoCalib
 
 _MODES = {"sgbm": cv2.STEREO_SGBM_MODE_SGBM, "hh": cv2.STEREO_SGBM_MODE_HH,
@@ -25,6 +27,14 @@ def auto_num_disparities(fx_baseline: float, min_depth_m: float, width: int) -> 
     return int(max(16, min(n, 16 * ((width - 1) // 16))))
 
 
+#: OpenCV's own constraints on SGBM, which it reports only as a C++ assertion
+NumDisparities = Annotated[int, Range(0, multiple_of=16,
+                                      note="0 = automatic, from the image width")]
+BlockSize = Annotated[int, Range(1, 255, odd=True)]
+Disp12MaxDiff = Annotated[int, Range(-1, note="-1: no left-right check")]
+MinDepth = Annotated[float, Range(TINY, at_most="max_depth_m")]
+
+
 class SGBMDepth:
     """StereoSGBM with its parameters from config (``conf/perception/sgbm.yaml``).
 
@@ -34,11 +44,12 @@ class SGBMDepth:
     disparities SGBM's depth is noise.
     """
 
-    def __init__(self, num_disparities: int = 0, min_depth_m: float = 1.0,
-                 max_depth_m: float = 40.0, block_size: int = 5, p1: int = 8, p2: int = 32,
-                 disp12_max_diff: int = 1, uniqueness_ratio: int = 10,
-                 speckle_window_size: int = 100, speckle_range: int = 2,
-                 pre_filter_cap: int = 63, mode: str = "3way") -> None:
+    def __init__(self, num_disparities: NumDisparities = 0, min_depth_m: MinDepth = 1.0,
+                 max_depth_m: Positive = 40.0, block_size: BlockSize = 5, p1: Size = 8,
+                 p2: Size = 32, disp12_max_diff: Disp12MaxDiff = 1,
+                 uniqueness_ratio: Annotated[int, Range(0, 100)] = 10,
+                 speckle_window_size: Size = 100, speckle_range: Size = 2,
+                 pre_filter_cap: Size = 63, mode: str = "3way") -> None:
         if num_disparities % 16 or num_disparities < 0:
             raise ValueError(f"sgbm.num_disparities must be 0 (auto) or a positive multiple "
                              f"of 16, got {num_disparities}")

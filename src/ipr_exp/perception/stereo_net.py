@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
+from ipr_exp.contracts.ranges import Count, DropoutP, NonNegative
 from ipr_exp.perception.guided_aggregation import SGA_WEIGHTS, lga, normalise_sga_weights, sga
 from ipr_exp.perception.stereo_tensors import check_pair_tensors
 
@@ -98,10 +99,10 @@ class GANetLike(nn.Module):
     disables it), so one class serves the plain net, the Ensemble and MC-Dropout.
     """
 
-    def __init__(self, max_disp: int = 48, channels: int = 16, cost_channels: int = 8,
-                 dropout: float = 0.1, downsample: int = 4, lga_kernel: int = 5,
-                 min_disparity: float = 0.25, half_stage: bool = True,
-                 refine_channels: int = 16) -> None:
+    def __init__(self, max_disp: Count = 48, channels: Count = 16, cost_channels: Count = 8,
+                 dropout: DropoutP = 0.1, downsample: Count = 4, lga_kernel: Count = 5,
+                 min_disparity: NonNegative = 0.25, half_stage: bool = True,
+                 refine_channels: Count = 16) -> None:
         super().__init__()
         if downsample not in (2, 4):
             raise ValueError(f"stereo_net.downsample must be 2 or 4, got {downsample}")

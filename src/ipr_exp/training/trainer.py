@@ -16,7 +16,7 @@ import random
 import shutil
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import lightning as L  # noqa: N812
 import numpy as np
@@ -26,6 +26,7 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from torch.utils.data import DataLoader
 
 from ipr_exp.atomic_io import atomic_write_text
+from ipr_exp.contracts.ranges import Count, Range, Size
 from ipr_exp.safe_files import CorruptFileError, check_torch
 
 log = logging.getLogger(__name__)
@@ -113,11 +114,12 @@ class TrainerSettings:
     CUDA backward).
     """
 
-    def __init__(self, accelerator: str = "cpu", devices: int | str = 1, num_nodes: int = 1,
+    def __init__(self, accelerator: str = "cpu", devices: Annotated[int | str, Range(1)] = 1,
+                 num_nodes: Count = 1,
                  strategy: str = "auto", process_group_backend: str | None = None,
                  precision: str = "32-true", deterministic: bool | str = True,
-                 log_every_n_steps: int = 10, enable_progress_bar: bool = False,
-                 num_threads: int = 0) -> None:
+                 log_every_n_steps: Count = 10, enable_progress_bar: bool = False,
+                 num_threads: Size = 0) -> None:
         self.accelerator, self.devices, self.num_nodes = accelerator, devices, int(num_nodes)
         self.strategy, self.process_group_backend = strategy, process_group_backend
         self.precision, self.deterministic = precision, deterministic

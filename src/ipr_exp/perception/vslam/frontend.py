@@ -9,9 +9,12 @@ from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Annotated
 
 import cv2
 import numpy as np
+
+from ipr_exp.contracts.ranges import Count, Fraction, Positive, Range, Size
 
 #: ORB-SLAM2's descriptor thresholds: TH_HIGH for matching, their mean for stereo
 TH_HIGH = 100
@@ -31,18 +34,18 @@ SUBPIX_MAX_SHIFT_PX = 1.0
 class FrontendConfig:
     """Extraction and stereo-matching settings (pixels are at the image's own resolution)."""
 
-    n_features: int = 1000
-    scale_factor: float = 1.2
-    n_levels: int = 8
-    patch_size: int = 31
-    fast_threshold: int = 7
-    cell_px: int = 40
-    max_disparity_px: float = 128.0
-    min_disparity_px: float = 0.5
-    subpixel_window: int = 5
-    subpixel_search: int = 5
-    max_depth_baselines: float = 120.0
-    stereo_ratio: float = 0.9
+    n_features: Count = 1000
+    scale_factor: Annotated[float, Range(1.01, 4)] = 1.2
+    n_levels: Annotated[int, Range(1, 16)] = 8
+    patch_size: Count = 31
+    fast_threshold: Size = 7
+    cell_px: Count = 40
+    max_disparity_px: Positive = 128.0
+    min_disparity_px: Positive = 0.5
+    subpixel_window: Size = 5
+    subpixel_search: Size = 5
+    max_depth_baselines: Positive = 120.0
+    stereo_ratio: Fraction = 0.9
     subpixel_corners: bool = True
     introspection_aware: bool = False
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from typing import Annotated
 
+from ipr_exp.contracts.ranges import Count, Fraction, Positive, Range, Size
 from ipr_exp.perception.vslam import backend
 from ipr_exp.perception.vslam.frontend import FrontendConfig
 
@@ -34,20 +36,20 @@ class SlamSettings(FrontendConfig):
     images, so KITTI (1226 px) and a 320 px simulation each get settings made for their size.
     """
 
-    reference_width: int = 640
-    search_radius_px: float = 15.0
-    local_search_radius_px: float = 5.0
-    min_init_points: int = 100
-    min_matches: int = 10
-    min_tracked: int = 30
-    pnp_window_px: float = 160.0
-    pnp_reprojection_px: float = 4.0
-    pnp_ratio: float = 0.8
-    pnp_iterations: int = 100
-    recheck_ratio: float = 0.5
-    ba_rounds: int = 4
-    ba_iterations: int = 10
-    robust_rounds: int = 3
+    reference_width: Count = 640
+    search_radius_px: Positive = 15.0
+    local_search_radius_px: Positive = 5.0
+    min_init_points: Size = 100
+    min_matches: Size = 10
+    min_tracked: Size = 30
+    pnp_window_px: Positive = 160.0
+    pnp_reprojection_px: Positive = 4.0
+    pnp_ratio: Fraction = 0.8
+    pnp_iterations: Count = 100
+    recheck_ratio: Fraction = 0.5
+    ba_rounds: Count = 4
+    ba_iterations: Count = 10
+    robust_rounds: Size = 3
     #: how each motion-only BA round is solved (backend.MOTION_ONLY_SOLVERS): the same error
     #: minimised, "gtsam" ~10x slower (map points pinned as variables)
     motion_only_solver: str = "vectorised"
@@ -55,21 +57,21 @@ class SlamSettings(FrontendConfig):
     #: and local BA; outlier gates keep the unscaled sigma. Off: REFERENCE.md s3's consumer
     #: (the Huber threshold alone). A measured alternative (docs/IVSLAM.md)
     cost_information: bool = False
-    theta_max: float = backend.THETA_MAX_STEREO
-    local_ba_keyframes: int = 5
-    local_ba_iterations: list[int] = field(default_factory=lambda: [5, 10])
-    kf_max_frames: int = 10
-    kf_ref_ratio: float = 0.75
-    kf_close_tracked_frac: float = 0.05
-    kf_close_new_frac: float = 0.035
-    kf_min_tracked: int = 15
-    close_depth_baselines: float = 35.0
-    max_new_points: int = 300
-    failure_keyframes: int = 3
-    max_local_points: int = 2000
+    theta_max: Positive = backend.THETA_MAX_STEREO
+    local_ba_keyframes: Size = 5
+    local_ba_iterations: Annotated[list[int], Range(1)] = field(default_factory=lambda: [5, 10])
+    kf_max_frames: Size = 10
+    kf_ref_ratio: Fraction = 0.75
+    kf_close_tracked_frac: Fraction = 0.05
+    kf_close_new_frac: Fraction = 0.035
+    kf_min_tracked: Size = 15
+    close_depth_baselines: Positive = 35.0
+    max_new_points: Size = 300
+    failure_keyframes: Size = 3
+    max_local_points: Size = 2000
     #: floor on the width-scaled feature count (0 = none): ORB-SLAM2's configurations never
     #: go below 1000 features, and at 320 px half of that loses accuracy (docs/IVSLAM.md)
-    min_features: int = 0
+    min_features: Size = 0
 
     def __post_init__(self) -> None:
         if self.motion_only_solver not in backend.MOTION_ONLY_SOLVERS:
