@@ -20,10 +20,12 @@ stages:
       - src/ipr_exp/writer_lock.py
       - src/ipr_exp/atomic_io.py
       - src/ipr_exp/config_ranges.py
+      - src/ipr_exp/settings
       - src/ipr_exp/report
       - src/ipr_exp/contracts/__init__.py
       - src/ipr_exp/contracts/checkpoints.py
       - src/ipr_exp/contracts/failure.py
+      - src/ipr_exp/contracts/ranges.py
       - src/ipr_exp/components.py
       - src/ipr_exp/safe_files.py
       - src/ipr_exp/worker_lifetime.py

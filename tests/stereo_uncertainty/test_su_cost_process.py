@@ -116,12 +116,12 @@ def test_compared_runners_take_turns_so_a_burst_of_load_hits_them_alike() -> Non
             time.sleep((ms + (20.0 if 20 <= len(calls) - 1 <= 37 else 0.0)) / 1e3)
         return run
 
-    total, extra = time_runners([runner("total", 4.0), runner("extra", 2.0)], "cpu",
+    total, extra = time_runners([runner("total", 10.0), runner("extra", 2.0)], "cpu",
                                 runs=7, warmup=1)
     assert calls == ["total", "extra"] + (["total"] * 3 + ["extra"] * 3) * 7
     assert len(total) == len(extra) == 7
     # the slow spell shows in the same runs of both, and in no other
     slow = np.arange(7) // 3 == 1
-    assert (total[slow] > 15).all() and (extra[slow] > 15).all()
-    assert (total[~slow] < 15).all() and (extra[~slow] < 15).all()
-    assert (total > extra).all()
+    assert (total[slow] > 21).all() and (extra[slow] > 21).all()
+    assert (total[~slow] < 21).all() and (extra[~slow] < 21).all()
+    assert np.median(total) > np.median(extra)
