@@ -8,7 +8,7 @@ depends only on (seed, environment, session index, i).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -145,6 +145,134 @@ def _smooth_path(xy: np.ndarray, sigma_m: float) -> np.ndarray:
     return np.stack([np.convolve(pad[:, c], w, mode="valid") for c in range(2)], axis=1)
 
 
+@dataclass
+class _Path:
+    """The route's centre line as it is laid down: samples every DS metres, each with
+    its speed limit and whether it belongs to a fast (stress) turn."""
+
+    xs: list[np.ndarray] = field(default_factory=list)
+    vmax: list[np.ndarray] = field(default_factory=list)
+    fast_mask: list[np.ndarray] = field(default_factory=list)
+    stops: list[tuple[int, float]] = field(default_factory=list)  # (sample, dwell s)
+    turn_spans: list[tuple[float, float, bool]] = field(default_factory=list)
+    s_len: float = 0.0
+
+    def samples(self) -> int:
+        return sum(len(x) for x in self.xs)
+
+    def add_line(self, a: np.ndarray, b: np.ndarray, v: float) -> None:
+        seg = np.linalg.norm(b - a)
+        m = max(2, int(np.ceil(seg / DS)))
+        tt = np.linspace(0, 1, m, endpoint=False)
+        self.xs.append(a + tt[:, None] * (b - a))
+        self.vmax.append(np.full(m, v))
+        self.fast_mask.append(np.zeros(m, bool))
+        self.s_len += seg
+
+    def add_arc(self, t1: np.ndarray, d1: np.ndarray, radius: float, left: bool,
+                v_turn: float, fast: bool) -> None:
+        """A quarter circle from ``t1`` (heading ``d1``), turning left or right."""
+        normal = np.array([-d1[1], d1[0]]) * (1 if left else -1)
+        centre = t1 + radius * normal
+        a0 = np.arctan2(t1[1] - centre[1], t1[0] - centre[0])
+        arc_len = radius * np.pi / 2
+        m = max(2, int(np.ceil(arc_len / DS)))
+        ang = a0 + (1 if left else -1) * np.linspace(0, np.pi / 2, m, endpoint=False)
+        self.xs.append(centre + radius * np.stack([np.cos(ang), np.sin(ang)], axis=-1))
+        self.vmax.append(np.full(m, v_turn))
+        self.fast_mask.append(np.full(m, fast))
+        self.turn_spans.append((self.s_len, self.s_len + arc_len, fast))
+        self.s_len += arc_len
+
+
+def _right(d: np.ndarray) -> np.ndarray:
+    return np.array([d[1], -d[0]])
+
+
+def _lay_path(grid: GridSpec, rng: np.random.Generator, pts: list[np.ndarray],
+              fast_turns: bool, min_speed: float, max_speed: float,
+              stop_probability: float) -> _Path:
+    """Drive the lane along the grid nodes ``pts``: straight through an intersection,
+    a car's turn (or a fast stress turn) at a corner, a stop before some turns."""
+    dirs = [(pts[k + 1] - pts[k]) / np.linalg.norm(pts[k + 1] - pts[k])
+            for k in range(len(pts) - 1)]
+    off = grid.lane_offset
+    cur = pts[0] + 0.5 * (pts[1] - pts[0]) + off * _right(dirs[0])  # mid-block start
+    path = _Path()
+    cruise = float(rng.uniform(min_speed, max_speed))
+    first_fast = True
+    for k in range(1, len(pts) - 1):
+        d1, d2 = dirs[k - 1], dirs[k]
+        cross = d1[0] * d2[1] - d1[1] * d2[0]
+        corner = pts[k] + off * _right(d1)
+        if abs(cross) > 0.5:
+            corner = corner + off * _right(d2)
+        if abs(cross) < 0.5:  # straight through the intersection
+            path.add_line(cur, corner, cruise)
+            cur = corner
+            cruise = float(np.clip(cruise + rng.normal(0, 1.5), min_speed, max_speed))
+            continue
+        left = cross > 0
+        fast = fast_turns and (first_fast or rng.random() < 0.6)
+        first_fast = first_fast and not fast
+        radius = (3.0 if left else 2.5) if fast else turn_radius(grid, left)
+        t1 = corner - radius * d1
+        path.add_line(cur, t1, cruise)
+        if not fast and rng.random() < stop_probability:
+            path.stops.append((path.samples() - int(6.0 / DS), float(rng.uniform(1.0, 3.0))))
+        v_turn = min(max_speed, 7.0) if fast else min(cruise, np.sqrt(LAT_ACC * radius))
+        path.add_arc(t1, d1, radius, left, v_turn, fast)
+        cur = corner + radius * d2
+        cruise = float(rng.uniform(min_speed, max_speed))
+    path.add_line(cur, pts[-1] + off * _right(dirs[-1]), cruise)
+    return path
+
+
+def _curve_limited(xy: np.ndarray, s: np.ndarray, v: np.ndarray, fast_pts: np.ndarray,
+                   max_yaw_rate_deg_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The heading along the smoothed path, and the speed limits capped by its curvature
+    (lateral acceleration and yaw rate), except on fast stress turns."""
+    tang = np.gradient(xy, axis=0)
+    yaw = np.unwrap(np.arctan2(tang[:, 1], tang[:, 0]))
+    ds = np.maximum(np.gradient(s), 1e-6)
+    kappa = np.abs(np.gradient(yaw) / ds)
+    omega = np.radians(max_yaw_rate_deg_s)
+    with np.errstate(divide="ignore"):
+        v_curve = np.minimum(np.sqrt(LAT_ACC / kappa), omega / kappa)
+    return yaw, np.where(fast_pts, v, np.minimum(v, v_curve))
+
+
+def _speed_profile(v: np.ndarray, seg: np.ndarray, stops: list[tuple[int, float]],
+                   start_speed: float) -> np.ndarray:
+    """Acceleration-limited speeds with full stops (in place on ``v``)."""
+    for idx, _ in stops:
+        if 0 < idx < len(v):
+            v[idx] = 0.0
+    acc, dec = 1.5, 2.5
+    v[0] = min(v[0], start_speed)  # from rest by default: SLAM initialises on a slow start
+    for k in range(1, len(v)):
+        v[k] = min(v[k], np.sqrt(v[k - 1] ** 2 + 2 * acc * seg[k - 1]))
+    for k in range(len(v) - 2, -1, -1):
+        v[k] = min(v[k], np.sqrt(v[k + 1] ** 2 + 2 * dec * seg[k]))
+    return v
+
+
+def _time_knots(t: np.ndarray, s: np.ndarray, stops: list[tuple[int, float]]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(time, arc length) knots, with each stop's dwell as a flat step."""
+    t_knots, s_knots = [t[0]], [s[0]]
+    dwell = {idx: dw for idx, dw in stops}
+    shift = 0.0
+    for k in range(1, len(t)):
+        t_knots.append(t[k] + shift)
+        s_knots.append(s[k])
+        if k in dwell:
+            shift += dwell[k]
+            t_knots.append(t[k] + shift)
+            s_knots.append(s[k])
+    return np.array(t_knots), np.array(s_knots)
+
+
 def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast_turns: bool,
                min_speed: float = 3.0, max_speed: float = 8.0,
                max_yaw_rate_deg_s: float = 28.0, straight_weight: float = 0.45,
@@ -158,110 +286,15 @@ def plan_route(grid: GridSpec, rng: np.random.Generator, duration_s: float, fast
     n_edges = int(np.ceil(need / grid.pitch)) + 2
     force = 1 if fast_turns else (2 if straight_weight < 0.6 else 2 * grid.n)
     nodes = _random_walk(grid, rng, n_edges, force, straight_weight)
-    pts = [grid.node_xy(*nd) for nd in nodes]
-    dirs = [(pts[k + 1] - pts[k]) / np.linalg.norm(pts[k + 1] - pts[k])
-            for k in range(len(pts) - 1)]
-
-    def right(d: np.ndarray) -> np.ndarray:
-        return np.array([d[1], -d[0]])
-
-    off = grid.lane_offset
-    start = pts[0] + 0.5 * (pts[1] - pts[0]) + off * right(dirs[0])  # mid-block start
-    xs: list[np.ndarray] = []
-    vmax: list[np.ndarray] = []
-    fast_mask: list[np.ndarray] = []
-    stops: list[tuple[int, float]] = []  # (sample index, dwell seconds)
-    turn_spans: list[tuple[float, float, bool]] = []
-    cur = start
-    s_len = 0.0
-    cruise = float(rng.uniform(min_speed, max_speed))
-
-    def add_line(a: np.ndarray, b: np.ndarray, v: float) -> None:
-        nonlocal s_len
-        seg = np.linalg.norm(b - a)
-        m = max(2, int(np.ceil(seg / DS)))
-        tt = np.linspace(0, 1, m, endpoint=False)
-        xs.append(a + tt[:, None] * (b - a))
-        vmax.append(np.full(m, v))
-        fast_mask.append(np.zeros(m, bool))
-        s_len += seg
-
-    first_fast = True
-    for k in range(1, len(pts) - 1):
-        d1, d2 = dirs[k - 1], dirs[k]
-        cross = d1[0] * d2[1] - d1[1] * d2[0]
-        corner = pts[k] + off * right(d1)
-        if abs(cross) > 0.5:
-            corner = corner + off * right(d2)
-        if abs(cross) < 0.5:  # straight through the intersection
-            add_line(cur, corner, cruise)
-            cur = corner
-            cruise = float(np.clip(cruise + rng.normal(0, 1.5), min_speed, max_speed))
-            continue
-        left = cross > 0
-        fast = fast_turns and (first_fast or rng.random() < 0.6)
-        first_fast = first_fast and not fast
-        if fast:
-            radius = 3.0 if left else 2.5
-        else:
-            radius = turn_radius(grid, left)
-        t1, t2 = corner - radius * d1, corner + radius * d2
-        add_line(cur, t1, cruise)
-        if not fast and rng.random() < stop_probability:
-            stops.append((sum(len(x) for x in xs) - int(6.0 / DS), float(rng.uniform(1.0, 3.0))))
-        normal = np.array([-d1[1], d1[0]]) * (1 if left else -1)
-        centre = t1 + radius * normal
-        a0 = np.arctan2(t1[1] - centre[1], t1[0] - centre[0])
-        arc_len = radius * np.pi / 2
-        m = max(2, int(np.ceil(arc_len / DS)))
-        ang = a0 + (1 if left else -1) * np.linspace(0, np.pi / 2, m, endpoint=False)
-        xs.append(centre + radius * np.stack([np.cos(ang), np.sin(ang)], axis=-1))
-        v_turn = min(max_speed, 7.0) if fast else min(cruise, np.sqrt(LAT_ACC * radius))
-        vmax.append(np.full(m, v_turn))
-        fast_mask.append(np.full(m, fast))
-        turn_spans.append((s_len, s_len + arc_len, fast))
-        s_len += arc_len
-        cur = t2
-        cruise = float(rng.uniform(min_speed, max_speed))
-    add_line(cur, pts[-1] + off * right(dirs[-1]), cruise)
-
-    xy = np.concatenate(xs)
-    v = np.concatenate(vmax)
-    fast_pts = np.concatenate(fast_mask)
-    xy = _smooth_path(xy, SMOOTH_SIGMA_M)
+    path = _lay_path(grid, rng, [grid.node_xy(*nd) for nd in nodes], fast_turns,
+                     min_speed, max_speed, stop_probability)
+    xy = _smooth_path(np.concatenate(path.xs), SMOOTH_SIGMA_M)
     seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    tang = np.gradient(xy, axis=0)
-    yaw = np.unwrap(np.arctan2(tang[:, 1], tang[:, 0]))
-    # Curvature limits on the (smoothed) path: lateral acceleration and yaw rate.
-    ds = np.maximum(np.gradient(s), 1e-6)
-    kappa = np.abs(np.gradient(yaw) / ds)
-    omega = np.radians(max_yaw_rate_deg_s)
-    with np.errstate(divide="ignore"):
-        v_curve = np.minimum(np.sqrt(LAT_ACC / kappa), omega / kappa)
-    v = np.where(fast_pts, v, np.minimum(v, v_curve))
-
-    # Acceleration-limited speed profile with full stops.
-    for idx, _ in stops:
-        if 0 < idx < len(v):
-            v[idx] = 0.0
-    acc, dec = 1.5, 2.5
-    v[0] = min(v[0], start_speed)  # from rest by default: SLAM initialises on a slow start
-    for k in range(1, len(v)):
-        v[k] = min(v[k], np.sqrt(v[k - 1] ** 2 + 2 * acc * seg[k - 1]))
-    for k in range(len(v) - 2, -1, -1):
-        v[k] = min(v[k], np.sqrt(v[k + 1] ** 2 + 2 * dec * seg[k]))
+    yaw, v = _curve_limited(xy, s, np.concatenate(path.vmax), np.concatenate(path.fast_mask),
+                            max_yaw_rate_deg_s)
+    v = _speed_profile(v, seg, path.stops, start_speed)
     vm = np.maximum(0.5 * (v[1:] + v[:-1]), 0.05)
-    t = np.concatenate([[0.0], np.cumsum(seg / vm)])
-    t_knots, s_knots = [t[0]], [s[0]]
-    dwell = {idx: dw for idx, dw in stops}
-    shift = 0.0
-    for k in range(1, len(t)):
-        t_knots.append(t[k] + shift)
-        s_knots.append(s[k])
-        if k in dwell:
-            shift += dwell[k]
-            t_knots.append(t[k] + shift)
-            s_knots.append(s[k])
-    return Route(s=s, xy=xy, yaw=yaw, t_knots=np.array(t_knots), s_knots=np.array(s_knots),
-                 vib_phase=rng.uniform(0, 2 * np.pi, 4), turn_s=turn_spans)
+    t_knots, s_knots = _time_knots(np.concatenate([[0.0], np.cumsum(seg / vm)]), s, path.stops)
+    return Route(s=s, xy=xy, yaw=yaw, t_knots=t_knots, s_knots=s_knots,
+                 vib_phase=rng.uniform(0, 2 * np.pi, 4), turn_s=path.turn_spans)
