@@ -84,9 +84,10 @@ def validate(cfg: DictConfig) -> DictConfig:
         raise ConfigError("experiment.parts: empty list; name at least one part")
     from ipr_exp.config_ranges import range_errors as part_range_errors
     from ipr_exp.settings import PART_SETTINGS
-    from ipr_exp.sim.config import range_errors
+    from ipr_exp.sim.config import SimConfig, range_errors
 
-    problems = range_errors(OmegaConf.to_object(merged.sim))  # type: ignore[arg-type]
+    problems = part_range_errors(merged.sim, "sim", SimConfig)
+    problems += range_errors(OmegaConf.to_object(merged.sim))  # type: ignore[arg-type]
     # a part's components are checked against their targets' signatures, which imports
     # them (torch, OpenCV, GTSAM: seconds), so only when a stage of this job builds them
     # (an unimportable target or an unknown key of one: check_targets below names it)

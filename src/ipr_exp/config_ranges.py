@@ -1,7 +1,7 @@
-"""Range checks of every numeric setting of the parts, from their typed schemas, at start-up.
+"""Range checks of every numeric setting, from the typed schemas, at start-up.
 
-The simulator's settings have a schema with ranges (``sim/config.py``). A part's plain
-settings have a dataclass schema (``ipr_exp.settings``) and each of its components (a
+The simulator's settings (``sim/config.SimConfig``) and a part's plain settings
+(``ipr_exp.settings``) have a dataclass schema, and each of a part's components (a
 node with ``_target_``: perception function, labeler, introspection function, method)
 states its ranges in its own signature (``contracts/ranges.Range`` in an ``Annotated``
 type). This walks a part's config against both and names the full key of every value

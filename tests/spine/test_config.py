@@ -117,12 +117,16 @@ def test_real_dataset_presets_compose_and_need_a_root(tmp_path, dataset: str, fm
 
 
 def test_out_of_range_values_name_the_key_at_start_up() -> None:
-    with pytest.raises(ConfigError, match=r"sim\.frames_per_session: -5 is outside"):
+    with pytest.raises(ConfigError, match=r"sim\.frames_per_session: -5 is out of range"):
         validate(compose_cfg(["sim.frames_per_session=-5"]))
     with pytest.raises(ConfigError, match=r"sim\.frames_per_session: 0"):
         validate(compose_cfg(["sim.frames_per_session=0"]))
-    with pytest.raises(ConfigError, match=r"sim\.max_speed_mps: 2.0 is below"):
+    with pytest.raises(ConfigError, match=r"sim\.min_speed_mps: 5.0 exceeds sim\.max_speed_mps"):
         validate(compose_cfg(["sim.min_speed_mps=5", "sim.max_speed_mps=2"]))
+    with pytest.raises(ConfigError, match=r"sim\.supervisory\.dropout_dark: 1.5 is out of range"):
+        validate(compose_cfg(["sim.supervisory.dropout_dark=1.5"]))
+    with pytest.raises(ConfigError, match=r"sim\.shard: 2 must be below sim\.num_shards"):
+        validate(compose_cfg(["sim.shard=2", "sim.num_shards=2"]))
     with pytest.raises(ConfigError, match=r"sim\.sessions\.city: -1"):
         validate(compose_cfg(["sim.sessions.city=-1"]))
     validate(compose_cfg(["profile=fast"]))  # the shipped profiles pass
@@ -175,7 +179,7 @@ def test_cli_stops_before_rendering_on_a_bad_value(tmp_path) -> None:
                    cwd=tmp_path, check=False)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 2  # a user error: one line, no traceback (item 7)
-    assert "sim.frames_per_session: -5 is outside" in out and "Traceback" not in out
+    assert "sim.frames_per_session: -5 is out of range" in out and "Traceback" not in out
     assert not (tmp_path / "simdata").exists()
     full = run_cli(["profile=fast", f"paths.root={tmp_path}", "sim.frames_per_session=-5"],
                    cwd=tmp_path, check=False, env={"HYDRA_FULL_ERROR": "1"})

@@ -14,6 +14,7 @@ from omegaconf import OmegaConf
 from ipr_exp.config_ranges import range_errors, schema_of
 from ipr_exp.contracts.ranges import Count, Fraction, Nested, Positive, Range, Size
 from ipr_exp.settings import PART_SETTINGS
+from ipr_exp.sim.config import SimConfig
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -97,14 +98,15 @@ def _targets() -> set[str]:
 
 def test_every_numeric_setting_of_every_shipped_component_and_part_states_a_range() -> None:
     """A new numeric parameter without a ``contracts.ranges`` type fails here, not only
-    when some config happens to set it (the walker flags those at start-up)."""
+    when some config happens to set it (the walker flags those at start-up): every
+    component of ``conf/``, every part's settings, the simulator's."""
     schemas = {t: schema_of(t) for t in _targets() if not t.startswith("ipr_exp.data.")
                and t.startswith("ipr_exp.")}
     assert len(schemas) >= 18, sorted(schemas)
     schemas |= {s.nested: schema_of(s.nested) for schema in list(schemas.values()) if schema
                 for s in schema.values() if isinstance(s.nested, str)}  # labeler.gp
     assert "ipr_exp.labelers.costmap_gp.CostmapGP" in schemas
-    todo = [*PART_SETTINGS.values()]
+    todo = [*PART_SETTINGS.values(), SimConfig]
     while todo:  # the parts' settings and every dataclass nested in them
         cls = todo.pop()
         schemas[cls.__qualname__] = schema_of(cls)
