@@ -175,16 +175,28 @@ def data_hash(root: Path) -> str:
     if not root.exists():
         return "missing"
     k = 0
-    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and not _in_flight(p)):
         rel = path.relative_to(root).as_posix()
-        h.update(f"{rel}\0{path.stat().st_size}\0".encode())
-        if path.suffix in {".json", ".txt"}:
-            h.update(path.read_bytes())
+        try:
+            size = path.stat().st_size
+            if path.suffix in {".json", ".txt"}:
+                content = path.read_bytes()
+            else:
+                with path.open("rb") as fh:
+                    content = fh.read() if k % SAMPLE_EVERY == 0 else fh.read(HEAD_BYTES)
+        except FileNotFoundError:  # replaced or removed by a job writing beside this one
             continue
-        with path.open("rb") as fh:
-            h.update(fh.read() if k % SAMPLE_EVERY == 0 else fh.read(HEAD_BYTES))
-        k += 1
+        h.update(f"{rel}\0{size}\0".encode())
+        h.update(content)
+        if path.suffix not in {".json", ".txt"}:
+            k += 1
     return h.hexdigest()[:16]
+
+
+def _in_flight(path: Path) -> bool:
+    """A file another job is writing (``atomic_io``'s ``.<name>.<token>.tmp``): a shard
+    that finished first hashes the dataset while the other shards still render into it."""
+    return path.name.startswith(".") and path.name.endswith(".tmp")
 
 
 class Tracker:
