@@ -61,6 +61,8 @@ def _errors(widget: dict, **part) -> list[str]:
     ({"inner": {"sclae": 1}}, r"^p\.widget\.inner\.sclae: not a setting of p\.widget\.inner "
                               r"\(its settings: scale\)$"),
     ({"block": 4}, r"^p\.widget\.block: 4 must be odd \(a window\)$"),
+    ({"block": 0}, r"^p\.widget\.block: 0 is out of range \(must be within \[1, 255\]\) "
+                   r"\(a window\)$"),
     ({"unranged": 1.0}, r"^p\.widget\.unranged: its schema .*Widget\) states no range"),
 ])
 def test_a_components_own_signature_states_its_ranges(widget: dict, needle: str) -> None:

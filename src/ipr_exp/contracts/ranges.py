@@ -46,11 +46,11 @@ class Range:
             return [f"{key}: {value} is not a finite number"]
         if whole and float(value) != int(value):
             return [f"{key}: {value} must be a whole number"]
+        note = f" ({self.note})" if self.note else ""
         if not self.lo <= value <= self.hi:
             bounds = (f">= {self.lo:g}" if self.hi == INF else f"<= {self.hi:g}"
                       if self.lo == -INF else f"within [{self.lo:g}, {self.hi:g}]")
-            return [f"{key}: {value} is out of range (must be {bounds})"]
-        note = f" ({self.note})" if self.note else ""
+            return [f"{key}: {value} is out of range (must be {bounds}){note}"]
         if self.multiple_of and int(value) % self.multiple_of:
             return [f"{key}: {value} must be a multiple of {self.multiple_of}{note}"]
         if self.odd and int(value) % 2 == 0:
