@@ -71,7 +71,7 @@ def test_a_baseline_is_costed_in_its_faster_form_and_its_extra_timed_alone() -> 
     from ipr_exp.evaluation.compute_cost import ComputeCost
 
     runner = {"runner": "su_cost_runners.two_form_runner"}
-    rows = ComputeCost(runs=5, warmup=1, device="cpu").measure(
+    rows = ComputeCost(runs=9, warmup=1, device="cpu").measure(
         [("B", {**runner, "parallel": True}), ("I", dict(runner))], dict(runner), 16, 16,
         50.0)
     b, i = rows
@@ -102,8 +102,8 @@ def test_compared_runners_take_turns_so_a_burst_of_load_hits_them_alike() -> Non
     """A method's total and extra (and a baseline's two forms) are timed run by run in
     turn: a slow spell of the machine (here runs 3 to 5) lands on
     both, where timing them one block after the other put it on one block only and once
-    read a total below its own extra. (torch's Timer runs each measured call twice
-    untimed first: 3 calls per measurement.)"""
+    read a total below its own extra. Every measured run is one call: no hidden warm-ups
+    between the measurements (torch's ``Timer.timeit`` would add two per run)."""
     import time
 
     from ipr_exp.evaluation.compute_cost import time_runners
@@ -113,15 +113,15 @@ def test_compared_runners_take_turns_so_a_burst_of_load_hits_them_alike() -> Non
     def runner(name: str, ms: float):
         def run() -> None:
             calls.append(name)
-            time.sleep((ms + (20.0 if 20 <= len(calls) - 1 <= 37 else 0.0)) / 1e3)
+            time.sleep((ms + (20.0 if 8 <= len(calls) - 1 <= 13 else 0.0)) / 1e3)
         return run
 
     total, extra = time_runners([runner("total", 10.0), runner("extra", 2.0)], "cpu",
                                 runs=7, warmup=1)
-    assert calls == ["total", "extra"] + (["total"] * 3 + ["extra"] * 3) * 7
+    assert calls == ["total", "extra"] + ["total", "extra"] * 7
     assert len(total) == len(extra) == 7
     # the slow spell shows in the same runs of both, and in no other
-    slow = np.arange(7) // 3 == 1
+    slow = (np.arange(7) >= 3) & (np.arange(7) <= 5)
     assert (total[slow] > 21).all() and (extra[slow] > 21).all()
     assert (total[~slow] < 21).all() and (extra[~slow] < 21).all()
     assert np.median(total) > np.median(extra)

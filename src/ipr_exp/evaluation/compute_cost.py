@@ -16,8 +16,8 @@ table, which gives "the extra cost of uncertainty estimation on top of perceptio
 Each method says how to rebuild it in a fresh process (``cost_recipe``: the dotted path
 of a runner function and the files it loads), so nothing here knows a method by name.
 
-Time: ``warmup`` untimed runs, then at least ``runs`` timed ones, each by
-``torch.utils.benchmark.Timer`` (which synchronises a GPU before reading the clock);
+Time: ``warmup`` untimed runs, then at least ``runs`` timed ones, each on torch's
+benchmark clock (which synchronises a GPU before reading it; ``time_runners``);
 median and standard deviation (and the 10-90 % spread) in ms, torch's intra-op threads
 fixed to ``threads`` on the CPU.
 
@@ -147,25 +147,29 @@ def time_runner(run: Callable[[], Any], device: str, runs: int, warmup: int) -> 
 
 def time_runners(runners: list[Callable[[], Any]], device: str, runs: int,
                  warmup: int) -> list[np.ndarray]:
-    """Per-run times in ms of each runner, by ``torch.utils.benchmark.Timer`` (one timer
-    for every method and device: it synchronises CUDA before reading the clock, and keeps
-    torch's thread count), one run per measurement so the spread is the runs' own.
+    """Per-run times in ms of each runner, one call per measurement so the spread is the
+    runs' own, on torch's benchmark clock (``torch.utils.benchmark.utils.timer.timer``: it
+    synchronises CUDA before reading the clock) through the standard library's
+    ``timeit.Timer``, the pair ``torch.utils.benchmark.Timer`` itself is built on. Not its
+    ``timeit(1)``: that runs two untimed calls before every measured one, which tripled
+    the step's time for warm-ups the explicit ``warmup`` runs already do.
 
     The runners take turns, run by run: figures that are compared with each other (a
     method's total and its extra, a baseline's two forms) then see the same load on a
     shared machine, where timing them one block after the other let a burst of other work
     land on one block only (a total read below its own extra under a parallel test run)."""
-    from torch.utils.benchmark import Timer
+    import timeit
 
-    timers = [Timer(stmt="run()", globals={"run": run}, num_threads=torch.get_num_threads())
-              for run in runners]
+    from torch.utils.benchmark.utils.timer import timer as clock
+
+    timers = [timeit.Timer(stmt="run()", timer=clock, globals={"run": run}) for run in runners]
     with torch.no_grad():
         for _ in range(warmup):
             for run in runners:
                 run()
         if device.startswith("cuda"):
             torch.cuda.synchronize()
-        times = [[timer.timeit(1).median * 1e3 for timer in timers] for _ in range(runs)]
+        times = [[t.timeit(1) * 1e3 for t in timers] for _ in range(runs)]
     return list(np.asarray(times, dtype=float).reshape(runs, len(runners)).T)
 
 
