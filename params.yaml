@@ -386,6 +386,7 @@ ivslam:
     robust_rounds: 3
     motion_only_solver: vectorised
     cost_information: false
+    cost_memory: frame
     local_ba_keyframes: 5
     local_ba_iterations:
     - 5

@@ -31,6 +31,7 @@ ba_iterations: 10
 robust_rounds: 3             # Huber kernel in rounds 1-3, removed in round 4 (REFERENCE.md 3)
 motion_only_solver: vectorised  # or gtsam: the same error, ~10x slower (docs/IVSLAM.md)
 cost_information: false      # true: the cost also scales each edge's information by (1-c)^2
+cost_memory: frame           # or point_mean: an edge reads its map point's mean cost (docs/IVSLAM.md)
 # theta_max: sqrt(7.815), backend.THETA_MAX_STEREO (the dataclass default; not repeated here)
 local_ba_keyframes: 5
 local_ba_iterations: [5, 10] # 5 robust, then 10 without kernel and gated outliers (REFERENCE.md 3)

@@ -34,10 +34,13 @@ def _file_digest(path: Path | None) -> str | None:
 def job_key(job: SessionJob) -> str:
     """A digest of what decides the job's runs (not its order or worker count)."""
     seq = job.seq
+    settings = asdict(job.settings)
+    if settings.get("cost_memory") == "frame":  # the default: absent, so runs stored
+        del settings["cost_memory"]             # before the setting existed stay valid
     what = {
         "dataset": job.dataset, "trajectory": job.trajectory, "session": str(seq.path),
         "frames": len(seq), "perturbation": asdict(job.perturbation),
-        "settings": asdict(job.settings), "delta_m": job.delta_m,
+        "settings": settings, "delta_m": job.delta_m,
         "model": _file_digest(job.model_path),
         "oracle": None if job.oracle_scale is None else asdict(job.oracle_scale),
         "keep_logs": job.keep_logs,

@@ -44,6 +44,19 @@ class MapPoint:
     n_visible: int = 1
     n_found: int = 1
     bad: bool = False
+    #: the cost map's costs at the point's observations (``cost_memory="point_mean"``):
+    #: their sum, their count, and the last frame that added one (one per frame)
+    cost_sum: float = 0.0
+    cost_n: int = 0
+    cost_frame: int = -1
+
+    def remember_cost(self, frame: int, cost: float) -> float:
+        """Adds this frame's cost (once per frame) and returns the mean so far."""
+        if frame != self.cost_frame:
+            self.cost_sum += cost
+            self.cost_n += 1
+            self.cost_frame = frame
+        return self.cost_sum / self.cost_n
 
 
 class Map:

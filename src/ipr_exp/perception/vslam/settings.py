@@ -26,6 +26,10 @@ SETTING_FLOORS = {"patch_size": 11, "subpixel_window": 3, "subpixel_search": 3,
                   "cell_px": 8, "local_search_radius_px": 2.0}
 
 
+#: how an edge's cost is read (``SlamSettings.cost_memory``)
+COST_MEMORIES = ("frame", "point_mean")
+
+
 @dataclass
 class SlamSettings(FrontendConfig):
     """Every setting of the stereo SLAM (``conf/perception/orb_vslam.yaml``).
@@ -57,6 +61,11 @@ class SlamSettings(FrontendConfig):
     #: and local BA; outlier gates keep the unscaled sigma. Off: REFERENCE.md s3's consumer
     #: (the Huber threshold alone). A measured alternative (docs/IVSLAM.md)
     cost_information: bool = False
+    #: which cost an edge reads (COST_MEMORIES): "frame" (REFERENCE.md s3), the current
+    #: frame's cost map at the feature; "point_mean", the running mean of the cost map's
+    #: costs at every observation of the edge's map point so far, this frame's included:
+    #: an edge's error is mostly its map point's (docs/IVSLAM.md, "Where the headroom lives")
+    cost_memory: str = "frame"
     theta_max: Positive = backend.THETA_MAX_STEREO
     local_ba_keyframes: Size = 5
     local_ba_iterations: Annotated[list[int], Range(1)] = field(default_factory=lambda: [5, 10])
@@ -74,6 +83,9 @@ class SlamSettings(FrontendConfig):
     min_features: Size = 0
 
     def __post_init__(self) -> None:
+        if self.cost_memory not in COST_MEMORIES:
+            raise ValueError(f"perception.cost_memory: '{self.cost_memory}' is not one of "
+                             f"{', '.join(COST_MEMORIES)}")
         if self.motion_only_solver not in backend.MOTION_ONLY_SOLVERS:
             raise ValueError(f"perception.motion_only_solver: '{self.motion_only_solver}' is "
                              f"not one of {', '.join(backend.MOTION_ONLY_SOLVERS)}")

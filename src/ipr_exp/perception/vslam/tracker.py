@@ -107,6 +107,7 @@ class StereoSlam:
         self._info: np.ndarray | None = None  # the current frame's information weights
         self._cost: np.ndarray | None = None  # and its features' costs
         self._huber: np.ndarray | None = None  # and Huber thresholds
+        self._pixel_cost: np.ndarray | None = None  # the cost map's, before any memory
 
     # ------------------------------------------------------------------------------ helpers
 
@@ -144,6 +145,7 @@ class StereoSlam:
         huber = HuberReprojection.from_cost(cost, self.s.theta_max).threshold
         self._info = information_weight(cost) if self.s.cost_information else None
         self._index, self._cost, self._huber = index, cost, huber
+        self._pixel_cost = cost.copy()
         if self.state != "tracking":
             entry = self._initialise(index, timestamp, feats, huber, cost)
         else:
@@ -334,6 +336,8 @@ class StereoSlam:
         pos, _, _, _ = self.map.arrays(pids)
         if self.edge_oracle is not None:
             self._oracle_costs(feats, fidx, pos)
+        elif self.s.cost_memory == "point_mean" and self.cost_fn is not None:
+            self._point_costs(fidx, pids)
         res = backend.motion_only_ba(
             T0, pos, self._obs(feats, fidx), self.sigmas[feats.octave[fidx]], huber[fidx],
             self.K, rounds=self.s.ba_rounds, iterations=self.s.ba_iterations,
@@ -342,18 +346,30 @@ class StereoSlam:
         res.fidx, res.pids = fidx, pids
         return res
 
-    def _oracle_costs(self, feats: StereoFeatures, fidx: np.ndarray, pos: np.ndarray) -> None:
-        """The edge oracle's cost of each matched feature, written into the frame's cost,
-        Huber and information arrays in place: this pose optimisation, the frame's log and
-        the keyframe (local BA) then read it as they read a cost map's."""
+    def _point_costs(self, fidx: np.ndarray, pids: np.ndarray) -> None:
+        """``cost_memory="point_mean"``: each matched feature's cost becomes its map point's
+        running mean of the cost map's costs at its observations, this frame's included,
+        written in place like the edge oracle's (pose optimisation, log, keyframe)."""
+        assert self._pixel_cost is not None
+        c = np.array([self.map.points[int(p)].remember_cost(self._index, float(x))
+                      for p, x in zip(pids, self._pixel_cost[fidx], strict=True)])
+        self._write_costs(fidx, c)
+
+    def _write_costs(self, fidx: np.ndarray, c: np.ndarray) -> None:
         assert self._cost is not None and self._huber is not None
-        c = self.edge_oracle.edge_costs(  # type: ignore[union-attr]
-            self._index, self._last_index, self.T_last, pos, self._obs(feats, fidx),
-            self.sigmas[feats.octave[fidx]], self._intr)
         self._cost[fidx] = c
         self._huber[fidx] = HuberReprojection.from_cost(c, self.s.theta_max).threshold
         if self._info is not None:
             self._info[fidx] = information_weight(c)
+
+    def _oracle_costs(self, feats: StereoFeatures, fidx: np.ndarray, pos: np.ndarray) -> None:
+        """The edge oracle's cost of each matched feature, written into the frame's cost,
+        Huber and information arrays in place: this pose optimisation, the frame's log and
+        the keyframe (local BA) then read it as they read a cost map's."""
+        c = self.edge_oracle.edge_costs(  # type: ignore[union-attr]
+            self._index, self._last_index, self.T_last, pos, self._obs(feats, fidx),
+            self.sigmas[feats.octave[fidx]], self._intr)
+        self._write_costs(fidx, c)
 
     # ----------------------------------------------------------------------------- tracking
 
