@@ -28,6 +28,17 @@ from ipr_exp.introspection.oracle_cost import OracleScale, fit_scale
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def paired_cells(per: pd.DataFrame, method: str, cfg) -> str:  # type: ignore[no-untyped-def]
+    """`` diff [low, high] | failures diff [low, high] |``: ``method`` minus ORB-SLAM over
+    the paired repeats, as the evaluate stage computes it."""
+    d = paired_stats.paired_differences(per, method, slam_runs.ORB_SLAM,
+                                        float(cfg.ivslam.delta_m),
+                                        int(cfg.ivslam.repeats.bootstrap), int(cfg.seed))
+    return (f" {d['trans_err_diff']:+.2f} [{d['trans_err_diff_ci_low']:+.2f}, "
+            f"{d['trans_err_diff_ci_high']:+.2f}] | {d['failures_diff']:+.1f} "
+            f"[{d['failures_diff_ci_low']:+.1f}, {d['failures_diff_ci_high']:+.1f}] |")
+
+
 def main(overrides: list[str]) -> None:
     pose = "--pose-oracle" in overrides
     no_map = "--no-map-oracle" in overrides
@@ -67,12 +78,7 @@ def main(overrides: list[str]) -> None:
         line = (f"| {method} | {agg['trans_err_pct']:.2f} | {agg['rot_err_deg_per_m']:.4f} | "
                 f"{agg['failures']:.1f} | {agg['mdbf_m']:.0f} |")
         if method != slam_runs.ORB_SLAM:
-            d = paired_stats.paired_differences(per, method, slam_runs.ORB_SLAM, delta,
-                                                int(cfg.ivslam.repeats.bootstrap),
-                                                int(cfg.seed))
-            line += (f" {d['trans_err_diff']:+.2f} [{d['trans_err_diff_ci_low']:+.2f}, "
-                     f"{d['trans_err_diff_ci_high']:+.2f}] | {d['failures_diff']:+.1f} "
-                     f"[{d['failures_diff_ci_low']:+.1f}, {d['failures_diff_ci_high']:+.1f}] |")
+            line += paired_cells(per, method, cfg)
         print(line)
     # per session: mean over repeats of each method's error and failures (where the
     # aggregate's difference comes from)

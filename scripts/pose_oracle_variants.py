@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_dir
+from oracle_on_training import paired_cells  # the sibling script (scripts/ is on the path)
 
 import ipr_exp.config  # noqa: F401  (registers the schema)
 from ipr_exp.evaluation import paired_stats
@@ -190,12 +191,7 @@ def main(args: list[str]) -> None:
         agg = paired_stats.repeat_aggregate(per[per["method"] == method], delta)
         line = f"| {method} | {agg['trans_err_pct']:.2f} | {agg['failures']:.1f} |"
         if method != ORB_SLAM:
-            d = paired_stats.paired_differences(per, method, ORB_SLAM, delta,
-                                                int(cfg.ivslam.repeats.bootstrap),
-                                                int(cfg.seed))
-            line += (f" {d['trans_err_diff']:+.2f} [{d['trans_err_diff_ci_low']:+.2f}, "
-                     f"{d['trans_err_diff_ci_high']:+.2f}] | {d['failures_diff']:+.1f} "
-                     f"[{d['failures_diff_ci_low']:+.1f}, {d['failures_diff_ci_high']:+.1f}] |")
+            line += paired_cells(per, method, cfg)
         print(line)
     print(per.pivot_table(index="trajectory", columns="method", values="trans_err_pct",
                           aggfunc="mean").round(2).to_string())
