@@ -13,8 +13,9 @@ import importlib
 import importlib.util
 import json
 import logging
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -152,11 +153,23 @@ class _Provenance:
         self.tracker.set_tag("config_hash", stamp.config_hash, job_level=False)
 
 
-def _set_torch_threads(cfg: DictConfig) -> None:
-    """torch's intra-op threads for a part's stage, training and inference alike, from the
-    one setting ``trainer.num_threads`` (0: torch's default). Only part stages import
-    torch; rendering does not need it."""
+def torch_threads(cfg: DictConfig, environ: Mapping[str, str] = os.environ) -> int:
+    """torch's intra-op threads for a part's stage (0: torch's default): the one setting
+    ``trainer.num_threads``, capped by ``OMP_NUM_THREADS`` where that is set. A parallel
+    sweep's workers get ``OMP_NUM_THREADS`` = cores / jobs from joblib (``hydra/launcher=
+    local``); an explicit ``torch.set_num_threads(2)`` in each of two jobs on 2 cores
+    oversubscribed them, and OpenMP's spinning threads then made a training epoch 5-10x
+    slower than the two jobs run one after the other (BENCHMARKS.md, 2026-12-24)."""
     threads = int((cfg.get("trainer") or {}).get("num_threads", 0))
+    cap = environ.get("OMP_NUM_THREADS", "")
+    if cap.isdigit() and int(cap) > 0:
+        threads = min(threads, int(cap)) if threads > 0 else int(cap)
+    return threads
+
+
+def _set_torch_threads(cfg: DictConfig) -> None:
+    """Only part stages import torch; rendering does not need it."""
+    threads = torch_threads(cfg)
     if threads > 0:
         import torch
 

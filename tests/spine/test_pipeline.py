@@ -106,3 +106,21 @@ def test_every_file_a_stage_writes_is_stamped_with_what_made_it(
     assert run("seed=3")["ivoa_classification.csv"]["config_hash"] != table["config_hash"]
     (data / "meta.json").write_text('{"changed": true}')
     assert run()["ivoa_classification.csv"]["data_hash"] != table["data_hash"]
+
+
+def test_a_parallel_sweeps_thread_share_caps_the_configured_torch_threads() -> None:
+    """joblib gives each of a parallel sweep's workers OMP_NUM_THREADS = cores / jobs; the
+    configured ``trainer.num_threads`` must not override it upwards (two jobs of 2 threads
+    on 2 cores ran 5-10x slower), and nothing changes where it is unset."""
+    from omegaconf import OmegaConf
+
+    from ipr_exp.pipeline import torch_threads
+
+    cfg = OmegaConf.create({"trainer": {"num_threads": 2}})
+    assert torch_threads(cfg, {}) == 2
+    assert torch_threads(cfg, {"OMP_NUM_THREADS": "1"}) == 1
+    assert torch_threads(cfg, {"OMP_NUM_THREADS": "8"}) == 2
+    assert torch_threads(cfg, {"OMP_NUM_THREADS": "junk"}) == 2
+    assert torch_threads(OmegaConf.create({"trainer": {"num_threads": 0}}),
+                         {"OMP_NUM_THREADS": "1"}) == 1
+    assert torch_threads(OmegaConf.create({}), {}) == 0
