@@ -158,7 +158,7 @@ def torch_threads(cfg: DictConfig, environ: Mapping[str, str] = os.environ) -> i
     ``trainer.num_threads``, capped by ``OMP_NUM_THREADS`` where that is set. A parallel
     sweep's workers get ``OMP_NUM_THREADS`` = cores / jobs from joblib (``hydra/launcher=
     local``); an explicit ``torch.set_num_threads(2)`` in each of two jobs on 2 cores
-    oversubscribed them, and OpenMP's spinning threads then made a training epoch 5-10x
+    oversubscribed them, and OpenMP's spinning threads then made a training epoch ~10x
     slower than the two jobs run one after the other (BENCHMARKS.md, 2026-12-24)."""
     threads = int((cfg.get("trainer") or {}).get("num_threads", 0))
     cap = environ.get("OMP_NUM_THREADS", "")

@@ -111,7 +111,7 @@ def test_every_file_a_stage_writes_is_stamped_with_what_made_it(
 def test_a_parallel_sweeps_thread_share_caps_the_configured_torch_threads() -> None:
     """joblib gives each of a parallel sweep's workers OMP_NUM_THREADS = cores / jobs; the
     configured ``trainer.num_threads`` must not override it upwards (two jobs of 2 threads
-    on 2 cores ran 5-10x slower), and nothing changes where it is unset."""
+    on 2 cores ran ~10x slower), and nothing changes where it is unset."""
     from omegaconf import OmegaConf
 
     from ipr_exp.pipeline import torch_threads
