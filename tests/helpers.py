@@ -46,3 +46,15 @@ def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None,
 def names_as_sequences(root: Path, patterns: list[str], split: str) -> list[str]:
     """A stand-in dataset loader (``dataset.loader._target_``) that says what it was given."""
     return [f"{split}:{root.name}/{p}" for p in patterns]
+
+
+def run_slam(seq, settings=None, cost_fn=None, oracle=None):  # type: ignore[no-untyped-def]
+    """The stereo SLAM over every frame of ``seq`` (``StereoSlam``, finished)."""
+    from ipr_exp.perception.vslam import SlamSettings, StereoSlam
+
+    slam = StereoSlam(settings or SlamSettings(), seq.calib, cost_fn, oracle)
+    for i in range(len(seq)):
+        fr = seq[i]
+        slam.process(fr.index, fr.timestamp, fr.left, fr.right)
+    slam.finish()
+    return slam

@@ -48,12 +48,9 @@ class _Alternating:
 
 
 def _run(seq, memory: str, cost_fn) -> StereoSlam:
-    slam = StereoSlam(SlamSettings(cost_memory=memory), seq.calib, cost_fn)
-    for i in range(len(seq)):
-        fr = seq[i]
-        slam.process(fr.index, fr.timestamp, fr.left, fr.right)
-    slam.finish()
-    return slam
+    from helpers import run_slam
+
+    return run_slam(seq, SlamSettings(cost_memory=memory), cost_fn)
 
 
 def test_each_edge_reads_its_points_mean_cost_and_a_constant_map_changes_nothing(seq) -> None:

@@ -71,12 +71,9 @@ def seq(tmp_path_factory):
 
 
 def _run(seq, oracle=None) -> StereoSlam:
-    slam = StereoSlam(SlamSettings(), seq.calib, None, oracle)
-    for i in range(len(seq)):
-        fr = seq[i]
-        slam.process(fr.index, fr.timestamp, fr.left, fr.right)
-    slam.finish()
-    return slam
+    from helpers import run_slam
+
+    return run_slam(seq, oracle=oracle)
 
 
 def test_the_tracker_reads_the_edge_costs_into_its_logs_and_keyframes(seq) -> None:
