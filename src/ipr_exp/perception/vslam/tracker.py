@@ -145,7 +145,8 @@ class StereoSlam:
         huber = HuberReprojection.from_cost(cost, self.s.theta_max).threshold
         self._info = information_weight(cost) if self.s.cost_information else None
         self._index, self._cost, self._huber = index, cost, huber
-        self._pixel_cost = cost.copy()
+        # only the point memory reads the cost map's own costs after they are overwritten
+        self._pixel_cost = cost.copy() if self.s.cost_memory == "point_mean" else cost
         if self.state != "tracking":
             entry = self._initialise(index, timestamp, feats, huber, cost)
         else:
