@@ -412,6 +412,7 @@ ivslam:
       length_scale_px: 150.0
       var_threshold: 300.0
     sparse_radius_px: 12.0
+    label_scope: observation
   introspection:
     _target_: ipr_exp.introspection.costmap_net.CostmapNetSettings
     width_mult: 0.5

@@ -18,3 +18,6 @@ gp:                   # on a 0-255 scale, pixels at reference_width, scaled to t
 # reference width, scaled like it): each labelled feature keeps its own value in a disk and
 # the mask is the disks' union (labelers.costmap_gp.paint_sparse)
 sparse_radius_px: null
+# observation: each feature's own error (REFERENCE.md s3). point_mean: each labelled
+# observation gets its map point's mean over the run's labelled frames (docs/IVSLAM.md)
+label_scope: observation

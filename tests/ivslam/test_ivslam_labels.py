@@ -119,3 +119,32 @@ def test_sparse_labels_keep_each_features_own_value_where_the_gp_blends_them() -
     disk = paint_sparse(uv[2:3], val[2:3], (240, 320), 7.0)[1]
     assert disk.sum() == 149
     assert not paint_sparse(uv[3:], val[3:], (240, 320), 7.0)[1].any()
+
+
+def test_point_mean_labels_give_every_observation_its_map_points_mean() -> None:
+    """Every frame sees map points 1-6; point 1's error is 0 everywhere but frame 31 (1):
+    "point_mean" gives it 1 / (labelled frames) in every labelled frame, a point that is bad
+    wherever seen stays 1, and a frame the pose gate rejects neither counts nor changes. The
+    default keeps each observation's own error."""
+    ref = np.stack([_T(0, (0, 0, 0.5 * i)) for i in range(40)])
+    times = 0.1 * np.arange(40)
+    logs = _logs(ref)
+    for fl in logs:
+        fl.point_ids = np.arange(1, 7)
+    logs[31].chi2[0] = 50.0
+    logs[32].T_wc = _T(0.0, (1.0, 0, 0.5 * 32))  # a wrong pose: gated
+    logs[32].chi2[0] = 50.0
+    own = {f.index: f for f in SpatioTemporalLabeler(5, 10).error_samples(logs, ref,
+                                                                          times=times)}
+    pm = {f.index: f for f in SpatioTemporalLabeler(5, 10, label_scope="point_mean")
+          .error_samples(logs, ref, times=times)}
+    assert own[30].value[0] == 0.0 and own[31].value[0] == 1.0
+    assert pm[32].status == "pose_gate"
+    labelled = [f for f in pm.values() if f.status == "labelled"]
+    assert 20 < len(labelled) < 40
+    for f in labelled:
+        assert f.value[0] == pytest.approx(1.0 / len(labelled))
+        assert f.value[1] == pytest.approx(1.0) and f.value[3] == pytest.approx(0.0)
+    assert pm[32].value[0] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="label_scope"):
+        SpatioTemporalLabeler(label_scope="points")

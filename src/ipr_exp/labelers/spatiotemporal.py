@@ -18,6 +18,7 @@ from scipy.stats import chi2 as chi2_dist
 from ipr_exp.contracts.ranges import TINY, Count, Nested, NonNegative, Positive, Range, Size
 from ipr_exp.labelers.base import Labeler
 from ipr_exp.labelers.costmap_gp import CostmapGP, paint_sparse
+from ipr_exp.labelers.gt_reprojection import point_key
 from ipr_exp.perception.vslam.records import FrameLog
 
 # The original's fixed frame and motion gates (REFERENCE.md section 3); not settings in conf.
@@ -32,6 +33,10 @@ MIN_SPEED_MPS = 0.3
 MIN_ROT_DEG_S = 10.0
 #: a stereo edge's residual (u_L, u_R, v): the chi-square dof of its normalisation
 STEREO_EDGE_DOF = 3
+#: what one label describes: each observation's own error (REFERENCE.md s3), or the mean
+#: over every labelled observation of its map point (docs/IVSLAM.md: the pose error's
+#: headroom lives in map points, so a point's badness is the target a cost must predict)
+LABEL_SCOPES = ("observation", "point_mean")
 
 
 def normalised_chi2(chi2: np.ndarray, dof: int = STEREO_EDGE_DOF) -> np.ndarray:
@@ -91,7 +96,11 @@ class SpatioTemporalLabeler(Labeler):
                  gp: Annotated[dict | None, Nested("ipr_exp.labelers.costmap_gp.CostmapGP")]
                  = None,
                  info_reference_focal_px: Annotated[float | None, Range(TINY)] = None,
-                 sparse_radius_px: Annotated[float | None, Range(TINY)] = None) -> None:
+                 sparse_radius_px: Annotated[float | None, Range(TINY)] = None,
+                 label_scope: str = "observation") -> None:
+        if label_scope not in LABEL_SCOPES:
+            raise ValueError(f"labeler.label_scope: unknown value {label_scope!r}; one of "
+                             f"{', '.join(LABEL_SCOPES)}")
         self.min_back, self.max_back = min_back, max_back
         self.chi2_gate = chi2_gate
         self.info_rot, self.info_trans = info_rot, info_trans
@@ -102,6 +111,7 @@ class SpatioTemporalLabeler(Labeler):
         #: None: the GP densifies the labels (REFERENCE.md s3); a radius (px at the GP's
         #: reference width, scaled like it): each feature's own label in a disk instead
         self.sparse_radius_px = sparse_radius_px
+        self.label_scope = label_scope
 
     def info_scale(self, focal_px: float | None) -> float:
         """How much to scale the gate's information for a camera of ``focal_px``.
@@ -144,7 +154,7 @@ class SpatioTemporalLabeler(Labeler):
         """Labels of every tracked frame of one SLAM run (its frame logs) against the
         reference poses, with the frames' ``times`` and the camera's ``focal_px``."""
         logs, ref_poses = estimate, supervision
-        out = []
+        out, keys = [], []
         for i, fl in enumerate(logs):
             if fl.event != "tracked" or fl.T_wc is None:
                 continue
@@ -154,6 +164,10 @@ class SpatioTemporalLabeler(Labeler):
             if status == "labelled" and len(uv) < self.min_features:
                 status = "few_features"
             out.append(FrameLabel(fl.index, uv, val, c2, status))
+            keys.append(point_key(fl.map_id, fl.point_ids[keep]) if self.label_scope
+                        == "point_mean" else None)
+        if self.label_scope == "point_mean":
+            _point_means(out, keys)
         return out
 
     def costmap(self, label: FrameLabel, shape: tuple[int, int]) -> tuple[np.ndarray,
@@ -162,3 +176,22 @@ class SpatioTemporalLabeler(Labeler):
             return self.gp.fit_predict(label.uv, label.value, shape)
         scale = shape[1] / self.gp.reference_width
         return paint_sparse(label.uv, label.value, shape, self.sparse_radius_px * scale)
+
+
+def _point_means(labels: list[FrameLabel], keys: list[np.ndarray | None]) -> None:
+    """Replace each labelled observation's value by the mean over its map point's labelled
+    observations (frames the gate trusts only: a gated frame's errors come from a wrong pose).
+    Observations of gated frames are left as they are; they are never trained on."""
+    used = [i for i, lab in enumerate(labels) if lab.status == "labelled"]
+    if not used:
+        return
+    k = np.concatenate([keys[i] for i in used])
+    v = np.concatenate([labels[i].value for i in used])
+    uniq, inv = np.unique(k, return_inverse=True)
+    mean = np.bincount(inv, weights=v, minlength=len(uniq)) / np.bincount(inv,
+                                                                           minlength=len(uniq))
+    start = 0
+    for i in used:
+        n = len(labels[i].value)
+        labels[i].value = mean[inv[start:start + n]]
+        start += n
