@@ -425,6 +425,7 @@ ivslam:
     batch_size: 8
     input_width: 160
     resume: true
+    views: left
   holdout: null
   delta_m: 10.0
   ranking_shuffles: 1000

@@ -89,10 +89,11 @@ class _Recording:
 
     def __init__(self, predictor) -> None:
         self.predictor = predictor
+        self.views = predictor.views
         self.last: np.ndarray | None = None
 
-    def __call__(self, rgb: np.ndarray) -> np.ndarray:
-        self.last = np.asarray(self.predictor(rgb))
+    def __call__(self, rgb: np.ndarray, *right: np.ndarray) -> np.ndarray:
+        self.last = np.asarray(self.predictor(rgb, *right))
         return self.last
 
 

@@ -10,6 +10,9 @@ epochs: 10
 batch_size: 8
 input_width: 320
 resume: true
+# left: the left image, as the original. stereo: left and right images (6 input channels),
+# so the net sees the stereo evidence a map point's depth comes from (docs/IVSLAM.md)
+views: left
 # The original's auxiliary-head weight (0.4) and exported cost sigmoid(20 (prediction - 0.5))
 # are module constants of ipr_exp.introspection.costmap_net (AUX_WEIGHT, EXPORT_SLOPE,
 # EXPORT_CENTER), not repeated here.

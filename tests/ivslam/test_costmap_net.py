@@ -109,3 +109,88 @@ class _Const(_Ramp):
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         z = torch.full(x.shape[:1] + x.shape[-2:], 0.2)
         return z, z
+
+
+def _stereo_items(tmp: Path, n: int, seed: int) -> list[tuple[Path, ...]]:
+    """Left and right noise images that agree on one half and not on the other (which half
+    at random): the cost is 1 where they disagree. The left image alone cannot tell which."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        left = rng.integers(0, 255, (32, 64, 3), dtype=np.uint8)
+        right, cost = left.copy(), np.zeros((32, 64), np.uint8)
+        half = slice(0, 32) if rng.random() < 0.5 else slice(32, 64)
+        right[:, half] = rng.integers(0, 255, (32, 32, 3), dtype=np.uint8)
+        cost[:, half] = 255
+        mask = np.full((32, 64), 255, np.uint8)
+        paths = [tmp / f"{k}{seed}_{i}.png" for k in ("img", "cost", "mask", "right")]
+        for p, a in zip(paths, (left, cost, mask, right), strict=True):
+            cv2.imwrite(str(p), a)
+        out.append(tuple(paths))
+    return out
+
+
+def _held_out_mse(fit: list, held_out: list, views: str, tmp: Path) -> float:
+    s = CostmapNetSettings(width_mult=0.35, decoder_channels=8, batch_size=4,
+                           input_width=64, lr=0.05, views=views)
+    L.seed_everything(0, workers=True)
+    m = CostmapModule(s)
+
+    def data(items: list) -> CostmapDataset:
+        return CostmapDataset(items if views == "stereo" else [i[:3] for i in items], 64)
+
+    loader = torch.utils.data.DataLoader(data(fit), batch_size=4, shuffle=True,
+                                         generator=torch.Generator().manual_seed(0))
+    L.Trainer(max_epochs=12, accelerator="cpu", logger=False, deterministic=True,
+              enable_progress_bar=False, enable_model_summary=False,
+              enable_checkpointing=False, default_root_dir=str(tmp)).fit(m, loader)
+    m.net.eval()
+    with torch.no_grad():
+        errs = [masked_mse(m.net(x[None])[0][0], t, k).item() for x, t, k in data(held_out)]
+    return float(np.mean(errs))
+
+
+def test_a_stereo_net_learns_what_the_left_image_cannot_show(tmp_path: Path) -> None:
+    """Where left and right disagree is invisible in the left image: on held-out pairs the
+    left-only net stays near the 0.25 of predicting 0.5 everywhere, the stereo net learns
+    it."""
+    fit, held_out = _stereo_items(tmp_path, 32, 1), _stereo_items(tmp_path, 16, 2)
+    x, _, _ = CostmapDataset(fit, 64)[0]
+    assert x.shape == (6, 32, 64)
+    left_only = _held_out_mse(fit, held_out, "left", tmp_path)
+    stereo = _held_out_mse(fit, held_out, "stereo", tmp_path)
+    assert left_only > 0.2
+    assert stereo < 0.5 * left_only
+
+
+def test_a_stereo_predictor_needs_the_right_image_and_the_tracker_passes_it(
+        tmp_path: Path) -> None:
+    s = CostmapNetSettings(width_mult=0.35, decoder_channels=8, input_width=64,
+                           views="stereo")
+    m = CostmapModule(s)
+    assert m.net.stem[0][0].in_channels == 6
+    pred = CostmapPredictor(export(m, tmp_path / "model" / "costmap_net.pt"))
+    img = np.zeros((48, 64, 3), np.uint8)
+    with pytest.raises(ValueError, match="right image"):
+        pred(img)
+    assert pred(img, img).shape == (48, 64)
+    with pytest.raises(ValueError, match="views"):
+        CostmapNetSettings(views="both")
+    # the tracker hands a stereo predictor both images of every frame
+    from helpers import run_slam
+
+    from ipr_exp.data.sim_format import load_sequence
+    from ipr_exp.data.street_scene import write_street_session
+
+    seq = load_sequence(write_street_session(tmp_path / "s000", 3, 320, 240, seed=3))
+    seen: list[bool] = []
+
+    class _Spy:
+        views = "stereo"
+
+        def __call__(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+            seen.append(np.array_equal(right, seq[len(seen)].right))
+            return pred(left, right)
+
+    run_slam(seq, cost_fn=_Spy())
+    assert seen == [True, True, True]

@@ -10,8 +10,8 @@ from typing import Any
 import pandas as pd
 
 #: the label index's columns (``labels/index.csv``: one row per labelled frame)
-INDEX_COLUMNS = ["session", "frame", "image", "costmap", "mask", "features", "mean_label",
-                 "gate_chi2"]
+INDEX_COLUMNS = ["session", "frame", "image", "right", "costmap", "mask", "features",
+                 "mean_label", "gate_chi2"]
 
 
 @dataclass

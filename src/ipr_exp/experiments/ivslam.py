@@ -240,14 +240,19 @@ def _label_session(labeler: Any, seq: Sequence, npz: Path, base: Path,
             tally.count("empty_mask")
             continue
         tally.labelled_keyframes += lab.index in kf_index
-        paths = {k: base / k / f"{lab.index:06d}.png" for k in ("image", "costmap", "mask")}
-        # the image as the loader gives it (rectified for EuRoC), next to its label
-        left = np.asarray(seq[lab.index].left, np.uint8)
-        write_rgb_png(paths["image"], left if left.ndim == 3 else np.dstack([left] * 3))
+        paths = {k: base / k / f"{lab.index:06d}.png"
+                 for k in ("image", "right", "costmap", "mask")}
+        # the images as the loader gives them (rectified for EuRoC), next to their label;
+        # the right one for a net that reads stereo pairs (introspection.views)
+        frame = seq[lab.index]
+        for key, img in (("image", frame.left), ("right", frame.right)):
+            img = np.asarray(img, np.uint8)
+            write_rgb_png(paths[key], img if img.ndim == 3 else np.dstack([img] * 3))
         write_gray_png(paths["costmap"], np.rint(cost * 255).astype(np.uint8))
         write_gray_png(paths["mask"], mask.astype(np.uint8) * 255)
         tally.rows.append({"session": npz.stem, "frame": lab.index,
-                           "image": str(paths["image"]), "costmap": str(paths["costmap"]),
+                           "image": str(paths["image"]), "right": str(paths["right"]),
+                           "costmap": str(paths["costmap"]),
                            "mask": str(paths["mask"]), "features": len(lab.uv),
                            "mean_label": float(np.mean(lab.value)),
                            "gate_chi2": lab.gate_chi2})
@@ -264,9 +269,14 @@ def train(ctx: StageContext) -> None:
 
     work, _ = _dirs(ctx)
     settings = instantiate(ctx.cfg.ivslam.introspection, _convert_="all")
-    with open(work / "labels" / "index.csv") as fh:
-        items = [(Path(r["image"]), Path(r["costmap"]), Path(r["mask"]))
-                 for r in csv.DictReader(fh)]
+    index = work / "labels" / "index.csv"
+    with open(index) as fh:
+        rows = list(csv.DictReader(fh))
+    views = ("image", "costmap", "mask") + (("right",) if settings.views == "stereo" else ())
+    if rows and not set(views) <= set(rows[0]):
+        raise ValueError(f"{index}: no column {sorted(set(views) - set(rows[0]))} for "
+                         f"introspection.views={settings.views}; rerun the label stage")
+    items = [tuple(Path(r[k]) for k in views) for r in rows]
     L.seed_everything(int(ctx.cfg.seed), workers=True)
     module = CostmapModule(settings)
     model_dir = work / "model"
@@ -285,7 +295,7 @@ def train(ctx: StageContext) -> None:
     _fit_oracle_scale(ctx, model_dir)
 
 
-def _fit_costmap(ctx: StageContext, module: Any, items: list[tuple[Path, Path, Path]],
+def _fit_costmap(ctx: StageContext, module: Any, items: list[tuple[Path, ...]],
                  model_dir: Path) -> None:
     """Fit the cost-map net on the labelled frames (resumably), then calibrate its export
     on them where ``ivslam.calibration`` asks."""

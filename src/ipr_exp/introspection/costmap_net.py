@@ -3,6 +3,9 @@ MobileNetV2 (torchvision, trained from scratch unless a local weights file is gi
 to output stride 8, with the "C1 deep supervision" decoder: a main head on the 320-channel
 feature and an auxiliary head on the 160-channel one. Trained with a masked MSE against the
 GP cost maps; exported as an eval-mode module that applies sigmoid(20 (pred - 0.5)).
+
+``views="stereo"`` (not the original's) feeds the right image beside the left one (6 input
+channels), so the net can see the stereo evidence a map point's depth is made from.
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ OUTPUT_STRIDE = 8
 #: torchvision's MobileNetV2 input normalisation (ImageNet channel statistics)
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
+#: what the net sees: the left image (the original), or left and right side by side in depth
+VIEWS = ("left", "stereo")
 
 
 @dataclass
@@ -62,6 +67,16 @@ class CostmapNetSettings:
     resume: bool = True
     export_slope: Positive = EXPORT_SLOPE
     export_center: Fraction = EXPORT_CENTER
+    views: str = "left"
+
+    def __post_init__(self) -> None:
+        if self.views not in VIEWS:
+            raise ValueError(f"introspection.views: unknown value {self.views!r}; one of "
+                             f"{', '.join(VIEWS)}")
+
+    @property
+    def n_views(self) -> int:
+        return VIEWS.index(self.views) + 1
 
 
 def _dilate(features: nn.Sequential) -> None:
@@ -93,23 +108,31 @@ class CostmapNet(nn.Module):
     """Returns (main, aux) raw cost predictions at the input resolution."""
 
     def __init__(self, width_mult: float = 1.0, decoder_channels: int = 64,
-                 weights_path: str | None = None) -> None:
+                 weights_path: str | None = None, n_views: int = 1) -> None:
         super().__init__()
         feats = mobilenet_v2(weights=None, width_mult=width_mult).features
+        first = feats[0][0]
+        if n_views > 1:  # each view's 3 channels into the same first convolution
+            feats[0][0] = nn.Conv2d(3 * n_views, first.out_channels, first.kernel_size,
+                                    first.stride, first.padding, bias=False)
         if weights_path:
             state = load_torch(weights_path, "MobileNetV2 weights")
+            own = feats.state_dict()
             feats.load_state_dict({k.removeprefix("features."): v for k, v in state.items()
-                                   if k.startswith("features.")}, strict=False)
+                                   if k.startswith("features.")
+                                   and own.get(k.removeprefix("features."), v).shape
+                                   == v.shape}, strict=False)
+        self.n_views = n_views
         _dilate(feats)
         self.stem = feats[:17]  # up to the 160-channel feature (output of block 16)
         self.last = feats[17]  # the 320-channel block
         with torch.no_grad():
-            f160 = self.stem(torch.zeros(1, 3, 32, 32))
+            f160 = self.stem(torch.zeros(1, 3 * n_views, 32, 32))
             c160, c320 = f160.shape[1], self.last(f160).shape[1]
         self.head = _C1(c320, decoder_channels)
         self.aux = _C1(c160, decoder_channels // 2)
-        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1))
-        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1))
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN * n_views).view(1, -1, 1, 1))
+        self.register_buffer("std", torch.tensor(IMAGENET_STD * n_views).view(1, -1, 1, 1))
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         size = x.shape[-2:]
@@ -142,7 +165,7 @@ class CostmapModule(L.LightningModule):
         self.settings = settings
         self.save_hyperparameters(asdict(settings))
         self.net = CostmapNet(settings.width_mult, settings.decoder_channels,
-                              settings.weights_path)
+                              settings.weights_path, settings.n_views)
 
     def training_step(self, batch: tuple[torch.Tensor, ...], _: int) -> torch.Tensor:
         img, target, mask = batch
@@ -159,10 +182,24 @@ class CostmapModule(L.LightningModule):
                                weight_decay=s.weight_decay)
 
 
-class CostmapDataset(torch.utils.data.Dataset):
-    """(image, cost map, mask) triples listed in the labeler's index, resized for training."""
+def _rgb(img: np.ndarray) -> np.ndarray:
+    return np.dstack([img] * 3) if img.ndim == 2 else img
 
-    def __init__(self, items: list[tuple[Path, Path, Path]], width: int) -> None:
+
+def net_input(views: list[np.ndarray], size: tuple[int, int]) -> torch.Tensor:
+    """(3 * views, H, W) float tensor in [0, 1]: each RGB (or gray) view resized to ``size``
+    (width, height), the same way in training and inference."""
+    chans = [cv2.resize(_rgb(np.asarray(v)), size, interpolation=cv2.INTER_AREA)
+             for v in views]
+    x = np.ascontiguousarray(np.concatenate(chans, axis=2))
+    return torch.from_numpy(x).permute(2, 0, 1).float() / 255.0
+
+
+class CostmapDataset(torch.utils.data.Dataset):
+    """(image, cost map, mask[, right image]) listed in the labeler's index, resized for
+    training; a fourth path makes the input stereo."""
+
+    def __init__(self, items: list[tuple[Path, ...]], width: int) -> None:
         self.items = items
         self.width = width
 
@@ -170,16 +207,15 @@ class CostmapDataset(torch.utils.data.Dataset):
         return len(self.items)
 
     def __getitem__(self, i: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        img_p, cost_p, mask_p = self.items[i]
-        img = cv2.cvtColor(cv2.imread(str(img_p), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        img_p, cost_p, mask_p, *right = self.items[i]
+        views = [cv2.cvtColor(cv2.imread(str(p), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+                 for p in (img_p, *right)]
         cost = cv2.imread(str(cost_p), cv2.IMREAD_UNCHANGED).astype(np.float32) / 255.0
         mask = (cv2.imread(str(mask_p), cv2.IMREAD_UNCHANGED) > 0).astype(np.float32)
-        size = input_size(*img.shape[:2], self.width)
-        img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+        size = input_size(*views[0].shape[:2], self.width)
         cost = cv2.resize(cost, size, interpolation=cv2.INTER_LINEAR)
         mask = cv2.resize(mask, size, interpolation=cv2.INTER_NEAREST)
-        x = torch.from_numpy(img).permute(2, 0, 1).float() / 255.0
-        return x, torch.from_numpy(cost), torch.from_numpy(mask)
+        return net_input(views, size), torch.from_numpy(cost), torch.from_numpy(mask)
 
 
 class ExportedCostmap(nn.Module):
@@ -214,23 +250,28 @@ class CostmapPredictor:
     def __init__(self, path: Path, input_width: int | None = None) -> None:
         settings = CostmapNetSettings(**json.loads(Path(path).with_suffix(".json").read_text()))
         settings.weights_path = None
-        net = CostmapNet(settings.width_mult, settings.decoder_channels)
+        net = CostmapNet(settings.width_mult, settings.decoder_channels,
+                         n_views=settings.n_views)
         self.model = ExportedCostmap(net, settings.export_slope, settings.export_center)
+        #: "stereo": the tracker passes the right image too
+        self.views = settings.views
         self.model.load_state_dict(load_torch(path, "exported cost-map net"))
         self.model.eval()
         self.width = input_width or settings.input_width
         self.seconds = 0.0
         self.calls = 0
 
-    def __call__(self, rgb: np.ndarray) -> np.ndarray:
+    def __call__(self, rgb: np.ndarray, right: np.ndarray | None = None) -> np.ndarray:
         import time
 
+        if self.views == "stereo" and right is None:
+            raise ValueError("this cost-map net reads stereo pairs (views=stereo): call it "
+                             "with the right image too")
         t0 = time.perf_counter()
         h, w = rgb.shape[:2]
         size = input_size(h, w, self.width)
-        img = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
-        x = torch.from_numpy(np.ascontiguousarray(img)).permute(2, 0, 1)[None].float() / 255.0
-        c = self.model(x)[0].numpy()
+        views = [rgb] if self.views == "left" else [rgb, right]
+        c = self.model(net_input(views, size)[None])[0].numpy()
         out = cv2.resize(c, (w, h), interpolation=cv2.INTER_LINEAR)
         self.seconds += time.perf_counter() - t0
         self.calls += 1
@@ -238,7 +279,7 @@ class CostmapPredictor:
 
 
 @torch.no_grad()
-def calibrate_export(module: CostmapModule, items: list[tuple[Path, Path, Path]],
+def calibrate_export(module: CostmapModule, items: list[tuple[Path, ...]],
                      low_quantile: float, high_quantile: float) -> tuple[float, float]:
     """(slope, center) of the exported sigmoid from the net's own predictions on the
     training labels' masks: their ``low_quantile`` maps to cost 0.1, ``high_quantile`` to

@@ -135,8 +135,10 @@ class StereoSlam:
         costmap = None
         if self.cost_fn is not None:
             frame_cost = getattr(self.cost_fn, "frame_cost", None)
-            costmap = np.asarray(frame_cost(index, left) if frame_cost is not None
-                                 else self.cost_fn(left), np.float32)
+            stereo = getattr(self.cost_fn, "views", "left") == "stereo"
+            costmap = np.asarray(
+                frame_cost(index, left) if frame_cost is not None
+                else self.cost_fn(left, right) if stereo else self.cost_fn(left), np.float32)
             self.last_costmap = costmap
         feats = self.frontend.extract(left, right, costmap)
         cost = np.asarray(self._feature_cost(feats, costmap), np.float64)
