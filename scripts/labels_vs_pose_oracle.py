@@ -7,7 +7,10 @@ pose). Training sessions only.
 
 With ``--net=PATH`` (an exported cost-map net) the net's cost at each feature's pixel is
 scored the same way; ``--only=<env>/<session>`` keeps one session (e.g. a training session
-held out of the net's fit: the fold the label settings are chosen by).
+held out of the net's fit: the fold the label settings are chosen by). The net is also
+scored against the *point-mean* oracle (each edge's map point's running mean of its oracle
+costs, which keeps most of the pose oracle's gain: docs/IVSLAM.md, "Where the headroom
+lives"), the target of ``labeler.label_scope=point_mean``.
 
 Usage: ``.venv/bin/python scripts/labels_vs_pose_oracle.py [--net=PATH] [--only=S] [OVERRIDE ...]``
 """
@@ -45,6 +48,19 @@ class _Recorder(PoseOracle):
         return np.zeros(len(points_w))
 
 
+def _point_mean(logs: list, oracle: dict[int, np.ndarray]) -> np.ndarray:
+    """Each edge's map point's running mean of the oracle's costs so far (causal), in the
+    order of the logs' edges."""
+    sums: dict[tuple[int, int], tuple[float, int]] = {}
+    out = []
+    for fl in logs:
+        for pid, c in zip(fl.point_ids.tolist(), oracle[fl.index].tolist(), strict=True):
+            s, n = sums.get((fl.map_id, pid), (0.0, 0))
+            sums[(fl.map_id, pid)] = (s + c, n + 1)
+            out.append((s + c) / (n + 1))
+    return np.asarray(out)
+
+
 def _flag(args: list[str], name: str) -> str | None:
     return next((a.split("=", 1)[1] for a in args if a.startswith(f"--{name}=")), None)
 
@@ -64,8 +80,9 @@ def main(args: list[str]) -> None:
     settings = _settings(cfg)
     print("| session | edges | oracle mean | oracle >= 0.5 | label mean | Spearman | "
           "AUROC | ORB-SLAM inliers among oracle >= 0.5 |"
-          + (" net Spearman | net AUROC |" if predictor else ""))
-    print("|---|---|---|---|---|---|---|---|" + ("---|---|" if predictor else ""))
+          + (" net Spearman | net AUROC | net AUROC, point-mean oracle |" if predictor
+             else ""))
+    print("|---|---|---|---|---|---|---|---|" + ("---|---|---|" if predictor else ""))
     for seq in train_sequences(cfg):
         if only and f"{seq.environment}/{seq.name}" != only:
             continue
@@ -76,7 +93,8 @@ def main(args: list[str]) -> None:
             fr = seq[i]
             fl = slam.process(fr.index, fr.timestamp, fr.left, fr.right)
             if predictor is not None and fl.event == "tracked":
-                net[fl.index] = costs_at(np.asarray(predictor(fr.left)), fl.uv)
+                views = (fr.left, fr.right) if predictor.views == "stereo" else (fr.left,)
+                net[fl.index] = costs_at(np.asarray(predictor(*views)), fl.uv)
         # the last pose optimisation of a tracked frame is the one its log describes
         keep = [fl for fl in slam.logs if fl.event == "tracked" and fl.index in rec.last
                 and len(rec.last[fl.index]) == len(fl.chi2)]
@@ -85,14 +103,17 @@ def main(args: list[str]) -> None:
         inl = np.concatenate([fl.inlier for fl in keep])
         hi = ora >= 0.5
         two = 0 < hi.sum() < len(hi)
+        pm_hi = _point_mean(keep, rec.last) >= 0.5
         auc = roc_auc_score(hi, lab) if two else float("nan")
         line = (f"| {seq.environment}/{seq.name} | {len(lab)} | {ora.mean():.3f} | "
                 f"{hi.mean():.3f} | {lab.mean():.3f} | {spearmanr(lab, ora).statistic:.3f} | "
                 f"{auc:.3f} | {inl[hi].mean():.2f} |")
         if predictor is not None:
             c = np.concatenate([net[fl.index] for fl in keep])
+            pm_two = 0 < pm_hi.sum() < len(pm_hi)
             line += (f" {spearmanr(c, ora).statistic:.3f} | "
-                     f"{roc_auc_score(hi, c) if two else float('nan'):.3f} |")
+                     f"{roc_auc_score(hi, c) if two else float('nan'):.3f} | "
+                     f"{roc_auc_score(pm_hi, c) if pm_two else float('nan'):.3f} |")
         print(line)
 
 
