@@ -22,3 +22,22 @@ def test_label_coverage_counts_statuses_and_the_keyframe_share() -> None:
     row = tally.table().iloc[0]
     assert row["frames"] == 5 and row["keyframe_coverage"] == pytest.approx(0.75)
     assert len(tally.index()) == 2
+
+
+def test_training_items_follow_the_nets_views_and_name_a_missing_column(tmp_path) -> None:
+    from ipr_exp.experiments.ivslam import label_items
+
+    tally = LabelCoverage()
+    tally.rows.append({**dict.fromkeys(INDEX_COLUMNS, 0), "image": "l.png", "right": "r.png",
+                       "costmap": "c.png", "mask": "m.png"})
+    index = tmp_path / "index.csv"
+    tally.index().to_csv(index, index=False)
+    assert [tuple(p.name for p in i) for i in label_items(index, "left")] == [
+        ("l.png", "c.png", "m.png")]
+    assert [p.name for p in label_items(index, "stereo")[0]] == ["l.png", "c.png", "m.png",
+                                                                 "r.png"]
+    old = tally.index().drop(columns="right")  # an index written before the right image
+    old.to_csv(index, index=False)
+    assert len(label_items(index, "left")) == 1
+    with pytest.raises(ValueError, match=r"index.csv: no column \['right'\].*label stage"):
+        label_items(index, "stereo")

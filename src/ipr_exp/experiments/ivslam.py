@@ -269,14 +269,7 @@ def train(ctx: StageContext) -> None:
 
     work, _ = _dirs(ctx)
     settings = instantiate(ctx.cfg.ivslam.introspection, _convert_="all")
-    index = work / "labels" / "index.csv"
-    with open(index) as fh:
-        rows = list(csv.DictReader(fh))
-    views = ("image", "costmap", "mask") + (("right",) if settings.views == "stereo" else ())
-    if rows and not set(views) <= set(rows[0]):
-        raise ValueError(f"{index}: no column {sorted(set(views) - set(rows[0]))} for "
-                         f"introspection.views={settings.views}; rerun the label stage")
-    items = [tuple(Path(r[k]) for k in views) for r in rows]
+    items = label_items(work / "labels" / "index.csv", settings.views)
     L.seed_everything(int(ctx.cfg.seed), workers=True)
     module = CostmapModule(settings)
     model_dir = work / "model"
@@ -293,6 +286,18 @@ def train(ctx: StageContext) -> None:
     ctx.tracker.log_metrics({"train_items": len(items)})
     ctx.tracker.log_artifact(path.with_suffix(".json"), "model")
     _fit_oracle_scale(ctx, model_dir)
+
+
+def label_items(index: Path, views: str) -> list[tuple[Path, ...]]:
+    """The cost-map net's training items from the label index: (image, cost map, mask), and
+    the right image last for a net that reads stereo pairs."""
+    with open(index) as fh:
+        rows = list(csv.DictReader(fh))
+    cols = ("image", "costmap", "mask") + (("right",) if views == "stereo" else ())
+    if rows and not set(cols) <= set(rows[0]):
+        raise ValueError(f"{index}: no column {sorted(set(cols) - set(rows[0]))} for "
+                         f"introspection.views={views}; rerun the label stage")
+    return [tuple(Path(r[k]) for k in cols) for r in rows]
 
 
 def _fit_costmap(ctx: StageContext, module: Any, items: list[tuple[Path, ...]],
