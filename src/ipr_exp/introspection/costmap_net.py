@@ -122,7 +122,6 @@ class CostmapNet(nn.Module):
                                    if k.startswith("features.")
                                    and own.get(k.removeprefix("features."), v).shape
                                    == v.shape}, strict=False)
-        self.n_views = n_views
         _dilate(feats)
         self.stem = feats[:17]  # up to the 160-channel feature (output of block 16)
         self.last = feats[17]  # the 320-channel block
