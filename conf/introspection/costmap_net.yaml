@@ -13,6 +13,9 @@ resume: true
 # left: the left image, as the original. stereo: left and right images (6 input channels),
 # so the net sees the stereo evidence a map point's depth comes from (docs/IVSLAM.md)
 views: left
+# c1: the original's head at output stride 8. skip: the same head refined with the encoder's
+# stride-4 and stride-2 features, so per-feature labels a few pixels wide can be represented
+decoder: c1
 # The original's auxiliary-head weight (0.4) and exported cost sigmoid(20 (prediction - 0.5))
 # are module constants of ipr_exp.introspection.costmap_net (AUX_WEIGHT, EXPORT_SLOPE,
 # EXPORT_CENTER), not repeated here.

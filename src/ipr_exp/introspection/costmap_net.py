@@ -6,6 +6,11 @@ GP cost maps; exported as an eval-mode module that applies sigmoid(20 (pred - 0.
 
 ``views="stereo"`` (not the original's) feeds the right image beside the left one (6 input
 channels), so the net can see the stereo evidence a map point's depth is made from.
+
+``decoder="skip"`` (not the original's) refines the main head's stride-8 map with the
+encoder's stride-4 and stride-2 features (a DeepLabv3+-style decoder): the labels are
+per-feature, a few pixels wide, and a bad map point often sits beside good ones, which one
+stride-8 cell cannot tell apart (docs/IVSLAM.md, "Two inputs to the net's fit").
 """
 
 from __future__ import annotations
@@ -48,6 +53,10 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 #: what the net sees: the left image (the original), or left and right side by side in depth
 VIEWS = ("left", "stereo")
+#: the main head's decoder: the original's C1 at stride 8, or C1 refined by skip features
+DECODERS = ("c1", "skip")
+#: encoder blocks whose outputs the skip decoder reads (stride 2 after block 1, 4 after 3)
+SKIP_BLOCKS = {1: 2, 3: 4}
 
 
 @dataclass
@@ -68,11 +77,15 @@ class CostmapNetSettings:
     export_slope: Positive = EXPORT_SLOPE
     export_center: Fraction = EXPORT_CENTER
     views: str = "left"
+    decoder: str = "c1"
 
     def __post_init__(self) -> None:
         if self.views not in VIEWS:
             raise ValueError(f"introspection.views: unknown value {self.views!r}; one of "
                              f"{', '.join(VIEWS)}")
+        if self.decoder not in DECODERS:
+            raise ValueError(f"introspection.decoder: unknown value {self.decoder!r}; one "
+                             f"of {', '.join(DECODERS)}")
 
     @property
     def n_views(self) -> int:
@@ -104,11 +117,45 @@ class _C1(nn.Module):
         return self.out(self.conv(x))
 
 
+def _conv_bn(cin: int, cout: int, k: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, k, padding=k // 2, bias=False),
+                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
+class _Refine(nn.Module):
+    """One skip step: the coarser map (logit + features) upsampled to the skip feature's
+    size, joined with a 1x1 projection of it, mixed by a 3x3 conv."""
+
+    def __init__(self, cin: int, cskip: int, mid: int) -> None:
+        super().__init__()
+        self.proj = _conv_bn(cskip, max(mid // 2, 4), 1)
+        self.mix = _conv_bn(cin + max(mid // 2, 4), mid, 3)
+
+    def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+        x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+        return self.mix(torch.cat([x, self.proj(skip)], dim=1))
+
+
+class _SkipHead(nn.Module):
+    """C1 on the stride-8 feature, refined at stride 4 and stride 2."""
+
+    def __init__(self, cin: int, c4: int, c2: int, mid: int) -> None:
+        super().__init__()
+        self.conv = _conv_bn(cin, mid, 3)
+        self.up4 = _Refine(mid, c4, mid)
+        self.up2 = _Refine(mid, c2, mid)
+        self.out = nn.Conv2d(mid, 1, 1)
+
+    def forward(self, x: torch.Tensor, skips: dict[int, torch.Tensor]) -> torch.Tensor:
+        return self.out(self.up2(self.up4(self.conv(x), skips[4]), skips[2]))
+
+
 class CostmapNet(nn.Module):
     """Returns (main, aux) raw cost predictions at the input resolution."""
 
     def __init__(self, width_mult: float = 1.0, decoder_channels: int = 64,
-                 weights_path: str | None = None, n_views: int = 1) -> None:
+                 weights_path: str | None = None, n_views: int = 1,
+                 decoder: str = "c1") -> None:
         super().__init__()
         feats = mobilenet_v2(weights=None, width_mult=width_mult).features
         first = feats[0][0]
@@ -126,19 +173,31 @@ class CostmapNet(nn.Module):
         self.stem = feats[:17]  # up to the 160-channel feature (output of block 16)
         self.last = feats[17]  # the 320-channel block
         with torch.no_grad():
-            f160 = self.stem(torch.zeros(1, 3 * n_views, 32, 32))
+            f160, skips = self._encode(torch.zeros(1, 3 * n_views, 32, 32))
             c160, c320 = f160.shape[1], self.last(f160).shape[1]
-        self.head = _C1(c320, decoder_channels)
+        self.decoder = decoder
+        self.head = (_C1(c320, decoder_channels) if decoder == "c1" else
+                     _SkipHead(c320, skips[4].shape[1], skips[2].shape[1], decoder_channels))
         self.aux = _C1(c160, decoder_channels // 2)
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN * n_views).view(1, -1, 1, 1))
         self.register_buffer("std", torch.tensor(IMAGENET_STD * n_views).view(1, -1, 1, 1))
 
+    def _encode(self, x: torch.Tensor) -> tuple[torch.Tensor, dict[int, torch.Tensor]]:
+        """The 160-channel feature, and the stride-2 / stride-4 features on the way."""
+        skips = {}
+        for idx, block in enumerate(self.stem):
+            x = block(x)
+            if idx in SKIP_BLOCKS:
+                skips[SKIP_BLOCKS[idx]] = x
+        return x, skips
+
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         size = x.shape[-2:]
         x = (x - self.mean) / self.std
-        f160 = self.stem(x)
+        f160, skips = self._encode(x)
         f320 = self.last(f160)
-        main = F.interpolate(self.head(f320), size=size, mode="bilinear", align_corners=False)
+        main = self.head(f320) if self.decoder == "c1" else self.head(f320, skips)
+        main = F.interpolate(main, size=size, mode="bilinear", align_corners=False)
         aux = F.interpolate(self.aux(f160), size=size, mode="bilinear", align_corners=False)
         return main[:, 0], aux[:, 0]
 
@@ -164,7 +223,7 @@ class CostmapModule(L.LightningModule):
         self.settings = settings
         self.save_hyperparameters(asdict(settings))
         self.net = CostmapNet(settings.width_mult, settings.decoder_channels,
-                              settings.weights_path, settings.n_views)
+                              settings.weights_path, settings.n_views, settings.decoder)
 
     def training_step(self, batch: tuple[torch.Tensor, ...], _: int) -> torch.Tensor:
         img, target, mask = batch
@@ -250,7 +309,7 @@ class CostmapPredictor:
         settings = CostmapNetSettings(**json.loads(Path(path).with_suffix(".json").read_text()))
         settings.weights_path = None
         net = CostmapNet(settings.width_mult, settings.decoder_channels,
-                         n_views=settings.n_views)
+                         n_views=settings.n_views, decoder=settings.decoder)
         self.model = ExportedCostmap(net, settings.export_slope, settings.export_center)
         #: "stereo": the tracker passes the right image too
         self.views = settings.views
