@@ -194,3 +194,66 @@ def test_a_stereo_predictor_needs_the_right_image_and_the_tracker_passes_it(
 
     run_slam(seq, cost_fn=_Spy())
     assert seen == [True, True, True]
+
+
+def _dot_items(tmp: Path, n: int, seed: int) -> list[tuple[Path, ...]]:
+    """Gray images with a few bright 2x2 dots: the cost is 1 on each dot and 0 on the rest,
+    so the label changes within one stride-8 cell."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        img = np.full((32, 64, 3), 60, np.uint8)
+        cost = np.zeros((32, 64), np.uint8)
+        for _ in range(6):
+            r, c = rng.integers(2, 30), rng.integers(2, 62)
+            img[r:r + 2, c:c + 2] = 250
+            cost[r:r + 2, c:c + 2] = 255
+        mask = np.full((32, 64), 255, np.uint8)
+        paths = [tmp / f"{k}{seed}_{i}.png" for k in ("dimg", "dcost", "dmask")]
+        for p, a in zip(paths, (img, cost, mask), strict=True):
+            cv2.imwrite(str(p), a)
+        out.append(tuple(paths))
+    return out
+
+
+def _dot_auroc(fit: list, held_out: list, decoder: str, tmp: Path) -> float:
+    from sklearn.metrics import roc_auc_score
+
+    s = CostmapNetSettings(width_mult=0.35, decoder_channels=8, batch_size=4,
+                           input_width=64, lr=0.05, decoder=decoder)
+    L.seed_everything(0, workers=True)
+    m = CostmapModule(s)
+    loader = torch.utils.data.DataLoader(CostmapDataset(fit, 64), batch_size=4, shuffle=True,
+                                         generator=torch.Generator().manual_seed(0))
+    L.Trainer(max_epochs=10, accelerator="cpu", logger=False, deterministic=True,
+              enable_progress_bar=False, enable_model_summary=False,
+              enable_checkpointing=False, default_root_dir=str(tmp)).fit(m, loader)
+    m.net.eval()
+    data = CostmapDataset(held_out, 64)
+    with torch.no_grad():
+        pred = np.concatenate([m.net(x[None])[0][0].numpy().ravel() for x, _, _ in data])
+    truth = np.concatenate([t.numpy().ravel() > 0.5 for _, t, _ in data])
+    return float(roc_auc_score(truth, pred))
+
+
+def test_the_skip_decoder_separates_what_one_stride_8_cell_blends(tmp_path: Path) -> None:
+    """2x2 dots with cost 1 among cost-0 pixels: the C1 head's stride-8 map blurs each dot
+    over its cell and ranks the dot's pixels above their neighbours barely better than
+    chance; the skip decoder reads the stride-2 feature and ranks them nearly perfectly on
+    held-out images.
+    An old export (no ``decoder`` in its settings) still loads as C1."""
+    fit, held_out = _dot_items(tmp_path, 24, 1), _dot_items(tmp_path, 8, 2)
+    c1 = _dot_auroc(fit, held_out, "c1", tmp_path)
+    skip = _dot_auroc(fit, held_out, "skip", tmp_path)
+    assert skip > 0.97
+    assert skip - c1 > 0.2  # measured: C1 0.58, skip 0.99
+    with pytest.raises(ValueError, match="decoder"):
+        CostmapNetSettings(decoder="unet")
+    m = CostmapModule(CostmapNetSettings(width_mult=0.35, decoder_channels=8, input_width=64))
+    path = export(m, tmp_path / "old" / "costmap_net.pt")
+    import json
+
+    meta = json.loads(path.with_suffix(".json").read_text())
+    del meta["decoder"]
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    assert CostmapPredictor(path).model.net.decoder == "c1"

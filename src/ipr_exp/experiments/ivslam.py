@@ -204,13 +204,11 @@ def label(ctx: StageContext) -> None:
     tally = LabelCoverage()
     # the perceive stage's sequences, reloaded by the dataset's own loader (KITTI, EuRoC or
     # simulator format), so labels never depend on one on-disk layout
-    by_tag = {_tag(s): s for s in train_sequences(ctx.cfg)}
-    for npz in sorted((work / "perceive").glob("*.npz")):
-        seq = by_tag.get(npz.stem)
-        if seq is None:
-            raise ValueError(f"{npz}: no training sequence '{npz.stem}' in this config's "
-                             f"dataset (has: {', '.join(by_tag) or 'none'}); rerun perceive")
-        _label_session(labeler, seq, npz, out / npz.stem, tally)
+    # the config's training sequences, each with its perceive log; a log of a session the
+    # config no longer trains on (another dataset.train) is left alone and not labelled
+    for seq in sorted(train_sequences(ctx.cfg), key=_tag):
+        npz = ctx.require(work / "perceive" / f"{_tag(seq)}.npz", "perceive")
+        _label_session(labeler, seq, npz, out / _tag(seq), tally)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "index.csv", tally.index().to_csv(index=False))
     ctx.tracker.log_metrics(tally.metrics())
