@@ -426,6 +426,7 @@ ivslam:
     input_width: 160
     resume: true
     views: left
+    decoder: c1
   holdout: null
   delta_m: 10.0
   ranking_shuffles: 1000

@@ -52,6 +52,20 @@ def test_ivslam_stages_on_street_sessions(tmp_path: Path) -> None:
     assert (work / "model" / "fingerprint.txt").read_text() != stamp
     assert "another config, data or seed" in proc.stdout + proc.stderr
     assert (work / "model" / "costmap_net.pt").read_bytes() != net  # retrained at lr 0.01
+    # a perceive log of a session the config no longer trains on (another dataset.train)
+    # is left out of the labels instead of stopping the stage; a training session without
+    # its log is named, with the stage that writes it
+    fewer = ["experiment=ivslam", "profile=fast", f"paths.root={tmp_path}", "dataset=custom",
+             f"dataset.root={data}", "dataset.train=[train/s000]", "dataset.id_test=[test/*]",
+             "dataset.ood_test=[]", "stages=[label]"]
+    run_cli(fewer, cwd=tmp_path)
+    index = pd.read_csv(work / "labels" / "index.csv")
+    assert len(index) > 0 and index["image"].str.contains("train_s000").all()
+    (work / "perceive" / "train_s000.npz").unlink()
+    proc = run_cli(fewer, cwd=tmp_path, check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    assert "train_s000.npz" in out and "'perceive' stage" in out
 
 
 def test_leave_one_out_holdout_selects_train_and_test(tmp_path: Path) -> None:
@@ -69,28 +83,3 @@ def test_leave_one_out_holdout_selects_train_and_test(tmp_path: Path) -> None:
     assert [s.name for s in train_sequences(cfg)] == ["s000", "s002"]
     assert [(d, s.name) for d, s in test_sequences(cfg)] == [("challenging", "s001")]
 
-
-def test_the_label_stage_labels_the_configs_training_sessions_only(tmp_path: Path) -> None:
-    """A perceive log of a session the config no longer trains on (another dataset.train)
-    is left out of the labels instead of stopping the stage; a training session without
-    its log is named, with the stage that writes it."""
-    data = tmp_path / "data"
-    for name, seed in (("s000", 0), ("s001", 1)):
-        write_street_session(data / "train" / name, 6, 160, 120, seed=seed,
-                             environment="train")
-    base = ["experiment=ivslam", "profile=fast", f"paths.root={tmp_path}", "dataset=custom",
-            f"dataset.root={data}", "dataset.id_test=[]", "dataset.ood_test=[]",
-            "ivslam.easy.enabled=false"]
-    run_cli([*base, "dataset.train=[train/*]", "stages=[perceive]"], cwd=tmp_path)
-    work = tmp_path / "intermediate" / "fast" / "custom" / "ivslam"
-    assert sorted(p.name for p in (work / "perceive").glob("*.npz")) == [
-        "train_s000.npz", "train_s001.npz"]
-    run_cli([*base, "dataset.train=[train/s000]", "stages=[label]"], cwd=tmp_path)
-    index = pd.read_csv(work / "labels" / "index.csv")
-    assert len(index) > 0 and index["image"].str.contains("train_s000").all()
-    (work / "perceive" / "train_s000.npz").unlink()
-    proc = run_cli([*base, "dataset.train=[train/s000]", "stages=[label]"], cwd=tmp_path,
-                   check=False)
-    assert proc.returncode != 0
-    out = proc.stdout + proc.stderr
-    assert "train_s000.npz" in out and "'perceive' stage" in out
