@@ -12,7 +12,14 @@ scored against the *point-mean* oracle (each edge's map point's running mean of 
 costs, which keeps most of the pose oracle's gain: docs/IVSLAM.md, "Where the headroom
 lives"), the target of ``labeler.label_scope=point_mean``.
 
-Usage: ``.venv/bin/python scripts/labels_vs_pose_oracle.py [--net=PATH] [--only=S] [OVERRIDE ...]``
+With ``--tags`` (simulated sessions, all training sessions) the appearance ceiling is scored
+too: each edge's cost is the mean oracle cost of its pixel's hard-case tag set on the
+*other* training sessions (a perfect recogniser of every hard case the simulator knows,
+cross-fitted by session as a held-out fold is), and, as an oracle for what a frame-wide
+cost could add, its frame's mean oracle cost.
+
+Usage: ``.venv/bin/python scripts/labels_vs_pose_oracle.py [--net=PATH] [--only=S] [--tags]
+[OVERRIDE ...]``
 """
 
 from __future__ import annotations
@@ -65,8 +72,42 @@ def _flag(args: list[str], name: str) -> str | None:
     return next((a.split("=", 1)[1] for a in args if a.startswith(f"--{name}=")), None)
 
 
+def _tags_at(tags: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    h, w = tags.shape
+    u = np.clip(np.round(uv[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.round(uv[:, 1]).astype(int), 0, h - 1)
+    return tags[v, u].astype(np.int64)
+
+
+def _ceiling(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    """AUROC of E[oracle | tag set] (means from the other sessions) and of the frame's mean
+    oracle cost, for the edges the oracle gives >= 0.5, per session."""
+    print("\n| session | edges with a tag | AUROC, E[oracle given tag set] (other sessions) | "
+          "AUROC, frame's mean oracle |")
+    print("|---|---|---|---|")
+    for name, (tag, ora, frame) in sessions.items():
+        rest = [v for k, v in sessions.items() if k != name]
+        t_all = np.concatenate([r[0] for r in rest])
+        o_all = np.concatenate([r[1] for r in rest])
+        keys, inv = np.unique(t_all, return_inverse=True)
+        means = dict(zip(keys.tolist(), (np.bincount(inv, o_all) / np.bincount(inv)).tolist(),
+                         strict=True))
+        prior = float(o_all.mean())
+        score = np.array([means.get(t, prior) for t in tag.tolist()])
+        _, finv = np.unique(frame, return_inverse=True)
+        fmean = (np.bincount(finv, ora) / np.bincount(finv))[finv]
+        hi = ora >= 0.5
+        two = 0 < hi.sum() < len(hi)
+        print(f"| {name} | {np.mean(tag > 0):.3f} | "
+              f"{roc_auc_score(hi, score) if two else float('nan'):.3f} | "
+              f"{roc_auc_score(hi, fmean) if two else float('nan'):.3f} |")
+
+
 def main(args: list[str]) -> None:
     net_path, only = _flag(args, "net"), _flag(args, "only")
+    with_tags = "--tags" in args
+    if with_tags and only:
+        sys.exit("--tags cross-fits over every training session: leave out --only")
     overrides = [a for a in args if not a.startswith("--")]
     predictor = None
     if net_path:
@@ -83,15 +124,21 @@ def main(args: list[str]) -> None:
           + (" net Spearman | net AUROC | net AUROC, point-mean oracle |" if predictor
              else ""))
     print("|---|---|---|---|---|---|---|---|" + ("---|---|---|" if predictor else ""))
+    tagged: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     for seq in train_sequences(cfg):
         if only and f"{seq.environment}/{seq.name}" != only:
             continue
         rec = _Recorder(seq.poses)
         slam = StereoSlam(settings, seq.calib, None, rec)
         net: dict[int, np.ndarray] = {}
+        tag_of: dict[int, np.ndarray] = {}
         for i in range(len(seq)):
             fr = seq[i]
             fl = slam.process(fr.index, fr.timestamp, fr.left, fr.right)
+            if with_tags and fl.event == "tracked":
+                if fr.tags is None:
+                    sys.exit(f"{seq.path}: no hard-case tags (--tags needs simulated data)")
+                tag_of[fl.index] = _tags_at(fr.tags, fl.uv)
             if predictor is not None and fl.event == "tracked":
                 views = (fr.left, fr.right) if predictor.views == "stereo" else (fr.left,)
                 net[fl.index] = costs_at(np.asarray(predictor(*views)), fl.uv)
@@ -115,6 +162,12 @@ def main(args: list[str]) -> None:
                      f"{roc_auc_score(hi, c) if two else float('nan'):.3f} | "
                      f"{roc_auc_score(pm_hi, c) if pm_two else float('nan'):.3f} |")
         print(line)
+        if with_tags:
+            tagged[f"{seq.environment}/{seq.name}"] = (
+                np.concatenate([tag_of[fl.index] for fl in keep]), ora,
+                np.concatenate([np.full(len(fl.chi2), fl.index) for fl in keep]))
+    if with_tags:
+        _ceiling(tagged)
 
 
 if __name__ == "__main__":
