@@ -79,12 +79,13 @@ def _tags_at(tags: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return tags[v, u].astype(np.int64)
 
 
-def _ceiling(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
-    """AUROC of E[oracle | tag set] (means from the other sessions) and of the frame's mean
-    oracle cost, for the edges the oracle gives >= 0.5, per session."""
-    print("\n| session | edges with a tag | AUROC, E[oracle given tag set] (other sessions) | "
-          "AUROC, frame's mean oracle |")
-    print("|---|---|---|---|")
+def appearance_ceiling(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+                       ) -> dict[str, tuple[float, float, float]]:
+    """Per session (tags, oracle costs, frame ids of its edges): the share of edges with a
+    tag, and the AUROC for the edges the oracle gives >= 0.5 of E[oracle | tag set] (means
+    from the *other* sessions; an unseen tag set gets their overall mean) and of the
+    frame's mean oracle cost."""
+    out = {}
     for name, (tag, ora, frame) in sessions.items():
         rest = [v for k, v in sessions.items() if k != name]
         t_all = np.concatenate([r[0] for r in rest])
@@ -98,9 +99,18 @@ def _ceiling(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> 
         fmean = (np.bincount(finv, ora) / np.bincount(finv))[finv]
         hi = ora >= 0.5
         two = 0 < hi.sum() < len(hi)
-        print(f"| {name} | {np.mean(tag > 0):.3f} | "
-              f"{roc_auc_score(hi, score) if two else float('nan'):.3f} | "
-              f"{roc_auc_score(hi, fmean) if two else float('nan'):.3f} |")
+        out[name] = (float(np.mean(tag > 0)),
+                     roc_auc_score(hi, score) if two else float("nan"),
+                     roc_auc_score(hi, fmean) if two else float("nan"))
+    return out
+
+
+def _print_ceiling(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    print("\n| session | edges with a tag | AUROC, E[oracle given tag set] (other sessions) | "
+          "AUROC, frame's mean oracle |")
+    print("|---|---|---|---|")
+    for name, (tagged, by_tag, by_frame) in appearance_ceiling(sessions).items():
+        print(f"| {name} | {tagged:.3f} | {by_tag:.3f} | {by_frame:.3f} |")
 
 
 def main(args: list[str]) -> None:
@@ -167,7 +177,7 @@ def main(args: list[str]) -> None:
                 np.concatenate([tag_of[fl.index] for fl in keep]), ora,
                 np.concatenate([np.full(len(fl.chi2), fl.index) for fl in keep]))
     if with_tags:
-        _ceiling(tagged)
+        _print_ceiling(tagged)
 
 
 if __name__ == "__main__":
