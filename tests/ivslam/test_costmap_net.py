@@ -111,6 +111,15 @@ class _Const(_Ramp):
         return z, z
 
 
+def _write(tmp: Path, stem: str, arrays: dict[str, np.ndarray]) -> tuple[Path, ...]:
+    """Each array as ``<key><stem>.png``; the paths in the dict's order (a training item)."""
+    paths = []
+    for key, a in arrays.items():
+        paths.append(tmp / f"{key}{stem}.png")
+        cv2.imwrite(str(paths[-1]), a)
+    return tuple(paths)
+
+
 def _stereo_items(tmp: Path, n: int, seed: int) -> list[tuple[Path, ...]]:
     """Left and right noise images that agree on one half and not on the other (which half
     at random): the cost is 1 where they disagree. The left image alone cannot tell which."""
@@ -123,28 +132,31 @@ def _stereo_items(tmp: Path, n: int, seed: int) -> list[tuple[Path, ...]]:
         right[:, half] = rng.integers(0, 255, (32, 32, 3), dtype=np.uint8)
         cost[:, half] = 255
         mask = np.full((32, 64), 255, np.uint8)
-        paths = [tmp / f"{k}{seed}_{i}.png" for k in ("img", "cost", "mask", "right")]
-        for p, a in zip(paths, (left, cost, mask, right), strict=True):
-            cv2.imwrite(str(p), a)
-        out.append(tuple(paths))
+        out.append(_write(tmp, f"{seed}_{i}", {"img": left, "cost": cost, "mask": mask,
+                                                "right": right}))
     return out
 
 
-def _held_out_mse(fit: list, held_out: list, views: str, tmp: Path) -> float:
+def _fit_small(data: CostmapDataset, epochs: int, tmp: Path, **kw: str) -> CostmapModule:
+    """A small net fitted on ``data`` (seeded, deterministic), returned in eval mode."""
     s = CostmapNetSettings(width_mult=0.35, decoder_channels=8, batch_size=4,
-                           input_width=64, lr=0.05, views=views)
+                           input_width=64, lr=0.05, **kw)
     L.seed_everything(0, workers=True)
     m = CostmapModule(s)
-
-    def data(items: list) -> CostmapDataset:
-        return CostmapDataset(items if views == "stereo" else [i[:3] for i in items], 64)
-
-    loader = torch.utils.data.DataLoader(data(fit), batch_size=4, shuffle=True,
+    loader = torch.utils.data.DataLoader(data, batch_size=4, shuffle=True,
                                          generator=torch.Generator().manual_seed(0))
-    L.Trainer(max_epochs=12, accelerator="cpu", logger=False, deterministic=True,
+    L.Trainer(max_epochs=epochs, accelerator="cpu", logger=False, deterministic=True,
               enable_progress_bar=False, enable_model_summary=False,
               enable_checkpointing=False, default_root_dir=str(tmp)).fit(m, loader)
     m.net.eval()
+    return m
+
+
+def _held_out_mse(fit: list, held_out: list, views: str, tmp: Path) -> float:
+    def data(items: list) -> CostmapDataset:
+        return CostmapDataset(items if views == "stereo" else [i[:3] for i in items], 64)
+
+    m = _fit_small(data(fit), 12, tmp, views=views)
     with torch.no_grad():
         errs = [masked_mse(m.net(x[None])[0][0], t, k).item() for x, t, k in data(held_out)]
     return float(np.mean(errs))
@@ -209,26 +221,14 @@ def _dot_items(tmp: Path, n: int, seed: int) -> list[tuple[Path, ...]]:
             img[r:r + 2, c:c + 2] = 250
             cost[r:r + 2, c:c + 2] = 255
         mask = np.full((32, 64), 255, np.uint8)
-        paths = [tmp / f"{k}{seed}_{i}.png" for k in ("dimg", "dcost", "dmask")]
-        for p, a in zip(paths, (img, cost, mask), strict=True):
-            cv2.imwrite(str(p), a)
-        out.append(tuple(paths))
+        out.append(_write(tmp, f"dot{seed}_{i}", {"img": img, "cost": cost, "mask": mask}))
     return out
 
 
 def _dot_auroc(fit: list, held_out: list, decoder: str, tmp: Path) -> float:
     from sklearn.metrics import roc_auc_score
 
-    s = CostmapNetSettings(width_mult=0.35, decoder_channels=8, batch_size=4,
-                           input_width=64, lr=0.05, decoder=decoder)
-    L.seed_everything(0, workers=True)
-    m = CostmapModule(s)
-    loader = torch.utils.data.DataLoader(CostmapDataset(fit, 64), batch_size=4, shuffle=True,
-                                         generator=torch.Generator().manual_seed(0))
-    L.Trainer(max_epochs=10, accelerator="cpu", logger=False, deterministic=True,
-              enable_progress_bar=False, enable_model_summary=False,
-              enable_checkpointing=False, default_root_dir=str(tmp)).fit(m, loader)
-    m.net.eval()
+    m = _fit_small(CostmapDataset(fit, 64), 10, tmp, decoder=decoder)
     data = CostmapDataset(held_out, 64)
     with torch.no_grad():
         pred = np.concatenate([m.net(x[None])[0][0].numpy().ravel() for x, _, _ in data])
