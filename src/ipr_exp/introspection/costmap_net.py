@@ -10,7 +10,9 @@ channels), so the net can see the stereo evidence a map point's depth is made fr
 ``decoder="skip"`` (not the original's) refines the main head's stride-8 map with the
 encoder's stride-4 and stride-2 features (a DeepLabv3+-style decoder): the labels are
 per-feature, a few pixels wide, and a bad map point often sits beside good ones, which one
-stride-8 cell cannot tell apart (docs/IVSLAM.md, "Two inputs to the net's fit").
+stride-8 cell cannot tell apart. Measured on two training folds it fits its own sessions
+better and ranks new ones worse, so it is off (docs/IVSLAM.md, "A finer decoder and more
+sessions").
 """
 
 from __future__ import annotations
@@ -123,8 +125,8 @@ def _conv_bn(cin: int, cout: int, k: int) -> nn.Sequential:
 
 
 class _Refine(nn.Module):
-    """One skip step: the coarser map (logit + features) upsampled to the skip feature's
-    size, joined with a 1x1 projection of it, mixed by a 3x3 conv."""
+    """One skip step: the coarser features upsampled to the skip feature's size, joined
+    with a 1x1 projection of it, mixed by a 3x3 conv."""
 
     def __init__(self, cin: int, cskip: int, mid: int) -> None:
         super().__init__()
