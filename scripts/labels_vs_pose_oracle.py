@@ -105,7 +105,24 @@ def appearance_ceiling(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndar
     return out
 
 
+def _print_by_tag(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    """Which hard cases the pose oracle's bad edges sit in, over every session."""
+    from ipr_exp.sim.config import HARD_CASE_NAMES
+
+    tag = np.concatenate([v[0] for v in sessions.values()])
+    ora = np.concatenate([v[1] for v in sessions.values()])
+    print("\n| tag | edges | oracle mean, tagged | untagged by it | oracle >= 0.5, tagged | "
+          "untagged by it |")
+    print("|---|---|---|---|---|---|")
+    for bit, name in enumerate(HARD_CASE_NAMES):
+        on = (tag >> bit) & 1 == 1
+        if on.any() and (~on).any():
+            print(f"| {name} | {on.mean():.3f} | {ora[on].mean():.3f} | {ora[~on].mean():.3f} "
+                  f"| {np.mean(ora[on] >= 0.5):.3f} | {np.mean(ora[~on] >= 0.5):.3f} |")
+
+
 def _print_ceiling(sessions: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    _print_by_tag(sessions)
     print("\n| session | edges with a tag | AUROC, E[oracle given tag set] (other sessions) | "
           "AUROC, frame's mean oracle |")
     print("|---|---|---|---|")
