@@ -108,20 +108,19 @@ def _dilate(features: nn.Sequential) -> None:
                 m.padding = (dil, dil)
 
 
+def _conv_bn(cin: int, cout: int, k: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, k, padding=k // 2, bias=False),
+                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
 class _C1(nn.Module):
     def __init__(self, cin: int, mid: int) -> None:
         super().__init__()
-        self.conv = nn.Sequential(nn.Conv2d(cin, mid, 3, padding=1, bias=False),
-                                  nn.BatchNorm2d(mid), nn.ReLU(inplace=True))
+        self.conv = _conv_bn(cin, mid, 3)
         self.out = nn.Conv2d(mid, 1, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.out(self.conv(x))
-
-
-def _conv_bn(cin: int, cout: int, k: int) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(cin, cout, k, padding=k // 2, bias=False),
-                         nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
 
 class _Refine(nn.Module):
@@ -130,8 +129,9 @@ class _Refine(nn.Module):
 
     def __init__(self, cin: int, cskip: int, mid: int) -> None:
         super().__init__()
-        self.proj = _conv_bn(cskip, max(mid // 2, 4), 1)
-        self.mix = _conv_bn(cin + max(mid // 2, 4), mid, 3)
+        cproj = max(mid // 2, 4)
+        self.proj = _conv_bn(cskip, cproj, 1)
+        self.mix = _conv_bn(cin + cproj, mid, 3)
 
     def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
         x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
