@@ -198,7 +198,7 @@ def perceive(ctx: StageContext) -> None:
 def label(ctx: StageContext) -> None:
     if _applied(ctx, "label"):
         return
-    work, _ = _dirs(ctx)
+    work, results = _dirs(ctx)  # a leave-one-out fold's tables stay in its own folder
     labeler = instantiate(ctx.cfg.ivslam.labeler, _convert_="all")
     out = work / "labels"
     tally = LabelCoverage()
@@ -212,7 +212,7 @@ def label(ctx: StageContext) -> None:
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "index.csv", tally.index().to_csv(index=False))
     ctx.tracker.log_metrics(tally.metrics())
-    write_table(tally.table(), ctx.results_dir, "ivslam_labels")
+    write_table(tally.table(), results, "ivslam_labels")
     log.info("labels: %d frames, %d of %d keyframes (%s)", len(tally.rows),
              tally.labelled_keyframes, tally.keyframes, tally.status_counts)
 
@@ -265,7 +265,7 @@ def train(ctx: StageContext) -> None:
     from ipr_exp.introspection.costmap_net import CostmapModule, export
     from ipr_exp.report.degenerate import record_degenerate
 
-    work, _ = _dirs(ctx)
+    work, results = _dirs(ctx)
     settings = instantiate(ctx.cfg.ivslam.introspection, _convert_="all")
     items = label_items(work / "labels" / "index.csv", settings.views)
     L.seed_everything(int(ctx.cfg.seed), workers=True)
@@ -274,7 +274,7 @@ def train(ctx: StageContext) -> None:
     if not settings.resume:
         shutil.rmtree(model_dir, ignore_errors=True)
     untrained = [UNTRAINED_NOTE]
-    record_degenerate(ctx.results_dir, "slam_aggregate", [] if items else untrained)
+    record_degenerate(results, "slam_aggregate", [] if items else untrained)
     if not items:
         log.warning("no labelled frames: exporting the untrained cost-map net")
         ctx.tracker.set_tag("degenerate.slam_aggregate", untrained[0])
